@@ -1,0 +1,161 @@
+"""The `smalab` command line.
+
+    smalab simulate TRAJECTORY [--controller paper|model] [--seed N] [--ambient C]
+                    [--noise C] [--preheat] [--wire-offset C] [--csv OUT] [--json]
+
+Bad files and options print one line `smalab: error: ...` and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import NoReturn
+
+from backend import __version__
+from backend.control.controllers import CONTROLLERS
+from backend.headless import RunResult, RunSetup, run, write_csv
+from backend.trajectories import Trajectory, TrajectoryError, parse_csv, parse_json, sample
+from sim.params import RigParams, RTDParams
+
+MAX_FILE_BYTES = 64 * 1024 * 1024
+
+
+class CliError(Exception):
+    """An error to print in one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise CliError(message)
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="smalab", description="SMA Lab: temperature-feedback control of SMA wires.")
+    parser.add_argument("--version", action="version", version=f"smalab {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sim = sub.add_parser(
+        "simulate", help="run a trajectory on the simulated rig and print the paper's figures"
+    )
+    sim.add_argument(
+        "trajectory", type=Path, help="a trajectory as JSON, or a CSV with header t_s,T_C or t_s,strain"
+    )
+    sim.add_argument("--controller", choices=CONTROLLERS, default="paper", help="default: paper")
+    sim.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    sim.add_argument(
+        "--ambient", type=_finite, default=22.0, metavar="C", help="ambient temperature, °C (22)"
+    )
+    sim.add_argument("--noise", type=_finite, default=0.02, metavar="C", help="RTD noise sigma, °C (0.02)")
+    sim.add_argument(
+        "--preheat",
+        action="store_true",
+        help="hold the first value until the wire reaches it (+10 s), then start the trajectory",
+    )
+    sim.add_argument(
+        "--wire-offset",
+        type=_finite,
+        default=0.0,
+        metavar="C",
+        help="the true wire's transformation temperatures minus the model's, °C (0)",
+    )
+    sim.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per 2 ms tick")
+    sim.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    return parser
+
+
+def load_trajectory(path: Path) -> Trajectory:
+    """Read a JSON or CSV trajectory file (raises CliError / TrajectoryError)."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise CliError(f"{path}: {size} bytes is over the {MAX_FILE_BYTES} byte limit")
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CliError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CliError(f"{path}: cannot read: {exc}") from None
+    if path.suffix.lower() == ".csv" or text.lstrip().startswith("t_s"):
+        return parse_csv(text, name=path.stem)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise CliError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
+    return parse_json(data)
+
+
+def summary(result: RunResult, controller: str, seed: int) -> dict[str, object]:
+    m = result.metrics[0]
+    return {
+        "controller": controller,
+        "seed": seed,
+        **m.to_dict(),
+        "duration_s": float(len(result.t_s) * (result.t_s[1] - result.t_s[0]))
+        if len(result.t_s) > 1
+        else 0.0,
+        "trajectory_start_s": result.t_start_s,
+        "warnings": list(result.warnings),
+    }
+
+
+def simulate(args: argparse.Namespace) -> int:
+    if args.noise < 0:
+        raise CliError(f"--noise must be >= 0, got {args.noise}")
+    traj = load_trajectory(args.trajectory)
+    base = RigParams()
+    rig = replace(
+        base,
+        ambient_C=args.ambient,
+        rtd=RTDParams(noise_C=args.noise),
+        true_wire=base.true_wire.shifted(args.wire_offset),
+    )
+    setup = RunSetup(rig=rig, controller=args.controller, seed=args.seed, preheat=args.preheat)
+    ref = sample(traj, setup.limits())
+    try:
+        result = run([ref], setup)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if args.csv is not None:
+        try:
+            write_csv(result, args.csv)
+        except OSError as exc:
+            raise CliError(f"{args.csv}: cannot write: {exc}") from None
+    out = summary(result, args.controller, args.seed)
+    for w in result.warnings:
+        print(f"smalab: warning: {w}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for key, value in out.items():
+            if key != "warnings" and value is not None:
+                print(f"{key:32s} {value:.6g}" if isinstance(value, float) else f"{key:32s} {value}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command == "simulate":
+            return simulate(args)
+        raise CliError(f"unknown command {args.command}")
+    except (CliError, TrajectoryError) as exc:
+        print(f"smalab: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

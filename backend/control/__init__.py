@@ -1,0 +1,1 @@
+"""Controllers: pure functions of (state, measurement, reference) -> pulse width."""

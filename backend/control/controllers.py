@@ -1,0 +1,131 @@
+"""The controllers a run can use, behind one small stateful adapter each.
+
+The decisions themselves are the pure functions `paper_step` and `model_step`;
+these classes only hold their state and the reference, and are what the
+headless runner (and the loop) call once per PWM period per wire.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Literal, Protocol
+
+from backend.control.feedforward import Eq13
+from backend.control.model import ModelGains, ModelState, ModelTerms, model_step
+from backend.control.paper import PaperGains, PaperState, PaperTerms, paper_step
+from backend.trajectories import Sampled
+from sim.params import ThermalParams
+
+ControllerName = Literal["paper", "model"]
+CONTROLLERS: tuple[ControllerName, ...] = ("paper", "model")
+
+
+@dataclass(frozen=True)
+class PlantKnowledge:
+    """What a controller knows of the rig (its model, not the rig's truth)."""
+
+    ambient_C: float = 22.0
+    current_A: float = 2.0
+    period_ms: float = 200.0
+    sensor_lag_s: float = 0.3
+    thermal: ThermalParams = field(default_factory=ThermalParams)
+    eq13: Eq13 = field(default_factory=Eq13)
+
+
+class Controller(Protocol):
+    name: str
+
+    def decide(self, t_s: float, T_meas_C: float) -> float:
+        """The pulse width (ms) for the period starting at t_s."""
+        ...
+
+    def terms(self) -> dict[str, float | str]:
+        """The last decision's parts, for telemetry."""
+        ...
+
+
+class PaperController:
+    name = "paper"
+
+    def __init__(self, ref: Sampled, plant: PlantKnowledge, gains: PaperGains | None = None) -> None:
+        self.ref = ref
+        self.plant = plant
+        self.gains = gains or PaperGains()
+        self.state = PaperState()
+        self._terms: PaperTerms | None = None
+
+    def decide(self, t_s: float, T_meas_C: float) -> float:
+        T_d = self.ref.reference_scalar(t_s)
+        self.state, terms = paper_step(
+            self.state,
+            self.gains,
+            T_d_C=T_d,
+            T_meas_C=T_meas_C,
+            T_first_C=float(self.ref.T_C[0]),
+            ambient_C=self.plant.ambient_C,
+            current_A=self.plant.current_A,
+            period_ms=self.plant.period_ms,
+            line=self.plant.eq13,
+        )
+        self._terms = terms
+        return terms.width_ms
+
+    def terms(self) -> dict[str, float | str]:
+        return asdict(self._terms) if self._terms is not None else {}
+
+
+class ModelController:
+    name = "model"
+
+    def __init__(self, ref: Sampled, plant: PlantKnowledge, gains: ModelGains | None = None) -> None:
+        self.ref = ref
+        self.plant = plant
+        self.gains = gains or ModelGains()
+        self.state = ModelState()
+        self._terms: ModelTerms | None = None
+
+    def decide(self, t_s: float, T_meas_C: float) -> float:
+        P_s = self.plant.period_ms / 1000.0
+        self.state, terms = model_step(
+            self.state,
+            self.gains,
+            T_meas_C=T_meas_C,
+            T_d_now_C=self.ref.reference_scalar(t_s),
+            T_d_ahead_C=self.ref.reference_scalar(t_s + P_s + self.gains.lead_s),
+            ambient_C=self.plant.ambient_C,
+            current_A=self.plant.current_A,
+            period_ms=self.plant.period_ms,
+            sensor_lag_s=self.plant.sensor_lag_s,
+            th=self.plant.thermal,
+        )
+        self._terms = terms
+        return terms.width_ms
+
+    def terms(self) -> dict[str, float | str]:
+        return asdict(self._terms) if self._terms is not None else {}
+
+
+class OpenLoop:
+    """A fixed pulse width (the paper's Fig. 11 experiments)."""
+
+    name = "open_loop"
+
+    def __init__(self, width_ms: float) -> None:
+        self.width_ms = width_ms
+
+    def decide(self, t_s: float, T_meas_C: float) -> float:
+        return self.width_ms
+
+    def terms(self) -> dict[str, float | str]:
+        return {"width_ms": self.width_ms, "rule": "open_loop"}
+
+
+def make_controller(name: ControllerName, ref: Sampled, plant: PlantKnowledge) -> Controller:
+    """The controller for a run; open-loop trajectories need none."""
+    if ref.open_loop_width_ms is not None:
+        return OpenLoop(ref.open_loop_width_ms)
+    if name == "paper":
+        return PaperController(ref, plant)
+    if name == "model":
+        return ModelController(ref, plant)
+    raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")

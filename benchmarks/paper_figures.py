@@ -1,0 +1,134 @@
+"""The paper's figures on the simulated rig, and the rig's own checks (SPEC.md).
+
+    python -m benchmarks.paper_figures [--seeds 5]
+
+Prints, for the paper's controller and the `model` controller, the RMS
+temperature error for the step sequence and the 6th/7th-order polynomials
+(mean and range over seeds), the RMS strain error (model vs encoder), and
+the thermal plant's open-loop checks: steady state vs Eqs. 11/12, the same
+duty at periods 50-500 ms, and the rise at t = 1/a2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from backend.headless import RunSetup, run
+from backend.trajectories import parse_json, sample
+from benchmarks.machine import describe
+from sim import thermal
+from sim.params import RigParams, ThermalParams
+from sim.rig import SimRig
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+CASES = (
+    ("steps_paper.json", "steps", 0.0551, 3.4479e-4, False),
+    ("poly6_heating.json", "6th-order polynomial", 0.1472, None, True),
+    ("poly7_heating.json", "7th-order polynomial", 0.1262, 2.3455e-4, True),
+)
+
+
+def open_loop(x: float, period_ms: int, seconds: float, th: ThermalParams) -> tuple[np.ndarray, float]:
+    """T_true per tick under open-loop PWM, and the x that whole ticks give."""
+    sim = SimRig(RigParams(thermal=th), seed=0)
+    per = period_ms // 2
+    on = round(x / 4 * per)
+    sw = np.zeros((per, 1), dtype=bool)
+    sw[:on] = True
+    n = math.ceil(seconds * 1000 / period_ms)
+    return np.concatenate([sim.step(sw).T_true_C[:, 0] for _ in range(n)]), on / per * 4
+
+
+def plant_checks() -> None:
+    th = ThermalParams()
+    print("thermal plant, open loop (x = duty * I^2):")
+    worst = 0.0
+    for x in (0.25, 0.5, 1.0, 2.0, 3.0, 4.0):
+        T, x_on = open_loop(x, 200, 300, th)
+        err = (float(np.mean(T[-5000:])) - 22.0) / float(thermal.steady_rise(x_on, th)) - 1
+        worst = max(worst, abs(err))
+    print(f"  steady state vs Eqs. 11/12, x in [0.25, 4] A^2: worst {100 * worst:.3f} % (limit 5 %)")
+    for win in (th.power_window_s, 0.1):
+        th_w = replace(th, power_window_s=win)
+        errs = []
+        for period in (50, 100, 200, 250, 500):
+            T, _ = open_loop(1.6, period, 300, th_w)
+            errs.append((float(np.mean(T[-5000:])) - 22.0) / float(thermal.steady_rise(1.6, th_w)) - 1)
+        print(
+            f"  same duty (40 %) at P = 50..500 ms, power averaged over {win:g} s: "
+            + ", ".join(f"{100 * e:+.2f} %" for e in errs)
+        )
+    ratios = []
+    for x in (0.5, 1.0, 2.0, 3.0):
+        T, _ = open_loop(x, 200, 400, th)
+        tau = round((1 / th.a2_per_s) / 0.002)
+        ratios.append((float(np.mean(T[tau - 50 : tau + 50])) - 22) / (float(np.mean(T[-5000:])) - 22))
+    print(
+        "  rise at t = 1/a2 over final rise, x = 0.5, 1, 2, 3 A^2: "
+        + ", ".join(f"{r:.3f}" for r in ratios)
+        + f" (first order: {1 - math.exp(-1):.3f}, within 10 %)"
+    )
+
+
+def figures(seeds: int) -> None:
+    for name, label, paper_T, paper_eps, preheat in CASES:
+        traj = parse_json(json.loads((EXAMPLES / name).read_text()))
+        print(f"{label} ({name}{', --preheat' if preheat else ''}); paper: {paper_T} °C", end="")
+        print(f", strain {paper_eps:.3g}" if paper_eps else "")
+        for controller in ("paper", "model"):
+            T_err, eps_err = [], []
+            for seed in range(seeds):
+                setup = RunSetup(controller=controller, seed=seed, preheat=preheat)  # type: ignore[arg-type]
+                m = run([sample(traj, setup.limits())], setup).metrics[0]
+                assert m.rms_temperature_error_C is not None and m.rms_strain_error is not None
+                T_err.append(m.rms_temperature_error_C)
+                eps_err.append(m.rms_strain_error)
+            print(
+                f"  {controller:6s} RMS T error {statistics.mean(T_err):.4f} °C "
+                f"({min(T_err):.4f}-{max(T_err):.4f}, {statistics.mean(T_err) / paper_T:.2f}x paper); "
+                f"RMS strain error {statistics.mean(eps_err):.3g}"
+            )
+
+
+def stretched_and_mismatched() -> None:
+    """The 6th-order shape over longer durations, and a wire 0.5 °C off the model."""
+    base = json.loads((EXAMPLES / "poly6_heating.json").read_text())
+    for k in (2, 4):
+        data = dict(base, duration_s=base["duration_s"] * k)
+        data["coefficients"] = [c / k**i for i, c in enumerate(base["coefficients"])]
+        out = []
+        for controller in ("paper", "model"):
+            setup = RunSetup(controller=controller, preheat=True)  # type: ignore[arg-type]
+            m = run([sample(parse_json(data), setup.limits())], setup).metrics[0]
+            out.append(f"{controller} {m.rms_temperature_error_C:.4f} °C")
+        print(f"6th-order shape over {data['duration_s']:g} s (seed 0, --preheat): " + ", ".join(out))
+    for name in ("steps_paper.json", "poly7_heating.json"):
+        rig = RigParams()
+        setup = RunSetup(
+            rig=replace(rig, true_wire=rig.true_wire.shifted(0.5)), preheat=name != "steps_paper.json"
+        )
+        m = run(
+            [sample(parse_json(json.loads((EXAMPLES / name).read_text())), setup.limits())], setup
+        ).metrics[0]
+        print(f"{name}, true wire 0.5 °C above the model (seed 0): RMS strain error {m.rms_strain_error:.3g}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=5)
+    args = parser.parse_args()
+    print(f"machine: {describe()}")
+    plant_checks()
+    figures(args.seeds)
+    stretched_and_mismatched()
+
+
+if __name__ == "__main__":
+    main()

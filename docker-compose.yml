@@ -1,0 +1,7 @@
+services:
+  backend:
+    build: .
+    volumes:
+      - smalab-data:/data
+volumes:
+  smalab-data:
