@@ -18,7 +18,7 @@ from typing import NoReturn
 
 from backend import __version__
 from backend.control.controllers import CONTROLLERS
-from backend.headless import RunResult, RunSetup, run, write_csv
+from backend.headless import RunResult, RunSetup, run
 from backend.trajectories import Trajectory, TrajectoryError, parse_csv, parse_json, sample
 from sim.params import RigParams, RTDParams
 
@@ -103,10 +103,8 @@ def summary(result: RunResult, controller: str, seed: int) -> dict[str, object]:
         "controller": controller,
         "seed": seed,
         **m.to_dict(),
-        "duration_s": float(len(result.t_s) * (result.t_s[1] - result.t_s[0]))
-        if len(result.t_s) > 1
-        else 0.0,
-        "trajectory_start_s": result.t_start_s,
+        "duration_s": float(len(result.table.t_s) * result.table.tick_s),
+        "trajectory_start_s": float(result.table.t_s[0] - result.table.t_traj_s[0]),
         "warnings": list(result.warnings),
     }
 
@@ -130,7 +128,7 @@ def simulate(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from None
     if args.csv is not None:
         try:
-            write_csv(result, args.csv)
+            result.table.save_csv(args.csv)
         except OSError as exc:
             raise CliError(f"{args.csv}: cannot write: {exc}") from None
     out = summary(result, args.controller, args.seed)

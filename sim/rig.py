@@ -85,6 +85,13 @@ def equilibrium_strain(T_C: Array, load: LoadParams, wire: WireParams) -> Array:
     return eps
 
 
+def encoder_counts(T_C: Array, rig: RigParams) -> NDArray[np.int64]:
+    """What the encoder reads with the true wire at temperature T (at equilibrium)."""
+    eps = equilibrium_strain(T_C, rig.load, rig.true_wire)
+    kappa = geometry.curvature_from_strain(eps, rig.true_wire)
+    return geometry.quantise_angle(geometry.angle_from_curvature(kappa, rig.encoder), rig.encoder)
+
+
 def initial_state(rig: RigParams) -> PlantState:
     """The rig at rest at ambient."""
     w = rig.n_wires

@@ -1,0 +1,103 @@
+"""One run's sequence, shared by headless runs and the loop: the trajectory's
+clock (with the optional preheat), each wire's controller, and the widths
+for each PWM period. No clock of its own: the caller says when a period
+starts and what the RTDs read.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+from dataclasses import dataclass
+
+from backend.control.controllers import (
+    ControllerName,
+    ModelController,
+    PaperController,
+    PlantKnowledge,
+    make_controller,
+)
+from backend.control.model import ModelGains
+from backend.control.paper import PaperGains
+from backend.trajectories import Sampled
+
+
+@dataclass(frozen=True)
+class ProgramOptions:
+    controller: ControllerName = "paper"
+    preheat: bool = False  # hold the first value until reached, then start the clock
+    settle_s: float = 10.0  # after the preheat reaches the first value, s
+    preheat_max_s: float = 600.0  # give up a preheat that takes longer, s
+
+
+class PreheatTimeout(RuntimeError):
+    pass
+
+
+class RunProgram:
+    def __init__(
+        self,
+        refs: Sequence[Sampled],
+        plant: PlantKnowledge,
+        options: ProgramOptions,
+        paper_gains: PaperGains | None = None,
+        model_gains: ModelGains | None = None,
+    ) -> None:
+        self.refs = list(refs)
+        self.plant = plant
+        self.options = options
+        self.period_s = plant.period_ms / 1000.0
+        self.duration_s = max(r.duration_s for r in self.refs)
+        self.controllers = [make_controller(options.controller, r, plant) for r in self.refs]
+        self.set_gains(paper_gains, model_gains)
+        closed_loop = [r.open_loop_width_ms is None for r in self.refs]
+        self.preheating = options.preheat and any(closed_loop)
+        self._reached = [not c for c in closed_loop]
+        self._settle_left = options.settle_s
+        self.periods = 0  # periods decided so far
+        self.start_s: float | None = None if self.preheating else 0.0  # run time the clock started
+        self.finished = False
+
+    def set_gains(self, paper: PaperGains | None, model: ModelGains | None) -> None:
+        """New gains, used from the next period on."""
+        for c in self.controllers:
+            if isinstance(c, PaperController) and paper is not None:
+                c.gains = paper
+            elif isinstance(c, ModelController) and model is not None:
+                c.gains = model
+
+    @property
+    def t_traj_s(self) -> float:
+        """The trajectory's time at the start of the next period (0 while preheating)."""
+        if self.start_s is None:
+            return 0.0
+        return self.periods * self.period_s - self.start_s
+
+    def next_period(self, readings_C: Sequence[float] | NDArray[np.float64]) -> list[float] | None:
+        """The widths (ms) for the period starting now, or None when the run is done."""
+        now = self.periods * self.period_s
+        if self.preheating:
+            for w, r in enumerate(self.refs):
+                if not self._reached[w] and readings_C[w] >= float(r.T_C[0]):
+                    self._reached[w] = True
+            if all(self._reached):
+                if self._settle_left <= 1e-9:
+                    self.preheating = False
+                    self.start_s = now
+                self._settle_left -= self.period_s
+            elif now >= self.options.preheat_max_s:
+                raise PreheatTimeout(
+                    f"preheat did not reach the first value within {self.options.preheat_max_s:g} s"
+                )
+        t = self.t_traj_s
+        if not self.preheating and t >= self.duration_s - 1e-9:
+            self.finished = True
+            return None
+        widths = [
+            c.decide(t, float(readings_C[w])) if t < self.refs[w].duration_s else 0.0
+            for w, c in enumerate(self.controllers)
+        ]
+        self.periods += 1
+        return widths

@@ -1,0 +1,101 @@
+"""The simulated driver: the sim rig behind the `Driver` interface.
+
+The rig advances one tick per `write`, lazily: switch states are buffered and
+the rig is advanced a whole RTD conversion interval at a time (the reading
+only changes at conversions, and `sim.rig.advance` gives the same result for
+any block size). Its watchdog acts like a board's: kicked later than
+`watchdog_ms` of wall time after the previous kick, it latches the outputs
+off and reports `Fault.WATCHDOG` until reset.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+
+import numpy as np
+
+from hardware.driver import Fault, Reading
+from sim.params import RigParams
+from sim.rig import SimRig, conversion_ticks, encoder_counts
+
+
+class SimDriver:
+    name = "sim"
+
+    def __init__(
+        self,
+        rig: RigParams,
+        seed: int = 0,
+        watchdog_ms: float = 50.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.params = rig
+        self.n_channels = rig.n_wires
+        self.watchdog_ms = watchdog_ms
+        self._clock = clock
+        self._conv = conversion_ticks(rig)
+        self.reset_rig(seed)
+        self._last_kick: float | None = None
+        self._watchdog_tripped = False
+        self._open = False
+
+    def reset_rig(self, seed: int) -> None:
+        """A fresh rig at rest with this seed (runs on the sim are reproducible)."""
+        self._rig = SimRig(self.params, seed)
+        self._pending: list[np.ndarray] = []
+        self._reading = self._make_reading(None)
+
+    def open(self) -> None:
+        self._open = True
+        self._last_kick = self._clock()
+
+    def close(self) -> None:
+        self._flush()
+        self._open = False
+
+    def _make_reading(self, block_last: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> Reading:
+        if block_last is None:
+            state = self._rig.state
+            meas, true = state.reading_C, state.T_C
+            enc = encoder_counts(true, self.params)
+        else:
+            meas, true, enc = block_last
+        return Reading(
+            T_C=tuple(float(v) for v in meas),
+            conversion=self._rig.state.tick // self._conv,
+            encoder_counts=tuple(int(v) for v in enc),
+            T_true_C=tuple(float(v) for v in true),
+        )
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        switch = np.array(self._pending, dtype=np.bool_)
+        self._pending = []
+        block = self._rig.step(switch)
+        self._reading = self._make_reading((block.T_meas_C[-1], block.T_true_C[-1], block.encoder_counts[-1]))
+
+    def read(self) -> Reading:
+        if self._watchdog_tripped:
+            return replace(self._reading, faults=self._reading.faults | {Fault.WATCHDOG})
+        return self._reading
+
+    def write(self, outputs: Sequence[bool]) -> None:
+        if len(outputs) != self.n_channels:
+            raise ValueError(f"{len(outputs)} outputs for {self.n_channels} channels")
+        state = [bool(o) and not self._watchdog_tripped for o in outputs]
+        self._pending.append(np.array(state, dtype=np.bool_))
+        if (self._rig.state.tick + len(self._pending)) % self._conv == 0:
+            self._flush()
+
+    def kick(self) -> None:
+        now = self._clock()
+        if self._last_kick is not None and (now - self._last_kick) * 1000.0 > self.watchdog_ms:
+            self._watchdog_tripped = True
+        self._last_kick = now
+
+    def reset_watchdog(self) -> None:
+        self._watchdog_tripped = False
+        self._last_kick = self._clock()
