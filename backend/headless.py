@@ -8,6 +8,7 @@ and the rig is advanced by that period's ticks in one block.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,9 +20,10 @@ from backend.control.schedule import lay_windows
 from backend.runtable import RunTable
 from backend.trajectories import RigLimits, Sampled
 from sim.params import RigParams, WireParams
-from sim.rig import Block, SimRig
+from sim.rig import Block, SimRig, conversion_ticks, encoder_counts, initial_state
 
 Array = NDArray[np.float64]
+T = TypeVar("T", bound=np.generic)
 
 
 @dataclass(frozen=True)
@@ -72,6 +74,18 @@ def period_ticks(period_ms: float, tick_s: float) -> int:
     return round(ticks)
 
 
+def as_the_loop_reads(end_of_tick: NDArray[T], initial: NDArray[T], rig: RigParams) -> NDArray[T]:
+    """Row k as the loop sees it at the start of tick k: the sample of the
+    latest RTD conversion before it (the sim driver delivers a frame per
+    conversion), or the rig's initial values before the first."""
+    conv = conversion_ticks(rig)
+    k = np.arange(len(end_of_tick))
+    src = (k // conv) * conv - 1
+    out = end_of_tick[np.maximum(src, 0)].copy()
+    out[src < 0] = initial
+    return out
+
+
 def run(refs: list[Sampled], setup: RunSetup) -> RunResult:
     """Run one sampled trajectory per wire on a fresh simulated rig.
 
@@ -96,14 +110,21 @@ def run(refs: list[Sampled], setup: RunSetup) -> RunResult:
         raise ValueError(str(exc)) from None
     assert program.start_s is not None
     sw_all = np.concatenate([b[0] for b in blocks])
+    start = initial_state(rig_params)
     table = RunTable.build(
         t_s=np.arange(len(sw_all), dtype=np.float64) * dt,
         start_s=program.start_s,
         refs=refs,
         switch=sw_all,
-        T_meas_C=np.concatenate([b[1].T_meas_C for b in blocks]),
-        T_true_C=np.concatenate([b[1].T_true_C for b in blocks]),
-        encoder_counts=np.concatenate([b[1].encoder_counts for b in blocks]),
+        T_meas_C=as_the_loop_reads(
+            np.concatenate([b[1].T_meas_C for b in blocks]), start.reading_C, rig_params
+        ),
+        T_true_C=as_the_loop_reads(np.concatenate([b[1].T_true_C for b in blocks]), start.T_C, rig_params),
+        encoder_counts=as_the_loop_reads(
+            np.concatenate([b[1].encoder_counts for b in blocks]),
+            encoder_counts(start.T_C, rig_params),
+            rig_params,
+        ),
         period_ticks=per,
         rig=rig_params,
         model_wire=setup.model_wire,

@@ -7,10 +7,10 @@ starts and what the RTDs read.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from dataclasses import dataclass
 
 from backend.control.controllers import (
     ControllerName,

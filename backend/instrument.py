@@ -1,0 +1,604 @@
+"""The instrument: the backend's side of the loop process.
+
+It starts the loop process and supervises it (a loop that dies is restarted
+latched-off); runs a pump thread that drains the telemetry ring and the event
+queue, records the active run's rows into its HDF5 file (flushed at least
+twice a second) and hands batches to listeners (the WebSocket hub); keeps the
+index of trajectories and runs; queues runs; and on start-up marks runs that
+a killed server left unfinished as incomplete, repairing their files.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from backend import __version__
+from backend.control.controllers import ControllerName
+from backend.control.model import ModelGains
+from backend.control.paper import PaperGains
+from backend.control.program import ProgramOptions
+from backend.headless import period_ticks
+from backend.loop import messages as m
+from backend.loop.process import LoopConfig, loop_main
+from backend.loop.ring import TelemetryRing
+from backend.loop.safety import SafetyLimits
+from backend.runtable import RunTable
+from backend.settings import Settings
+from backend.storage import runfile
+from backend.storage.index import FINAL_STATES, Index, RunRow, TrajectoryRow
+from backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
+from sim.params import RigParams, RTDParams, WireParams
+
+log = logging.getLogger("smalab")
+
+RING_CAPACITY = 1 << 16  # rows: 131 s at 500 Hz, 6.5 s at 20x speed
+PUMP_S = 0.02  # the pump's period: telemetry batches about 50 times a second
+FLUSH_S = 0.5  # the run file is flushed at least this often
+
+
+class InstrumentError(Exception):
+    """A request the instrument refuses; status is the HTTP status to answer."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+Listener = Callable[[str, Any], None]  # ("telemetry", rows) | ("event", Event)
+
+
+@dataclass
+class LoopView:
+    """What the backend knows of the loop, from its events."""
+
+    ready: bool = False
+    tripped: str | None = None
+    run_id: int | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+    realtime: dict[str, bool] = field(default_factory=dict)
+    restarts: int = 0
+    last_row: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class _Recording:
+    run_id: int
+    writer: runfile.RunWriter
+    refs: tuple[Sampled, ...]
+    tick0: int
+    start_s: float | None
+    end_event: m.Event | None = None
+
+
+class Instrument:
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.storage = Path(settings.storage_dir)
+        self.storage.mkdir(parents=True, exist_ok=True)
+        (self.storage / "runs").mkdir(exist_ok=True)
+        self.index = Index(self.storage / "index.sqlite")
+        base = RigParams()
+        self.rig = replace(
+            base,
+            n_wires=settings.n_wires,
+            tick_s=1.0 / settings.loop_rate_hz,
+            ambient_C=settings.sim_ambient_C,
+            rtd=RTDParams(noise_C=settings.sim_noise_C),
+        )
+        self.model_wire = WireParams()
+        self.limits = RigLimits(
+            ambient_C=self.rig.ambient_C,
+            max_temperature_C=settings.max_temperature_C,
+            a2_per_s=self.rig.thermal.a2_per_s,
+            period_ms=settings.period_ms,
+            wire=self.model_wire,
+            sigma_MPa=self.rig.load.sigma_MPa,
+        )
+        self.per = period_ticks(settings.period_ms, self.rig.tick_s)
+        self.paper_gains = PaperGains()
+        self.model_gains = ModelGains()
+        self.view = LoopView()
+        self._lock = threading.RLock()
+        self._listeners: list[Listener] = []
+        self._rec: _Recording | None = None
+        self._held: dict[int, list[NDArray[np.void]]] = {}
+        self._pending_events: list[m.Event] = []
+        self._ctx = mp.get_context("spawn")
+        self._proc: Any = None
+        self._cmd: Any = None
+        self._events: Any = None
+        self._ring: TelemetryRing | None = None
+        self._pos = 0
+        self._last_tick = -1
+        self._stop = threading.Event()
+        self._pump: threading.Thread | None = None
+        self._ready = threading.Event()
+        self._last_flush = time.monotonic()
+        self._pending_start: tuple[int, tuple[Sampled, ...], dict[str, Any]] | None = None
+        self._last_spawn = 0.0
+        self._closing = False
+
+    # -- life ------------------------------------------------------------
+    def loop_config(self, start_tripped: str | None = None) -> LoopConfig:
+        s = self.settings
+        return LoopConfig(
+            rig=self.rig,
+            driver=s.rig,
+            sim_speed=s.sim_speed,
+            period_ms=s.period_ms,
+            limits=SafetyLimits(max_temperature_C=s.max_temperature_C, duty_limit=s.duty_limit),
+            seed=s.sim_seed,
+            watchdog_ms=s.watchdog_ms,
+            realtime=s.realtime,
+            allow_test_commands=s.allow_test_commands,
+            parent_pid=os.getpid(),
+            start_tripped=start_tripped,
+        )
+
+    def start(self) -> None:
+        self.recover()
+        self._ring = TelemetryRing.create(self.rig.n_wires, RING_CAPACITY)
+        self._spawn(None)
+        self._pump = threading.Thread(target=self._pump_loop, name="smalab-pump", daemon=True)
+        self._pump.start()
+        if not self._ready.wait(30.0):
+            raise RuntimeError("the loop process did not start within 30 s")
+
+    def _spawn(self, start_tripped: str | None) -> None:
+        assert self._ring is not None
+        self._last_spawn = time.monotonic()
+        parent, child = self._ctx.Pipe()
+        self._events = self._ctx.Queue()
+        self._cmd = parent
+        self._proc = self._ctx.Process(
+            target=loop_main,
+            args=(self.loop_config(start_tripped), child, self._events, self._ring.name, RING_CAPACITY),
+            name="smalab-loop",
+            daemon=True,
+        )
+        self._proc.start()
+        child.close()
+
+    def close(self) -> None:
+        self._closing = True
+        with contextlib.suppress(Exception):
+            self.send(m.Shutdown())
+        if self._proc is not None:
+            self._proc.join(5.0)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join(2.0)
+        time.sleep(PUMP_S * 3)
+        self._stop.set()
+        if self._pump is not None:
+            self._pump.join(5.0)
+        with self._lock:
+            if self._rec is not None:
+                self._finish(self._rec, "incomplete", "the server stopped during the run")
+        if self._ring is not None:
+            self._ring.close()
+        self.index.close()
+
+    def send(self, cmd: m.Command) -> None:
+        with self._lock:
+            if self._cmd is None:
+                raise InstrumentError(503, "the control loop is not running")
+            self._cmd.send(cmd)
+
+    def subscribe(self, listener: Listener) -> Callable[[], None]:
+        with self._lock:
+            self._listeners.append(listener)
+
+        def unsubscribe() -> None:
+            with self._lock, contextlib.suppress(ValueError):
+                self._listeners.remove(listener)
+
+        return unsubscribe
+
+    def _notify(self, kind: str, payload: Any) -> None:
+        for listener in list(self._listeners):
+            try:
+                listener(kind, payload)
+            except Exception:  # a broken listener must not stop the pump
+                log.exception("telemetry listener failed")
+
+    # -- recovery ----------------------------------------------------------
+    def recover(self) -> None:
+        """Runs a killed server left unfinished: incomplete, files repaired."""
+        for run in self.index.unfinished():
+            path = Path(run.path)
+            metrics = None
+            if run.state == "running" and path.exists():
+                try:
+                    attrs = {"state": "incomplete", "reason": "the server stopped during the run"}
+                    runfile.repair(path, attrs)
+                    metrics = self._metrics_from_file(run, path)
+                except Exception as exc:  # a file we cannot read is reported, not hidden
+                    log.error("run %s: file %s could not be repaired: %s", run.id, path, exc)
+            reason = (
+                "the server stopped during the run" if run.state == "running" else "the server stopped first"
+            )
+            self.index.update_run(run.id, state="incomplete", reason=reason, metrics=metrics)
+
+    # -- trajectories ------------------------------------------------------
+    def add_trajectory(self, spec: dict[str, Any]) -> tuple[TrajectoryRow, Sampled]:
+        traj = parse_json(spec)
+        sampled = sample(traj, self.limits)
+        data = traj.model_dump(exclude_none=True)
+        tid = self.index.add_trajectory(traj.name, traj.kind, sampled.duration_s, data)
+        row = self.index.trajectory(tid)
+        assert row is not None
+        return row, sampled
+
+    def sampled(self, row: TrajectoryRow) -> Sampled:
+        return sample(parse_json(row.spec), self.limits)
+
+    # -- runs --------------------------------------------------------------
+    def path_for(self, rid: int) -> Path:
+        return self.storage / "runs" / f"run-{rid:06d}.h5"
+
+    def create_run(
+        self,
+        trajectory_id: int,
+        controller: ControllerName,
+        paper: PaperGains | None,
+        model: ModelGains | None,
+        seed: int | None,
+        preheat: bool,
+    ) -> RunRow:
+        row = self.index.trajectory(trajectory_id)
+        if row is None:
+            raise InstrumentError(404, f"no trajectory {trajectory_id}")
+        try:
+            ref = self.sampled(row)
+        except TrajectoryError as exc:  # the rig's limits changed since the upload
+            raise InstrumentError(422, f"trajectory {trajectory_id} no longer fits this rig: {exc}") from None
+        with self._lock:
+            if self.view.tripped is not None:
+                raise InstrumentError(409, f"the rig is tripped ({self.view.tripped}); reset first")
+            gains = {"paper": asdict(paper or self.paper_gains), "model": asdict(model or self.model_gains)}
+            rid = self.index.add_run(
+                trajectory_id, controller, seed, preheat, ref.duration_s, gains, self.path_for
+            )
+            self._start_next()
+        run = self.index.run(rid)
+        assert run is not None
+        return run
+
+    def _start_next(self) -> None:
+        """Start the oldest queued run if the rig is free."""
+        with self._lock:
+            if self.view.run_id is not None or self._rec is not None or self.view.tripped is not None:
+                return
+            queued = [r for r in self.index.runs() if r.state == "queued"]
+            if not queued:
+                return
+            run = queued[0]
+            traj = self.index.trajectory(run.trajectory_id)
+            if traj is None:
+                self.index.update_run(run.id, state="stopped", reason="its trajectory was deleted")
+                return self._start_next()
+            ref = self.sampled(traj)
+            refs = (ref,) * self.rig.n_wires
+            paper = PaperGains(**run.gains["paper"])
+            model = ModelGains(**run.gains["model"])
+            options = ProgramOptions(controller=run.controller, preheat=run.preheat)  # type: ignore[arg-type]
+            seed = run.seed if run.seed is not None else self.settings.sim_seed
+            self.view.run_id = run.id  # claimed until the loop says started / refused
+            self.index.update_run(run.id, state="running", started_s=time.time())
+            attrs = {
+                "run_id": run.id,
+                "version": __version__,
+                "controller": run.controller,
+                "seed": seed,
+                "preheat": int(run.preheat),
+                "created": time.time(),
+                "trajectory": traj.spec,
+                "gains": run.gains,
+                "config": {
+                    "settings": self.settings.model_dump(mode="json", exclude={"auth_token"}),
+                    "rig": asdict(self.rig),
+                    "model_wire": asdict(self.model_wire),
+                    "period_ms": self.settings.period_ms,
+                },
+            }
+            self._pending_start = (run.id, refs, attrs)
+            self.send(m.StartRun(run.id, refs, options, paper, model, seed))
+
+    def stop_run(self, rid: int) -> RunRow:
+        run = self.index.run(rid)
+        if run is None:
+            raise InstrumentError(404, f"no run {rid}")
+        if run.state == "queued":
+            self.index.update_run(
+                rid, state="stopped", reason="stopped before it started", ended_s=time.time()
+            )
+        elif run.state == "running":
+            self.send(m.StopRun(rid))
+        else:
+            raise InstrumentError(409, f"run {rid} is already {run.state}")
+        out = self.index.run(rid)
+        assert out is not None
+        return out
+
+    def wait_run(self, rid: int, timeout_s: float) -> RunRow:
+        """Block until the run is in a final state (for scripts and tests)."""
+        end = time.monotonic() + timeout_s
+        while True:
+            run = self.index.run(rid)
+            if run is None:
+                raise InstrumentError(404, f"no run {rid}")
+            if run.state in FINAL_STATES or time.monotonic() > end:
+                return run
+            time.sleep(0.05)
+
+    def run_table(self, run: RunRow) -> RunTable:
+        """The run's per-tick table, from its file."""
+        path = Path(run.path)
+        if not path.exists():
+            raise InstrumentError(404, f"run {run.id} has no data yet")
+        attrs, cols, _ = runfile.read(path)
+        traj = self.index.trajectory(run.trajectory_id)
+        spec = traj.spec if traj is not None else _json(attrs.get("trajectory"))
+        refs = (sample(parse_json(spec), self.limits),) * self.rig.n_wires
+        start_s = float(attrs.get("start_s", math.nan))
+        return self._table(cols, refs, start_s)
+
+    def _table(self, cols: dict[str, NDArray[Any]], refs: tuple[Sampled, ...], start_s: float) -> RunTable:
+        t_s = cols["t_s"]
+        if math.isnan(start_s):  # unfinished: fall back on the recorded clock
+            ok = cols["t_traj_s"] >= 0
+            start_s = float(t_s[ok][0] - cols["t_traj_s"][ok][0]) if ok.any() else 0.0
+        return RunTable.build(
+            t_s=t_s,
+            start_s=start_s,
+            refs=refs,
+            switch=cols["switch"].astype(np.bool_),
+            T_meas_C=cols["T_meas_C"],
+            T_true_C=cols["T_true_C"],
+            encoder_counts=cols["encoder_counts"],
+            period_ticks=self.per,
+            rig=self.rig,
+            model_wire=self.model_wire,
+        )
+
+    def _metrics_from_file(self, run: RunRow, path: Path) -> list[dict[str, Any]] | None:
+        attrs, cols, _ = runfile.read(path)
+        if len(cols["t_s"]) == 0:
+            return None
+        spec = _json(attrs.get("trajectory"))
+        refs = (sample(parse_json(spec), self.limits),) * self.rig.n_wires
+        table = self._table(cols, refs, float(attrs.get("start_s", math.nan)))
+        return [mt.to_dict() for mt in table.metrics(refs)]
+
+    # -- gains, safety ------------------------------------------------------
+    def set_gains(self, paper: PaperGains, model: ModelGains) -> None:
+        self.send(m.SetGains(paper, model))
+        with self._lock:
+            self.paper_gains, self.model_gains = paper, model
+
+    def estop(self, source: str) -> None:
+        self.send(m.EStop(source))
+
+    def reset(self) -> None:
+        self.send(m.Reset())
+
+    # -- the pump ------------------------------------------------------------
+    def _pump_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._pump_once()
+            except Exception:
+                log.exception("telemetry pump failed; carrying on")
+            time.sleep(PUMP_S)
+
+    def _drain_events(self) -> list[m.Event]:
+        out: list[m.Event] = []
+        while True:
+            try:
+                out.append(self._events.get_nowait())
+            except (queue.Empty, OSError, ValueError, EOFError):
+                return out
+
+    def _pump_once(self) -> None:
+        assert self._ring is not None
+        events = self._drain_events()
+        rows, self._pos, lost = self._ring.read_since(self._pos)
+        if lost:
+            log.warning("telemetry ring overran: %d rows lost", lost)
+        with self._lock:
+            if len(rows):
+                self._last_tick = int(rows["tick"][-1])
+                self.view.last_row = _row_dict(rows[-1])
+            for ev in events:
+                self._on_event(ev)
+            self._record(rows)
+            self._finish_ready()
+            if self._rec is not None and time.monotonic() - self._last_flush >= FLUSH_S:
+                self._rec.writer.flush()
+                self._last_flush = time.monotonic()
+                self._progress()
+            self._supervise()
+        if len(rows):
+            self._notify("telemetry", rows)
+        for ev in events:
+            self._notify("event", ev)
+
+    def _on_event(self, ev: m.Event) -> None:
+        kind = ev.kind
+        if kind == "loop_ready":
+            self.view.ready = True
+            self.view.realtime = {k: bool(ev.data.get(k)) for k in ("sched_fifo", "mlock")}
+            self._ready.set()
+            if ev.data.get("tripped"):
+                self.view.tripped = str(ev.data["tripped"])
+        elif kind == "stats":
+            self.view.stats = dict(ev.data)
+        elif kind == "tripped":
+            self.view.tripped = str(ev.data.get("reason"))
+        elif kind == "reset":
+            self.view.tripped = None
+            self._start_next()
+        elif kind == "run_started" and ev.run_id is not None:
+            assert self._pending_start is not None and self._pending_start[0] == ev.run_id
+            rid, refs, attrs = self._pending_start
+            writer = runfile.RunWriter(self.path_for(rid), self.rig.n_wires, attrs, ev.tick, self.rig.tick_s)
+            start_s = None if attrs["preheat"] else 0.0
+            self._rec = _Recording(rid, writer, refs, ev.tick, start_s)
+            self._last_flush = time.monotonic()
+            held = self._held.pop(rid, [])
+            for chunk in held:
+                writer.append(chunk)
+        elif kind == "preheat_done" and self._rec is not None and ev.run_id == self._rec.run_id:
+            self._rec.start_s = float(ev.data["start_s"])
+        elif kind == "run_ended" and self._rec is not None and ev.run_id == self._rec.run_id:
+            self._rec.end_event = ev
+        elif kind == "refused" and ev.run_id is not None:
+            self.index.update_run(ev.run_id, state="stopped", reason=str(ev.data.get("reason")))
+            if self.view.run_id == ev.run_id:
+                self.view.run_id = None
+        elif kind == "loop_error":
+            log.error("the control loop failed:\n%s", ev.data.get("traceback"))
+        if kind == "gains_applied":
+            self.paper_gains = PaperGains(**ev.data["paper"])
+            self.model_gains = ModelGains(**ev.data["model"])
+        if self._rec is not None and (ev.run_id == self._rec.run_id or kind in ("tripped", "reset")):
+            self._rec.writer.event(
+                {"kind": kind, "tick": ev.tick, "t_s": ev.t_s, "wall_s": ev.wall_s, **ev.data}
+            )
+
+    def _record(self, rows: NDArray[np.void]) -> None:
+        if not len(rows):
+            return
+        ids = rows["run_id"]
+        for rid in np.unique(ids[ids != 0]):
+            chunk = rows[ids == rid]
+            if self._rec is not None and self._rec.run_id == int(rid):
+                self._rec.writer.append(chunk)
+            else:  # rows that came before their run_started event
+                self._held.setdefault(int(rid), []).append(chunk)
+
+    def _finish_ready(self) -> None:
+        rec = self._rec
+        if rec is None or rec.end_event is None or self._last_tick < rec.end_event.tick:
+            return
+        ev = rec.end_event
+        self._finish(rec, str(ev.data.get("state", "complete")), ev.data.get("reason"))
+
+    def _finish(self, rec: _Recording, state: str, reason: str | None) -> None:
+        rec.writer.flush()
+        metrics: list[dict[str, Any]] | None = None
+        try:
+            attrs, cols, _ = runfile.read(rec.writer.path)
+            if len(cols["t_s"]):
+                start = rec.start_s if rec.start_s is not None else math.nan
+                table = self._table(cols, rec.refs, start)
+                metrics = [mt.to_dict() for mt in table.metrics(rec.refs)]
+        except Exception:
+            log.exception("run %s: figures could not be computed", rec.run_id)
+        final: dict[str, Any] = {"state": state, "reason": reason or ""}
+        if rec.start_s is not None:
+            final["start_s"] = rec.start_s
+        if metrics is not None:
+            final["metrics"] = metrics
+        rec.writer.close(final)
+        self.index.update_run(
+            rec.run_id,
+            state=state,
+            reason=reason,
+            ended_s=time.time(),
+            metrics=metrics,
+            progress=1.0 if state == "complete" else self._progress_of(rec),
+        )
+        self._rec = None
+        self.view.run_id = None
+        self._start_next()
+
+    def _progress_of(self, rec: _Recording) -> float:
+        run = self.index.run(rec.run_id)
+        if run is None or rec.start_s is None or run.duration_s <= 0:
+            return 0.0
+        elapsed = (self._last_tick - rec.tick0) * self.rig.tick_s - rec.start_s
+        return float(min(max(elapsed / run.duration_s, 0.0), 1.0))
+
+    def _progress(self) -> None:
+        if self._rec is not None:
+            self.index.update_run(self._rec.run_id, progress=self._progress_of(self._rec))
+
+    def _supervise(self) -> None:
+        """A dead loop process: the run ends tripped, a new loop starts latched off."""
+        if self._proc is None or self._proc.is_alive() or self._closing:
+            return
+        if time.monotonic() - self._last_spawn < 2.0:
+            return  # a loop that dies at once is not restarted in a tight circle
+        code = self._proc.exitcode
+        reason = f"the control loop process died (exit code {code}); restarted with outputs off"
+        log.error(reason)
+        if self._rec is not None:
+            self._finish(self._rec, "tripped", reason)
+        self.view.tripped = reason
+        self.view.restarts += 1
+        self.view.ready = False
+        self._spawn(reason)
+
+    # -- health -------------------------------------------------------------
+    def health(self) -> dict[str, Any]:
+        with self._lock:
+            stats = self.view.stats
+            return {
+                "status": "ok"
+                if self.view.ready and self._proc is not None and self._proc.is_alive()
+                else "degraded",
+                "version": __version__,
+                "driver": self.settings.rig,
+                "n_wires": self.rig.n_wires,
+                "sim_speed": self.settings.sim_speed,
+                "safety": {
+                    "tripped": self.view.tripped is not None,
+                    "reason": self.view.tripped,
+                    "max_temperature_C": self.settings.max_temperature_C,
+                    "duty_limit": self.settings.duty_limit,
+                },
+                "run_id": self.view.run_id,
+                "loop": {
+                    "rate_hz": self.settings.loop_rate_hz,
+                    "ticks": int(stats.get("ticks", 0)),
+                    "late_ticks": int(stats.get("late_ticks", 0)),
+                    "lateness_us": {k: float(stats.get(k, 0.0)) for k in ("p50", "p99", "p999", "max")},
+                    "realtime": self.view.realtime,
+                    "restarts": self.view.restarts,
+                },
+                "latest": self.view.last_row,
+            }
+
+
+def _json(value: Any) -> Any:
+    import json
+
+    return json.loads(value) if isinstance(value, str) else value
+
+
+def _row_dict(row: np.void) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name in row.dtype.names or ():
+        v = row[name]
+        if isinstance(v, np.ndarray):
+            out[name] = [None if isinstance(x, float) and math.isnan(x) else x.item() for x in v]
+        else:
+            item = v.item()
+            out[name] = None if isinstance(item, float) and math.isnan(item) else item
+    return out
