@@ -74,6 +74,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per 2 ms tick")
     sim.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+
+    srv = sub.add_parser("serve", help="run the instrument: the loop, the API and the panel")
+    srv.add_argument("--host", default=None, help="address to bind (default 127.0.0.1)")
+    srv.add_argument("--port", type=int, default=None, help="API and panel port (default 8000)")
+    srv.add_argument("--rig", default=None, choices=["sim"], help="the rig (default: sim)")
+    srv.add_argument("--sim-speed", type=_finite, default=None, help="simulated s per wall s (default 1)")
+    srv.add_argument("--storage", type=Path, default=None, help="run storage folder (default ./data)")
+    srv.add_argument("--wires", type=int, default=None, help="wires on the supply (default 1)")
+    srv.add_argument("--loop-rate", type=_finite, default=None, help="loop rate, Hz (default 500)")
     return parser
 
 
@@ -143,12 +152,42 @@ def simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def serve(args: argparse.Namespace) -> int:
+    import uvicorn
+    from pydantic import ValidationError
+
+    from backend.api.app import create_app
+    from backend.settings import Settings
+
+    overrides = {
+        "host": args.host,
+        "port": args.port,
+        "rig": args.rig,
+        "sim_speed": args.sim_speed,
+        "storage_dir": args.storage,
+        "n_wires": args.wires,
+        "loop_rate_hz": args.loop_rate,
+    }
+    try:
+        settings = Settings(**{k: v for k, v in overrides.items() if v is not None})
+    except ValidationError as exc:
+        msgs = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'settings'}: {e['msg']}" for e in exc.errors())
+        raise CliError(msgs) from None
+    host = f"[{settings.host}]" if ":" in settings.host else settings.host
+    print(f"SMA Lab {__version__}: rig {settings.rig}, storage {settings.storage_dir.resolve()}", flush=True)
+    print(f"Panel and API at http://{host}:{settings.port}/  (API docs at /docs)", flush=True)
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         if args.command == "simulate":
             return simulate(args)
+        if args.command == "serve":
+            return serve(args)
         raise CliError(f"unknown command {args.command}")
     except (CliError, TrajectoryError) as exc:
         print(f"smalab: error: {exc}", file=sys.stderr)

@@ -581,6 +581,7 @@ class Instrument:
                     "lateness_us": {k: float(stats.get(k, 0.0)) for k in ("p50", "p99", "p999", "max")},
                     "realtime": self.view.realtime,
                     "restarts": self.view.restarts,
+                    "pid": self._proc.pid if self._proc is not None else None,
                 },
                 "latest": self.view.last_row,
             }

@@ -153,6 +153,8 @@ class Loop:
         reset_rig = getattr(self.driver, "reset_rig", None)
         if cmd.seed is not None and callable(reset_rig):
             reset_rig(cmd.seed)
+            # A fresh simulated rig, not a jump of the same wire's temperature.
+            self.safety = SafetyMonitor(self.cfg.limits, self.n, self.cfg.tick_s)
         self.paper_gains, self.model_gains = cmd.paper_gains, cmd.model_gains
         self._pending_gains = None
         plant = PlantKnowledge(

@@ -61,7 +61,7 @@ class RunWriter:
             )
         f.create_dataset("events", (0,), maxshape=(None,), chunks=(64,), dtype=EVENT_DTYPE)
         for key, value in attrs.items():
-            f.attrs[key] = value if isinstance(value, str | int | float) else json.dumps(value)
+            _put_attr(f, key, value)
         f.attrs["state"] = "running"
         f.swmr_mode = True
         self._f = f
@@ -105,7 +105,7 @@ class RunWriter:
         self._f.close()
         with h5py.File(self.path, "a") as f:
             for key, value in final_attrs.items():
-                f.attrs[key] = value if isinstance(value, str | int | float) else json.dumps(value)
+                _put_attr(f, key, value)
 
 
 def open_for_read(path: Path) -> h5py.File:
@@ -116,10 +116,23 @@ def open_for_read(path: Path) -> h5py.File:
         return h5py.File(path, "r", libver="latest", swmr=True)
 
 
+def _attr(value: Any) -> Any:
+    """An HDF5 attribute as a plain Python value."""
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _put_attr(f: h5py.File, key: str, value: Any) -> None:
+    f.attrs[key] = value if isinstance(value, str | int | float) else json.dumps(value)
+
+
 def read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]], list[dict[str, Any]]]:
     """(attributes, per-tick columns, events) of a run file."""
     with open_for_read(path) as f:
-        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        attrs = {k: _attr(v) for k, v in f.attrs.items()}
         cols = {name: f[name][:] for name in (*PER_TICK, *PER_WIRE)}
         n = min(len(c) for c in cols.values())  # a kill between datasets' writes
         cols = {k: v[:n] for k, v in cols.items()}

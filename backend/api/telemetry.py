@@ -1,0 +1,207 @@
+"""WebSocket telemetry: typed messages, and a hub that never backs up.
+
+The pump thread hands the hub each batch of ring rows (about 50 a second,
+every tick's samples); the hub builds one JSON text per batch and puts it on
+each client's bounded queue. A client that cannot keep up loses its oldest
+batches (counted in `dropped`), never the loop's time nor the other clients'.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from fastapi import WebSocket
+from numpy.typing import NDArray
+from pydantic import BaseModel, Field, TypeAdapter
+
+from backend.loop import messages as m
+from backend.loop.ring import PREHEATING, RUNNING, TRIPPED
+from sim import constitutive, geometry
+from sim.params import RigParams, WireParams
+
+CLIENT_QUEUE = 256  # batches: about 5 s of telemetry
+_NOT_DROPPED = ',"dropped":0}'
+
+
+class TelemetryMessage(BaseModel):
+    """Every tick's samples since the last batch. Per-wire fields are lists
+    per wire, each as long as `tick`. NaN is sent as null."""
+
+    type: Literal["telemetry"] = "telemetry"
+    n_wires: int
+    tick_s: float
+    tick: list[int]
+    t_s: list[float] = Field(description="rig time, s")
+    wall_s: list[float] = Field(description="wall clock when sampled, s since the epoch")
+    run_id: list[int]
+    t_traj_s: list[float | None]
+    running: list[bool]
+    preheating: list[bool]
+    tripped: list[bool]
+    T_meas_C: list[list[float | None]]
+    T_true_C: list[list[float | None]]
+    T_ref_C: list[list[float | None]]
+    width_ms: list[list[float]]
+    switch: list[list[int]]
+    strain_model: list[list[float | None]]
+    strain_measured: list[list[float | None]]
+    dropped: int = Field(0, description="batches this client lost since the last one it got")
+
+
+class RunEventMessage(BaseModel):
+    type: Literal["run_event"] = "run_event"
+    kind: str = Field(description="run_started, preheat_done, run_ended, gains_applied, refused")
+    run_id: int | None
+    tick: int
+    t_s: float
+    wall_s: float
+    data: dict[str, Any]
+
+
+class SafetyEventMessage(BaseModel):
+    type: Literal["safety_event"] = "safety_event"
+    kind: Literal["tripped", "reset"]
+    reason: str | None
+    tick: int
+    t_s: float
+    wall_s: float
+
+
+class StatusMessage(BaseModel):
+    """Sent once on connecting: the instrument's health, as GET /api/health."""
+
+    type: Literal["status"] = "status"
+    health: dict[str, Any]
+
+
+WsMessage = Annotated[
+    TelemetryMessage | RunEventMessage | SafetyEventMessage | StatusMessage, Field(discriminator="type")
+]
+WS_MESSAGE_ADAPTER: TypeAdapter[WsMessage] = TypeAdapter(WsMessage)
+
+RUN_EVENTS = {"run_started", "preheat_done", "run_ended", "gains_applied", "refused"}
+
+
+def _per_wire(a: NDArray[Any]) -> list[list[Any]]:
+    return [_clean(a[:, w]) for w in range(a.shape[1])]
+
+
+def _clean(a: NDArray[Any]) -> list[Any]:
+    values: list[Any] = a.tolist()
+    if a.dtype.kind == "f":
+        return [None if (isinstance(v, float) and math.isnan(v)) else v for v in values]
+    return values
+
+
+def telemetry_message(rows: NDArray[np.void], rig: RigParams, wire: WireParams) -> TelemetryMessage:
+    flags = rows["flags"]
+    T = rows["T_meas_C"]
+    return TelemetryMessage.model_construct(
+        type="telemetry",
+        n_wires=rig.n_wires,
+        tick_s=rig.tick_s,
+        tick=rows["tick"].tolist(),
+        t_s=rows["t_s"].tolist(),
+        wall_s=rows["wall_s"].tolist(),
+        run_id=rows["run_id"].tolist(),
+        t_traj_s=_clean(rows["t_traj_s"]),
+        running=((flags & RUNNING) != 0).tolist(),
+        preheating=((flags & PREHEATING) != 0).tolist(),
+        tripped=((flags & TRIPPED) != 0).tolist(),
+        T_meas_C=_per_wire(T),
+        T_true_C=_per_wire(rows["T_true_C"]),
+        T_ref_C=_per_wire(rows["T_ref_C"]),
+        width_ms=_per_wire(rows["width_ms"].astype(np.float64)),
+        switch=_per_wire(rows["switch"]),
+        strain_model=_per_wire(constitutive.strain(T, rig.load.sigma_MPa, wire)),
+        strain_measured=_per_wire(geometry.measured_strain(rows["encoder_counts"], rig.encoder, wire)),
+        dropped=0,
+    )
+
+
+def event_message(ev: m.Event) -> RunEventMessage | SafetyEventMessage | None:
+    if ev.kind in ("tripped", "reset"):
+        return SafetyEventMessage(
+            kind=ev.kind,  # type: ignore[arg-type]
+            reason=ev.data.get("reason"),
+            tick=ev.tick,
+            t_s=ev.t_s,
+            wall_s=ev.wall_s,
+        )
+    if ev.kind in RUN_EVENTS:
+        return RunEventMessage(
+            kind=ev.kind, run_id=ev.run_id, tick=ev.tick, t_s=ev.t_s, wall_s=ev.wall_s, data=ev.data
+        )
+    return None
+
+
+class _Client:
+    def __init__(self, ws: WebSocket) -> None:
+        self.ws = ws
+        self.queue: asyncio.Queue[str] = asyncio.Queue(CLIENT_QUEUE)
+        self.dropped = 0
+
+
+class TelemetryHub:
+    def __init__(self, rig: RigParams, wire: WireParams) -> None:
+        self.rig = rig
+        self.wire = wire
+        self.clients: set[_Client] = set()
+        self.loop: asyncio.AbstractEventLoop | None = None
+
+    def bind(self, loop: asyncio.AbstractEventLoop) -> None:
+        self.loop = loop
+
+    def listener(self, kind: str, payload: Any) -> None:
+        """Called from the pump thread."""
+        if self.loop is None or not self.clients:
+            return
+        if kind == "telemetry":
+            text = telemetry_message(payload, self.rig, self.wire).model_dump_json()
+        else:
+            msg = event_message(payload)
+            if msg is None:
+                return
+            text = msg.model_dump_json()
+        with contextlib.suppress(RuntimeError):  # the event loop is closing
+            self.loop.call_soon_threadsafe(self._fanout, text)
+
+    def _fanout(self, text: str) -> None:
+        for client in list(self.clients):
+            if client.queue.full():
+                with contextlib.suppress(asyncio.QueueEmpty):
+                    client.queue.get_nowait()
+                client.dropped += 1
+            client.queue.put_nowait(text)
+
+    async def serve(self, ws: WebSocket, hello: StatusMessage) -> None:
+        client = _Client(ws)
+        await ws.send_text(hello.model_dump_json())
+        self.clients.add(client)
+        receiver = asyncio.create_task(self._drain_incoming(ws))
+        try:
+            while True:
+                getter = asyncio.create_task(client.queue.get())
+                done, _ = await asyncio.wait({getter, receiver}, return_when=asyncio.FIRST_COMPLETED)
+                if receiver in done:
+                    getter.cancel()
+                    return
+                text = getter.result()
+                if client.dropped and text.endswith(_NOT_DROPPED):
+                    # `dropped` is the message's last field: say this client's count.
+                    text = text[: -len(_NOT_DROPPED)] + f',"dropped":{client.dropped}}}'
+                    client.dropped = 0
+                await ws.send_text(text)
+        finally:
+            self.clients.discard(client)
+            receiver.cancel()
+
+    async def _drain_incoming(self, ws: WebSocket) -> None:
+        """The telemetry socket is one-way; reading notices the client leaving."""
+        with contextlib.suppress(Exception):
+            while True:
+                await ws.receive_text()
