@@ -22,7 +22,7 @@ import numpy as np
 from fastapi import Depends, FastAPI, Request, Response, WebSocket
 from fastapi import Path as PathParam
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse, JSONResponse, RedirectResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend import __version__
@@ -141,6 +141,11 @@ def create_app(settings: Settings) -> FastAPI:
             if len(body) > settings.max_upload_bytes:
                 raise InstrumentError(413, f"upload is over the {settings.max_upload_bytes} byte limit")
         return bytes(body)
+
+    @app.get("/", include_in_schema=False)
+    def root() -> Response:
+        """The panel arrives with the panel issue; until then, the API's own pages."""
+        return RedirectResponse("/docs")
 
     # -- health ----------------------------------------------------------------
     def health() -> s.HealthPublic:

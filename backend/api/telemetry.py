@@ -39,6 +39,7 @@ class TelemetryMessage(BaseModel):
     wall_s: list[float] = Field(description="wall clock when sampled, s since the epoch")
     run_id: list[int]
     t_traj_s: list[float | None]
+    lateness_us: list[float] = Field(description="how late the loop woke for this tick, µs")
     running: list[bool]
     preheating: list[bool]
     tripped: list[bool]
@@ -109,6 +110,7 @@ def telemetry_message(rows: NDArray[np.void], rig: RigParams, wire: WireParams) 
         wall_s=rows["wall_s"].tolist(),
         run_id=rows["run_id"].tolist(),
         t_traj_s=_clean(rows["t_traj_s"]),
+        lateness_us=rows["lateness_us"].astype(np.float64).tolist(),
         running=((flags & RUNNING) != 0).tolist(),
         preheating=((flags & PREHEATING) != 0).tolist(),
         tripped=((flags & TRIPPED) != 0).tolist(),
