@@ -40,7 +40,7 @@ from backend.runtable import RunTable
 from backend.settings import Settings
 from backend.storage import runfile
 from backend.storage.index import FINAL_STATES, Index, RunRow, TrajectoryRow
-from backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
+from backend.trajectories import RigLimits, Sampled, Trajectory, TrajectoryError, parse_json, sample
 from sim.params import RigParams, RTDParams, WireParams
 
 log = logging.getLogger("smalab")
@@ -235,9 +235,13 @@ class Instrument:
             self.index.update_run(run.id, state="incomplete", reason=reason, metrics=metrics)
 
     # -- trajectories ------------------------------------------------------
-    def add_trajectory(self, spec: dict[str, Any]) -> tuple[TrajectoryRow, Sampled]:
+    def check_trajectory(self, spec: dict[str, Any]) -> tuple[Trajectory, Sampled]:
+        """Parse, validate and sample (raises TrajectoryError)."""
         traj = parse_json(spec)
-        sampled = sample(traj, self.limits)
+        return traj, sample(traj, self.limits)
+
+    def add_trajectory(self, spec: dict[str, Any]) -> tuple[TrajectoryRow, Sampled]:
+        traj, sampled = self.check_trajectory(spec)
         data = traj.model_dump(exclude_none=True)
         tid = self.index.add_trajectory(traj.name, traj.kind, sampled.duration_s, data)
         row = self.index.trajectory(tid)
@@ -450,6 +454,11 @@ class Instrument:
             self.view.stats = dict(ev.data)
         elif kind == "tripped":
             self.view.tripped = str(ev.data.get("reason"))
+            for run in self.index.runs():  # a trip cancels the queue: nothing starts by itself after
+                if run.state == "queued":
+                    self.index.update_run(
+                        run.id, state="stopped", reason=f"cancelled: the rig tripped ({self.view.tripped})"
+                    )
         elif kind == "reset":
             self.view.tripped = None
             self._start_next()
@@ -471,6 +480,7 @@ class Instrument:
             self.index.update_run(ev.run_id, state="stopped", reason=str(ev.data.get("reason")))
             if self.view.run_id == ev.run_id:
                 self.view.run_id = None
+                self._start_next()
         elif kind == "loop_error":
             log.error("the control loop failed:\n%s", ev.data.get("traceback"))
         if kind == "gains_applied":

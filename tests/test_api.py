@@ -115,6 +115,18 @@ def test_multipart_csv_upload(server: Server) -> None:
     assert r.json()["kind"] == "table" and r.json()["name"] == "ramp"
 
 
+def test_preview_validates_without_storing(server: Server) -> None:
+    before = server.http.get("/api/trajectories").json()["count"]
+    spec = {"kind": "polynomial", "coefficients": [40, 0.1], "duration_s": 20, "sample_s": 2}
+    r = server.http.post("/api/trajectories/preview", json=spec)
+    assert r.status_code == 200 and r.json()["preview"]["T_C"][:2] == [40.0, 40.2]
+    bad = server.http.post("/api/trajectories/preview", json={**spec, "coefficients": [40, 2.0], "duration_s": 10})
+    assert bad.status_code == 422 and "quasi-static" in bad.json()["detail"]
+    assert server.http.get("/api/trajectories").json()["count"] == before
+    rig = server.http.get("/api/rig").json()
+    assert rig["ambient_C"] == 22.0 and rig["a2_per_s"] == 0.047 and rig["quasi_static_C_per_s"] == 1.6
+
+
 def _state(server: Server) -> tuple[Any, Any, Any]:
     return (
         server.http.get("/api/trajectories").json()["count"],
@@ -267,6 +279,17 @@ def test_queue_runs_one_after_another(server: Server) -> None:
     assert server.wait_run(b["id"])["state"] == "complete"
 
 
+def test_a_trip_cancels_the_queue(server: Server) -> None:
+    long = server.upload(LONG)
+    a = server.start_run(long["id"])
+    b = server.start_run(long["id"])
+    assert b["state"] == "queued"
+    server.http.post("/api/estop")
+    assert server.wait_run(a["id"])["state"] == "tripped"
+    got = server.wait_run(b["id"])
+    assert got["state"] == "stopped" and "tripped" in got["reason"]
+
+
 def test_lease_one_controller_others_watch(server: Server) -> None:
     r = server.http.post("/api/lease", json={"holder": "alice"})
     assert r.status_code == 200
@@ -374,6 +397,8 @@ def test_openapi_is_complete(server: Server) -> None:
         "/api/estop",
         "/api/reset",
         "/api/lease",
+        "/api/trajectories/preview",
+        "/api/rig",
     ):
         assert p in paths, p
     assert "examples" in json.dumps(paths["/api/trajectories"]["post"])

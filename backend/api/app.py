@@ -36,7 +36,13 @@ from backend.loop.messages import Stall
 from backend.settings import Settings
 from backend.storage import runfile
 from backend.storage.index import RunRow, TrajectoryRow
-from backend.trajectories import Sampled, TrajectoryError, parse_csv
+from backend.trajectories import (
+    QUASI_STATIC_HEATING_RATE,
+    QUASI_STATIC_STRAIN_RATE,
+    Sampled,
+    TrajectoryError,
+    parse_csv,
+)
 
 PREVIEW_POINTS = 2000
 RunId = PathParam(ge=1, le=s.MAX_ID, description="run id")
@@ -62,6 +68,36 @@ def _detail(exc: RequestValidationError) -> str:
         loc = ".".join(str(p) for p in err.get("loc", ()) if p != "body") or "request"
         parts.append(f"{loc}: {err.get('msg', 'invalid')}")
     return "; ".join(parts)
+
+
+UPLOAD_BODY: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "application/json": {
+                "schema": {"type": "object"},
+                "examples": {
+                    "steps": {"value": {"kind": "steps", "steps": [{"T_C": 40, "hold_s": 50}]}},
+                    "polynomial": {
+                        "value": {
+                            "kind": "polynomial",
+                            "coefficients": [38, 0, 0.005],
+                            "duration_s": 60,
+                            "sample_s": 2,
+                        }
+                    },
+                },
+            },
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "properties": {"file": {"type": "string", "format": "binary"}},
+                    "required": ["file"],
+                }
+            },
+        },
+    }
+}
 
 
 def create_app(settings: Settings) -> FastAPI:
@@ -183,44 +219,8 @@ def create_app(settings: Settings) -> FastAPI:
             warnings=list(sampled.warnings),
         )
 
-    @app.post(
-        "/api/trajectories",
-        response_model=s.TrajectoryPublic,
-        status_code=201,
-        tags=["trajectories"],
-        dependencies=[Depends(may_change)],
-        openapi_extra={
-            "requestBody": {
-                "required": True,
-                "content": {
-                    "application/json": {
-                        "schema": {"type": "object"},
-                        "examples": {
-                            "steps": {"value": {"kind": "steps", "steps": [{"T_C": 40, "hold_s": 50}]}},
-                            "polynomial": {
-                                "value": {
-                                    "kind": "polynomial",
-                                    "coefficients": [38, 0, 0.005],
-                                    "duration_s": 60,
-                                    "sample_s": 2,
-                                }
-                            },
-                        },
-                    },
-                    "multipart/form-data": {
-                        "schema": {
-                            "type": "object",
-                            "properties": {"file": {"type": "string", "format": "binary"}},
-                            "required": ["file"],
-                        }
-                    },
-                },
-            }
-        },
-    )
-    async def post_trajectory(request: Request) -> s.TrajectoryPublic:
-        """Upload a trajectory: its JSON as the body, or a JSON or CSV file as the
-        multipart field `file` (CSV header `t_s,T_C` or `t_s,strain`)."""
+    async def spec_from(request: Request) -> dict[str, Any]:
+        """The trajectory in a request: JSON body, or a JSON/CSV file in multipart `file`."""
         ctype = request.headers.get("content-type", "")
         if ctype.startswith("application/json"):
             body = await read_body(request)
@@ -258,8 +258,60 @@ def create_app(settings: Settings) -> FastAPI:
             raise InstrumentError(415, "send the trajectory as application/json or multipart/form-data")
         if not isinstance(spec, dict):
             raise InstrumentError(422, "a trajectory is a JSON object with a 'kind'")
+        return spec
+
+    @app.post(
+        "/api/trajectories",
+        response_model=s.TrajectoryPublic,
+        status_code=201,
+        tags=["trajectories"],
+        dependencies=[Depends(may_change)],
+        openapi_extra=UPLOAD_BODY,
+    )
+    async def post_trajectory(request: Request) -> s.TrajectoryPublic:
+        """Upload a trajectory: its JSON as the body, or a JSON or CSV file as the
+        multipart field `file` (CSV header `t_s,T_C` or `t_s,strain`)."""
+        spec = await spec_from(request)
         row, sampled = await asyncio.to_thread(inst().add_trajectory, spec)
         return traj_public(row, sampled)
+
+    @app.post(
+        "/api/trajectories/preview",
+        response_model=s.TrajectoryPreview,
+        tags=["trajectories"],
+        openapi_extra=UPLOAD_BODY,
+    )
+    async def preview_trajectory(request: Request) -> s.TrajectoryPreview:
+        """Validate and sample a trajectory without storing it (the panel's editor)."""
+        spec = await spec_from(request)
+        traj, sampled = await asyncio.to_thread(inst().check_trajectory, spec)
+        pub = traj_public(
+            TrajectoryRow(
+                0, 0.0, traj.name, traj.kind, sampled.duration_s, traj.model_dump(exclude_none=True)
+            ),
+            sampled,
+        )
+        return s.TrajectoryPreview(**pub.model_dump(exclude={"id", "created_s"}))
+
+    @app.get("/api/rig", response_model=s.RigPublic, tags=["status"])
+    def get_rig() -> s.RigPublic:
+        """What the rig is and what trajectories it takes: the limits the panel draws."""
+        i = inst()
+        return s.RigPublic(
+            driver=settings.rig,
+            n_wires=i.rig.n_wires,
+            ambient_C=i.limits.ambient_C,
+            max_temperature_C=i.limits.max_temperature_C,
+            a2_per_s=i.limits.a2_per_s,
+            period_ms=settings.period_ms,
+            tick_s=i.rig.tick_s,
+            quasi_static_C_per_s=QUASI_STATIC_HEATING_RATE,
+            quasi_static_strain_per_s=QUASI_STATIC_STRAIN_RATE,
+            eps_L=i.model_wire.eps_L,
+            wire_length_mm=i.model_wire.length_cm * 10,
+            wire_diameter_mm=i.model_wire.d_cm * 10,
+            arc_radius_mm=i.model_wire.r0_cm * 10,
+        )
 
     @app.get("/api/trajectories", response_model=s.TrajectoriesPublic, tags=["trajectories"])
     def list_trajectories() -> s.TrajectoriesPublic:

@@ -95,6 +95,31 @@ class TrajectoryPublic(BaseModel):
     warnings: list[str]
 
 
+class TrajectoryPreview(BaseModel):
+    name: str | None
+    kind: str
+    duration_s: float
+    spec: dict[str, Any]
+    preview: Preview
+    warnings: list[str]
+
+
+class RigPublic(BaseModel):
+    driver: str
+    n_wires: int
+    ambient_C: float
+    max_temperature_C: float
+    a2_per_s: float = Field(description="passive cooling: dT/dt = -a2 (T - T_amb)")
+    period_ms: float
+    tick_s: float
+    quasi_static_C_per_s: float
+    quasi_static_strain_per_s: float
+    eps_L: float = Field(description="recoverable strain of the model wire")
+    wire_length_mm: float
+    wire_diameter_mm: float
+    arc_radius_mm: float
+
+
 class TrajectoriesPublic(BaseModel):
     data: list[TrajectoryPublic]
     count: int
