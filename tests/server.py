@@ -32,7 +32,7 @@ class Server:
         self.url = f"http://127.0.0.1:{self.port}"
         self.ws_url = f"ws://127.0.0.1:{self.port}/ws/telemetry"
         self.speed = speed
-        self.env = {"SMALAB_ALLOW_TEST_COMMANDS": "true", **env}
+        self.env = {"SMALAB_ALLOW_TEST_COMMANDS": "true", "SMALAB_VISER_PORT": str(free_port()), **env}
         self.proc: subprocess.Popen[str] | None = None
         self.http = httpx.Client(base_url=self.url, timeout=30.0)
 

@@ -120,7 +120,9 @@ def test_preview_validates_without_storing(server: Server) -> None:
     spec = {"kind": "polynomial", "coefficients": [40, 0.1], "duration_s": 20, "sample_s": 2}
     r = server.http.post("/api/trajectories/preview", json=spec)
     assert r.status_code == 200 and r.json()["preview"]["T_C"][:2] == [40.0, 40.2]
-    bad = server.http.post("/api/trajectories/preview", json={**spec, "coefficients": [40, 2.0], "duration_s": 10})
+    bad = server.http.post(
+        "/api/trajectories/preview", json={**spec, "coefficients": [40, 2.0], "duration_s": 10}
+    )
     assert bad.status_code == 422 and "quasi-static" in bad.json()["detail"]
     assert server.http.get("/api/trajectories").json()["count"] == before
     rig = server.http.get("/api/rig").json()

@@ -43,6 +43,7 @@ from backend.trajectories import (
     TrajectoryError,
     parse_csv,
 )
+from backend.view3d import WireView
 
 PREVIEW_POINTS = 2000
 RunId = PathParam(ge=1, le=s.MAX_ID, description="run id")
@@ -110,10 +111,14 @@ def create_app(settings: Settings) -> FastAPI:
         hub.bind(asyncio.get_running_loop())
         inst.subscribe(hub.listener)
         await asyncio.to_thread(inst.start)
-        state.update(instrument=inst, hub=hub, access=Access(settings))
+        view = WireView(inst.rig, inst.model_wire, settings.host, settings.viser_port)
+        await asyncio.to_thread(view.start)
+        inst.subscribe(view.listener)
+        state.update(instrument=inst, hub=hub, access=Access(settings), view=view)
         try:
             yield
         finally:
+            await asyncio.to_thread(view.stop)
             await asyncio.to_thread(inst.close)
 
     app = FastAPI(
@@ -188,6 +193,7 @@ def create_app(settings: Settings) -> FastAPI:
         h = inst().health()
         lease = access().lease()
         h["lease"] = None
+        h["viser_url"] = state["view"].url if "view" in state else None
         if lease is not None:
             h["lease"] = {"holder": lease.holder, "expires_in_s": max(lease.expires - time.monotonic(), 0.0)}
         return s.HealthPublic(**h)
@@ -433,6 +439,24 @@ def create_app(settings: Settings) -> FastAPI:
             media_type="application/x-hdf5",
             headers={"Content-Disposition": f'attachment; filename="{name}"'},
         )
+
+    @app.post(
+        "/api/runs/{rid}/replay",
+        response_model=s.ViewPublic,
+        status_code=202,
+        tags=["runs", "view"],
+    )
+    def replay_run(body: s.ReplayRequest, rid: int = RunId) -> s.ViewPublic:
+        """Play a stored run into the 3D view (watching only: changes nothing on the rig)."""
+        run = get_run_row(rid)
+        table = inst().run_table(run)
+        state["view"].replay(rid, table, body.speed)
+        return s.ViewPublic(**state["view"].snapshot())
+
+    @app.get("/api/view", response_model=s.ViewPublic, tags=["view"])
+    def get_view() -> s.ViewPublic:
+        """What the 3D view last drew, read from its scene handles."""
+        return s.ViewPublic(**state["view"].snapshot())
 
     # -- gains ---------------------------------------------------------------------
     def gains_public() -> s.GainsPublic:

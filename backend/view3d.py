@@ -1,0 +1,280 @@
+"""The 3D view: viser, in the backend process, on its own port.
+
+Each wire is drawn as a tube of its real size (mm) bent to the curvature the
+constitutive model predicts from the measured temperature (Eq. 1), coloured
+by temperature; the encoder's measured shape (Eq. 2, then Eq. 1) is a ghost
+beside it; the clamp, the encoder's axis and its pin (Fig. 4) are simple
+shapes. The view follows the telemetry (the pump hands it every batch; only
+the newest row is kept) and redraws from its own thread about 30 times a
+second, never from the control loop. It can also replay a stored run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from backend.runtable import RunTable
+from sim import constitutive, geometry
+from sim.params import RigParams, WireParams
+
+log = logging.getLogger("smalab.view3d")
+
+RING = 12  # vertices around the tube
+SEGMENTS = 48  # along the wire
+REDRAW_HZ = 30.0
+WIRE_GAP_MM = 4.0  # wires side by side, along z
+
+
+def arc_points(kappa_per_mm: float, length_mm: float, n: int = SEGMENTS) -> NDArray[np.float64]:
+    """Points along a wire clamped at the origin, leaving along +x, bending
+    toward +y with curvature kappa (the circle of Eq. 2, centre (0, 1/kappa))."""
+    s = np.linspace(0.0, length_mm, n)
+    if abs(kappa_per_mm) < 1e-9:
+        return np.column_stack([s, np.zeros(n), np.zeros(n)])
+    k = kappa_per_mm
+    return np.column_stack([np.sin(k * s) / k, (1.0 - np.cos(k * s)) / k, np.zeros(n)])
+
+
+def tube_mesh(
+    kappa_per_mm: float, length_mm: float, radius_mm: float, z_mm: float
+) -> tuple[NDArray[np.float32], NDArray[np.uint32]]:
+    """A tube around the planar arc: vertices (SEGMENTS*RING, 3) and faces."""
+    s = np.linspace(0.0, length_mm, SEGMENTS)
+    centre = arc_points(kappa_per_mm, length_mm)
+    centre[:, 2] = z_mm
+    normal = np.column_stack([-np.sin(kappa_per_mm * s), np.cos(kappa_per_mm * s), np.zeros(SEGMENTS)])
+    phi = np.linspace(0.0, 2 * math.pi, RING, endpoint=False)
+    ring_n = np.cos(phi)[None, :, None] * normal[:, None, :]
+    ring_b = np.sin(phi)[None, :, None] * np.array([0.0, 0.0, 1.0])[None, None, :]
+    verts = centre[:, None, :] + radius_mm * (ring_n + ring_b)
+    faces = []
+    for i in range(SEGMENTS - 1):
+        for j in range(RING):
+            a, b = i * RING + j, i * RING + (j + 1) % RING
+            c, d = a + RING, b + RING
+            faces += [(a, c, b), (b, c, d)]
+    return verts.reshape(-1, 3).astype(np.float32), np.array(faces, dtype=np.uint32)
+
+
+def temperature_colour(T_C: float, cold_C: float = 22.0, hot_C: float = 75.0) -> tuple[int, int, int]:
+    """Blue at ambient through white to red at hot."""
+    if not math.isfinite(T_C):
+        return (128, 128, 128)
+    u = min(max((T_C - cold_C) / (hot_C - cold_C), 0.0), 1.0)
+    if u < 0.5:
+        v = u / 0.5
+        return (int(40 + 215 * v), int(90 + 165 * v), 255)
+    v = (u - 0.5) / 0.5
+    return (255, int(255 - 205 * v), int(255 - 215 * v))
+
+
+@dataclass
+class WireShape:
+    kappa_model_per_mm: float
+    kappa_measured_per_mm: float | None
+    theta_rad: float | None
+    T_C: float
+
+
+class WireView:
+    def __init__(self, rig: RigParams, wire: WireParams, host: str, port: int) -> None:
+        self.rig = rig
+        self.wire = wire
+        self.host = host
+        self.port_asked = port
+        self._latest: dict[str, Any] | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._replay: threading.Thread | None = None
+        self._replay_stop = threading.Event()
+        self.replaying: int | None = None
+        self.updates = 0
+        self.shapes: list[WireShape] = []
+        self.server: Any = None
+        self.port: int | None = None
+
+    # -- life ----------------------------------------------------------------
+    def start(self) -> None:
+        import viser
+
+        with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner
+            self.server = viser.ViserServer(host=self.host, port=self.port_asked, verbose=False)
+        self.port = int(self.server.get_port())
+        self._build_scene()
+        self._thread = threading.Thread(target=self._redraw_loop, name="smalab-view3d", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._replay_stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+        if self.server is not None:
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.server.stop()
+
+    @property
+    def url(self) -> str | None:
+        if self.port is None:
+            return None
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "::") else self.host
+        return f"http://{host}:{self.port}/"
+
+    # -- scene ---------------------------------------------------------------
+    def _z(self, w: int) -> float:
+        return (w - (self.rig.n_wires - 1) / 2) * WIRE_GAP_MM
+
+    def _build_scene(self) -> None:
+        sc = self.server.scene
+        wire = self.wire
+        length = wire.length_cm * 10
+        radius = wire.d_cm * 10 / 2
+        enc = self.rig.encoder
+        self.server.initial_camera.position = (length * 0.45, -length * 1.1, length * 1.2)
+        self.server.initial_camera.look_at = (length * 0.45, length * 0.25, 0.0)
+        self.server.initial_camera.up = (0.0, 0.0, 1.0)
+        sc.add_box("/clamp", color=(90, 90, 100), dimensions=(2.0, 2.0, self.rig.n_wires * WIRE_GAP_MM + 1.0),
+                   position=(-1.0, 0.0, 0.0))  # fmt: skip
+        sc.add_cylinder(
+            "/encoder", radius=1.2, height=self.rig.n_wires * WIRE_GAP_MM + 1.0, color=(60, 60, 60),
+            position=(enc.x_cm * 10, enc.y_cm * 10, 0.0),
+        )  # fmt: skip
+        self.tubes = []
+        self.ghosts = []
+        self.pins = []
+        straight = self._kappa(self.wire.eps_L)
+        for w in range(self.rig.n_wires):
+            v, f = tube_mesh(straight, length, radius, self._z(w))
+            self.tubes.append(sc.add_mesh_simple(f"/wire{w}/model", v, f, color=(40, 90, 255), side="double"))
+            self.ghosts.append(
+                sc.add_mesh_simple(
+                    f"/wire{w}/measured", v, f, color=(200, 200, 200), opacity=0.35, side="double"
+                )
+            )
+            self.pins.append(
+                sc.add_icosphere(
+                    f"/wire{w}/pin",
+                    radius=0.45,
+                    color=(250, 200, 40),
+                    position=((enc.L_cm + enc.x_cm) * 10, enc.y_cm * 10, self._z(w)),
+                )  # fmt: skip
+            )
+        self.label = sc.add_label("/label", "waiting for telemetry", position=(0.0, -4.0, 0.0))
+
+    def _kappa(self, strain: float) -> float:
+        """Eq. 1, in 1/mm."""
+        return float(geometry.curvature_from_strain(strain, self.wire)) / 10.0
+
+    # -- feeding -----------------------------------------------------------------
+    def listener(self, kind: str, payload: Any) -> None:
+        """From the pump thread: keep only the newest row."""
+        if kind != "telemetry" or self.replaying is not None or not len(payload):
+            return
+        row = payload[-1]
+        with self._lock:
+            self._latest = {
+                "T": row["T_meas_C"].astype(np.float64),
+                "counts": row["encoder_counts"].astype(np.int64),
+            }
+
+    def shapes_for(self, T: NDArray[np.float64], counts: NDArray[np.int64] | None) -> list[WireShape]:
+        eps = constitutive.strain(T, self.rig.load.sigma_MPa, self.wire)
+        out = []
+        for w in range(len(T)):
+            k_meas = theta = None
+            if counts is not None:
+                theta = float(geometry.angle_from_counts(counts[w], self.rig.encoder))
+                k_meas = float(geometry.curvature_from_angle(theta, self.rig.encoder)) / 10.0
+            out.append(WireShape(self._kappa(float(eps[w])), k_meas, theta, float(T[w])))
+        return out
+
+    def _redraw_loop(self) -> None:
+        period = 1.0 / REDRAW_HZ
+        while not self._stop.wait(period):
+            with self._lock:
+                latest, self._latest = self._latest, None
+            if latest is None:
+                continue
+            try:
+                self.draw(self.shapes_for(latest["T"], latest["counts"]))
+            except Exception:  # a viewer problem must not end the view
+                log.exception("3D view redraw failed")
+
+    def draw(self, shapes: list[WireShape]) -> None:
+        length = self.wire.length_cm * 10
+        radius = self.wire.d_cm * 10 / 2
+        enc = self.rig.encoder
+        with self.server.atomic():
+            for w, sh in enumerate(shapes):
+                v, _ = tube_mesh(sh.kappa_model_per_mm, length, radius, self._z(w))
+                self.tubes[w].vertices = v
+                self.tubes[w].color = temperature_colour(sh.T_C, self.rig.ambient_C)
+                if sh.kappa_measured_per_mm is not None and sh.theta_rad is not None:
+                    g, _ = tube_mesh(sh.kappa_measured_per_mm, length, radius * 1.6, self._z(w))
+                    self.ghosts[w].vertices = g
+                    self.pins[w].position = (
+                        (enc.L_cm * math.cos(sh.theta_rad) + enc.x_cm) * 10,
+                        (enc.L_cm * math.sin(sh.theta_rad) + enc.y_cm) * 10,
+                        self._z(w),
+                    )
+            T_text = ", ".join(f"{sh.T_C:.1f}" for sh in shapes)
+            mode = f"replaying run {self.replaying}" if self.replaying is not None else "live"
+            self.label.text = f"{mode}: T = {T_text} °C"
+        self.shapes = shapes
+        self.updates += 1
+
+    # -- replay -------------------------------------------------------------------
+    def replay(self, run_id: int, table: RunTable, speed: float) -> None:
+        """Play a stored run into the view at `speed` times real time."""
+        self.stop_replay()
+        self._replay_stop = threading.Event()
+        stop = self._replay_stop
+
+        def play() -> None:
+            self.replaying = run_id
+            try:
+                t0 = time.monotonic()
+                n = len(table.t_s)
+                while not stop.is_set() and not self._stop.is_set():
+                    k = int((time.monotonic() - t0) * speed / table.tick_s)
+                    if k >= n:
+                        break
+                    self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]))
+                    stop.wait(1.0 / REDRAW_HZ)
+            finally:
+                self.replaying = None
+
+        self._replay = threading.Thread(target=play, name="smalab-replay", daemon=True)
+        self._replay.start()
+
+    def stop_replay(self) -> None:
+        self._replay_stop.set()
+        if self._replay is not None:
+            self._replay.join(2.0)
+
+    def snapshot(self) -> dict[str, Any]:
+        return {
+            "url": self.url,
+            "updates": self.updates,
+            "replaying": self.replaying,
+            "wires": [
+                {
+                    "curvature_model_per_mm": sh.kappa_model_per_mm,
+                    "curvature_measured_per_mm": sh.kappa_measured_per_mm,
+                    "T_C": sh.T_C,
+                    "drawn_tip_mm": [float(x) for x in self.tubes[w].vertices[-RING:].mean(axis=0)],
+                }
+                for w, sh in enumerate(self.shapes)
+            ],
+        }
