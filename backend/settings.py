@@ -37,6 +37,7 @@ class Settings(BaseSettings):
     lease_s: float = Field(30.0, ge=1.0, le=3600.0)
     max_upload_bytes: int = Field(32 * 1024 * 1024, ge=1024)
     allow_test_commands: bool = False
+    panel_dir: Path | None = None  # the built panel; default: frontend/dist beside the package
 
     @model_validator(mode="after")
     def _safe(self) -> Settings:

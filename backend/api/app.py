@@ -22,7 +22,8 @@ import numpy as np
 from fastapi import Depends, FastAPI, Request, Response, WebSocket
 from fastapi import Path as PathParam
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse, RedirectResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend import __version__
@@ -46,6 +47,7 @@ from backend.trajectories import (
 from backend.view3d import WireView
 
 PREVIEW_POINTS = 2000
+PANEL_DIR = Path(__file__).resolve().parents[2] / "frontend" / "dist"  # built by scripts/setup
 RunId = PathParam(ge=1, le=s.MAX_ID, description="run id")
 TrajId = PathParam(ge=1, le=s.MAX_ID, description="trajectory id")
 
@@ -182,11 +184,6 @@ def create_app(settings: Settings) -> FastAPI:
             if len(body) > settings.max_upload_bytes:
                 raise InstrumentError(413, f"upload is over the {settings.max_upload_bytes} byte limit")
         return bytes(body)
-
-    @app.get("/", include_in_schema=False)
-    def root() -> Response:
-        """The panel arrives with the panel issue; until then, the API's own pages."""
-        return RedirectResponse("/docs")
 
     # -- health ----------------------------------------------------------------
     def health() -> s.HealthPublic:
@@ -529,5 +526,17 @@ def create_app(settings: Settings) -> FastAPI:
         await ws.accept()
         hello = StatusMessage(health=health().model_dump(mode="json"))
         await state["hub"].serve(ws, hello)
+
+    panel = settings.panel_dir or PANEL_DIR
+    if (panel / "index.html").exists():
+        app.mount("/", StaticFiles(directory=panel, html=True), name="panel")
+    else:
+
+        @app.get("/", include_in_schema=False)
+        def no_panel() -> HTMLResponse:
+            return HTMLResponse(
+                "<h1>SMA Lab</h1><p>The panel is not built: run <code>./scripts/setup</code> "
+                f"(it builds {panel}). The API is at <a href='/docs'>/docs</a>.</p>"
+            )
 
     return app

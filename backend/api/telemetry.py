@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from fastapi import WebSocket
 from numpy.typing import NDArray
-from pydantic import BaseModel, Field, TypeAdapter
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from backend.loop import messages as m
 from backend.loop.ring import PREHEATING, RUNNING, TRIPPED
@@ -27,7 +27,12 @@ CLIENT_QUEUE = 256  # batches: about 5 s of telemetry
 _NOT_DROPPED = ',"dropped":0}'
 
 
-class TelemetryMessage(BaseModel):
+class _Message(BaseModel):
+    # Every field is always sent, so the generated TypeScript has none optional.
+    model_config = ConfigDict(json_schema_serialization_defaults_required=True)
+
+
+class TelemetryMessage(_Message):
     """Every tick's samples since the last batch. Per-wire fields are lists
     per wire, each as long as `tick`. NaN is sent as null."""
 
@@ -53,7 +58,7 @@ class TelemetryMessage(BaseModel):
     dropped: int = Field(0, description="batches this client lost since the last one it got")
 
 
-class RunEventMessage(BaseModel):
+class RunEventMessage(_Message):
     type: Literal["run_event"] = "run_event"
     kind: str = Field(description="run_started, preheat_done, run_ended, gains_applied, refused")
     run_id: int | None
@@ -63,7 +68,7 @@ class RunEventMessage(BaseModel):
     data: dict[str, Any]
 
 
-class SafetyEventMessage(BaseModel):
+class SafetyEventMessage(_Message):
     type: Literal["safety_event"] = "safety_event"
     kind: Literal["tripped", "reset"]
     reason: str | None
@@ -72,7 +77,7 @@ class SafetyEventMessage(BaseModel):
     wall_s: float
 
 
-class StatusMessage(BaseModel):
+class StatusMessage(_Message):
     """Sent once on connecting: the instrument's health, as GET /api/health."""
 
     type: Literal["status"] = "status"
@@ -128,7 +133,7 @@ def telemetry_message(rows: NDArray[np.void], rig: RigParams, wire: WireParams) 
 def event_message(ev: m.Event) -> RunEventMessage | SafetyEventMessage | None:
     if ev.kind in ("tripped", "reset"):
         return SafetyEventMessage(
-            kind=ev.kind,  # type: ignore[arg-type]
+            kind=ev.kind,
             reason=ev.data.get("reason"),
             tick=ev.tick,
             t_s=ev.t_s,

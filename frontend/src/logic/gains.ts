@@ -1,0 +1,85 @@
+/** The gains form: what the inputs hold, their ranges, and saved presets. */
+
+export type PaperGainKey =
+  | "kp"
+  | "kd"
+  | "ki_coeff"
+  | "kt"
+  | "band_ms"
+  | "boost_C"
+  | "overshoot_factor"
+  | "integral_enable_C";
+
+export interface GainField {
+  key: PaperGainKey;
+  label: string;
+  unit: string;
+  min: number;
+  max: number;
+}
+
+/** The same ranges the API enforces (backend/api/schemas.py). */
+export const GAIN_FIELDS: GainField[] = [
+  { key: "kp", label: "Kp", unit: "ms/°C", min: 0, max: 1000 },
+  { key: "kd", label: "KD", unit: "ms per °C/ms", min: 0, max: 1e6 },
+  { key: "ki_coeff", label: "KI", unit: "× T_d", min: 0, max: 0.01 },
+  { key: "kt", label: "KT", unit: "ms/°C²", min: 0, max: 1e5 },
+  { key: "band_ms", label: "Width band", unit: "ms above Δt_h", min: 0, max: 200 },
+  { key: "overshoot_factor", label: "Overshoot factor", unit: "× Δt_h", min: 0, max: 1 },
+  { key: "boost_C", label: "Boost error", unit: "°C", min: 0, max: 20 },
+  { key: "integral_enable_C", label: "Integral on within", unit: "°C", min: 0, max: 10 },
+];
+
+export type PaperGains = Record<PaperGainKey, number>;
+
+/** The paper's preset (section 3.2). */
+export const PAPER_PRESET: PaperGains = {
+  kp: 55,
+  kd: 45000,
+  ki_coeff: 0.0001,
+  kt: 700,
+  band_ms: 20,
+  boost_C: 2,
+  overshoot_factor: 0.2,
+  integral_enable_C: 1,
+};
+
+export function parseGain(field: GainField, text: string): { ok: true; value: number } | { ok: false; error: string } {
+  const s = text.trim();
+  const v = Number(s);
+  if (s === "" || !Number.isFinite(v)) return { ok: false, error: `${field.label}: "${s}" is not a number` };
+  if (v < field.min || v > field.max) {
+    return { ok: false, error: `${field.label} must be between ${field.min} and ${field.max} ${field.unit}` };
+  }
+  return { ok: true, value: v };
+}
+
+export interface Preset {
+  name: string;
+  gains: PaperGains;
+}
+
+/** Presets as stored (localStorage): refuses anything malformed or out of range. */
+export function parsePresets(text: string | null): Preset[] {
+  if (!text) return [];
+  let data: unknown;
+  try {
+    data = JSON.parse(text);
+  } catch {
+    return [];
+  }
+  if (!Array.isArray(data)) return [];
+  const out: Preset[] = [];
+  for (const item of data) {
+    if (!item || typeof item !== "object") continue;
+    const { name, gains } = item as { name?: unknown; gains?: unknown };
+    if (typeof name !== "string" || !gains || typeof gains !== "object") continue;
+    const g = gains as Record<string, unknown>;
+    const ok = GAIN_FIELDS.every((f) => {
+      const v = g[f.key];
+      return typeof v === "number" && Number.isFinite(v) && v >= f.min && v <= f.max;
+    });
+    if (ok) out.push({ name, gains: Object.fromEntries(GAIN_FIELDS.map((f) => [f.key, g[f.key]])) as PaperGains });
+  }
+  return out;
+}

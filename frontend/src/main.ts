@@ -1,0 +1,522 @@
+/** The SMA Lab panel: wires the page to the API and the telemetry. */
+import "./style.css";
+import { ApiError, api, lease, setLease, type Health, type Rig, type Run, type Trajectory } from "./api";
+import type { TelemetryMessage, WsMessage } from "./generated/ws";
+import { runCsvToColumns } from "./logic/csv";
+import { GAIN_FIELDS, PAPER_PRESET, type PaperGains, parseGain, parsePresets } from "./logic/gains";
+import { limitCurves, limitViolations } from "./logic/limits";
+import { type PolyForm, polynomialSpec } from "./logic/poly";
+import { type Columns, SeriesStore, emptyColumns } from "./logic/series";
+import { Plots } from "./plots";
+import { TelemetrySocket, socketUrl } from "./telemetry";
+
+const PRESETS_KEY = "smalab.presets";
+const SHOW3D_KEY = "smalab.show3d";
+
+function $(id: string): HTMLElement {
+  const el = document.getElementById(id);
+  if (!el) throw new Error(`the page has no #${id}`);
+  return el;
+}
+const input = (id: string) => $(id) as HTMLInputElement;
+const select = (id: string) => $(id) as HTMLSelectElement;
+
+const state = {
+  rig: null as Rig | null,
+  health: null as Health | null,
+  trajectories: [] as Trajectory[],
+  selected: null as Trajectory | null,
+  liveRun: null as number | null,
+  runTick0: null as number | null,
+  viewing: null as number | null, // an old run shown instead of the live data
+  windowS: 60 as number | null,
+  dirty: false,
+};
+const live = new SeriesStore();
+let oldRun: Columns | null = null;
+
+const plots = new Plots({
+  temp: $("chart-temp"),
+  width: $("chart-width"),
+  strain: $("chart-strain"),
+  preview: $("preview"),
+});
+
+// -- messages ------------------------------------------------------------------
+function showError(err: unknown): void {
+  const el = $("errors");
+  el.textContent = err instanceof Error ? err.message : String(err);
+  el.hidden = false;
+}
+function clearError(): void {
+  $("errors").hidden = true;
+}
+async function act<T>(what: () => Promise<T>): Promise<T | undefined> {
+  try {
+    const out = await what();
+    clearError();
+    return out;
+  } catch (err) {
+    showError(err);
+    return undefined;
+  }
+}
+
+// -- status ------------------------------------------------------------------------
+function setPill(id: string, text: string, good: boolean | null): void {
+  const el = $(id);
+  el.textContent = text;
+  el.classList.toggle("ok", good === true);
+  el.classList.toggle("bad", good === false);
+}
+
+function showHealth(h: Health): void {
+  state.health = h;
+  const s = h.safety;
+  setPill("safety", s.tripped ? "safety: TRIPPED" : "safety: armed", !s.tripped);
+  const trip = $("trip");
+  trip.hidden = !s.tripped;
+  trip.textContent = s.tripped ? `Tripped: ${s.reason ?? "unknown"} — outputs are off. Press Reset once it is safe.` : "";
+  const l = h.loop;
+  setPill(
+    "loop",
+    `loop: ${l.rate_hz} Hz, p99 ${l.lateness_us.p99.toFixed(0)} µs, late ${l.late_ticks}/${l.ticks}`,
+    h.status === "ok",
+  );
+  const holder = h.lease ? h.lease.holder : null;
+  const mine = lease() !== null && holder !== null;
+  setPill("control", holder ? `control: ${holder}${mine ? " (you)" : ""}` : "control: free", holder ? mine : null);
+  ($("take") as HTMLButtonElement).textContent = mine ? "Release control" : "Take control";
+  show3d(h.viser_url ?? null);
+  state.liveRun = h.run_id ?? null;
+  $("progress").textContent = h.run_id ? `Run ${h.run_id} is running.` : "No run.";
+}
+
+/** The 3D view is a viser page of its own (another port), framed here. It
+ * renders continuously, so it can be switched off (remembered). */
+function show3d(url: string | null): void {
+  const frame = $("view3d") as HTMLIFrameElement;
+  const on = input("show3d").checked;
+  frame.hidden = !on;
+  let want = "about:blank";
+  if (on && url) {
+    const u = new URL(url);
+    u.hostname = location.hostname; // the viser port on the host this panel came from
+    want = u.toString();
+  }
+  if (frame.dataset.src !== want) {
+    frame.dataset.src = want;
+    frame.src = want;
+  }
+}
+
+function setOnline(online: boolean): void {
+  $("offline").hidden = online;
+  setPill("conn", online ? "connected" : "offline", online);
+}
+
+async function pollHealth(): Promise<void> {
+  try {
+    showHealth(await api.health());
+    setOnline(true);
+  } catch {
+    setOnline(false);
+  }
+}
+
+// -- telemetry ----------------------------------------------------------------------
+/** The panel keeps one row per PLOT_S of rig time: telemetry carries every tick,
+ * the plots need far fewer (the PWM period is 200 ms), and a long run must fit. */
+const PLOT_S = 0.01;
+const IDLE_KEEP_S = 120;
+const REDRAW_MS = 100;
+
+function onTelemetry(m: TelemetryMessage): void {
+  const rows = emptyColumns();
+  const every = Math.max(1, Math.round(PLOT_S / m.tick_s));
+  for (let i = 0; i < m.tick.length; i++) {
+    if ((m.tick[i] ?? 0) % every !== 0) continue;
+    const rid = m.run_id[i] ?? 0;
+    if (rid !== 0 && rid !== state.liveRun) {
+      state.liveRun = rid;
+      state.runTick0 = m.tick[i] ?? 0;
+      live.clear();
+    }
+    if (state.runTick0 === null) state.runTick0 = m.tick[i] ?? 0;
+    rows.t.push(((m.tick[i] ?? 0) - state.runTick0) * m.tick_s);
+    rows.ref.push(m.T_ref_C[0]?.[i] ?? null);
+    rows.meas.push(m.T_meas_C[0]?.[i] ?? null);
+    rows.width.push(m.width_ms[0]?.[i] ?? 0);
+    rows.strainModel.push(m.strain_model[0]?.[i] ?? null);
+    rows.strainMeas.push(m.strain_measured[0]?.[i] ?? null);
+  }
+  live.push(rows);
+  if (state.liveRun === null && live.length) {
+    const last = live.cols.t[live.length - 1] ?? 0;
+    live.trimBefore(last - IDLE_KEEP_S);
+  }
+  state.dirty = true;
+}
+
+function onMessage(m: WsMessage): void {
+  switch (m.type) {
+    case "telemetry":
+      onTelemetry(m);
+      break;
+    case "status":
+      break;
+    case "safety_event":
+      void pollHealth();
+      void refreshRuns();
+      break;
+    case "run_event":
+      if (m.kind === "run_started") {
+        state.liveRun = m.run_id;
+        state.runTick0 = m.tick;
+        live.clear();
+      }
+      if (m.kind === "gains_applied") void refreshGains();
+      if (m.kind === "run_ended" || m.kind === "refused") void refreshRuns();
+      void pollHealth();
+      break;
+    default: {
+      const never: never = m;
+      void never;
+    }
+  }
+}
+
+let lastDraw = 0;
+function redraw(now: number): void {
+  if (state.dirty && state.viewing === null && now - lastDraw >= REDRAW_MS) {
+    lastDraw = now;
+    plots.show(live.view(state.windowS), live.length);
+    state.dirty = false;
+  }
+  requestAnimationFrame(redraw);
+}
+
+// -- trajectories -----------------------------------------------------------------
+function showPreview(t: number[], T: number[]): string[] {
+  if (!state.rig || T.length === 0) return [];
+  const { upper, lower } = limitCurves(t, T, state.rig);
+  plots.showPreview(t, T, upper, lower);
+  return limitViolations(t, T, state.rig);
+}
+
+function select_(traj: Trajectory): void {
+  state.selected = traj;
+  $("selected").textContent = `${traj.name ?? traj.kind} (#${traj.id}, ${traj.duration_s} s)`;
+  select("trajectories").value = String(traj.id);
+  showPreview(traj.preview.t_s, traj.preview.T_C);
+  ($("start") as HTMLButtonElement).disabled = false;
+}
+
+async function refreshTrajectories(): Promise<void> {
+  const list = await api.trajectories();
+  state.trajectories = list.data;
+  const sel = select("trajectories");
+  sel.replaceChildren(
+    ...list.data.map((t) => new Option(`#${t.id} ${t.name ?? t.kind} (${t.duration_s} s)`, String(t.id))),
+  );
+  if (state.selected) sel.value = String(state.selected.id);
+}
+
+async function upload(file: File): Promise<void> {
+  const traj = await act(() => api.uploadTrajectory(file));
+  if (traj) {
+    await refreshTrajectories();
+    select_(traj);
+  }
+}
+
+function polyForm(): PolyForm {
+  return {
+    coefficients: input("poly-coefs").value,
+    duration_s: input("poly-duration").value,
+    sample_s: input("poly-sample").value,
+    variable: select("poly-variable").value as PolyForm["variable"],
+    name: "polynomial (editor)",
+  };
+}
+
+function showPolyErrors(errors: string[]): void {
+  $("poly-errors").replaceChildren(
+    ...errors.map((e) => {
+      const li = document.createElement("li");
+      li.textContent = e;
+      return li;
+    }),
+  );
+}
+
+async function polyPreview(): Promise<boolean> {
+  const spec = polynomialSpec(polyForm());
+  if (!spec.ok) {
+    showPolyErrors(spec.errors);
+    return false;
+  }
+  try {
+    const p = await api.preview(spec.value);
+    showPolyErrors([...showPreview(p.preview.t_s, p.preview.T_C), ...p.warnings]);
+    return true;
+  } catch (err) {
+    showPolyErrors([err instanceof Error ? err.message : String(err)]);
+    return false;
+  }
+}
+
+// -- runs ------------------------------------------------------------------------------
+function fmt(v: unknown, digits: number): string {
+  return typeof v === "number" ? v.toPrecision(digits) : "—";
+}
+
+function link(text: string, href: string): HTMLAnchorElement {
+  const a = document.createElement("a");
+  a.textContent = text;
+  a.href = href;
+  a.download = "";
+  return a;
+}
+
+function button(text: string, onClick: () => void): HTMLButtonElement {
+  const b = document.createElement("button");
+  b.type = "button";
+  b.textContent = text;
+  b.onclick = onClick;
+  return b;
+}
+
+async function openRun(run: Run): Promise<void> {
+  const text = await act(() => api.runCsv(run.id));
+  if (text === undefined) return;
+  oldRun = runCsvToColumns(text);
+  state.viewing = run.id;
+  const store = new SeriesStore();
+  store.push(oldRun);
+  plots.show(store.view(null), store.length);
+  $("viewing").replaceChildren(
+    document.createTextNode(`Showing run ${run.id} (${run.state}). `),
+    button("Back to live", () => {
+      state.viewing = null;
+      oldRun = null;
+      state.dirty = true;
+      $("viewing").textContent = "";
+    }),
+  );
+}
+
+async function refreshRuns(): Promise<void> {
+  const runs = (await api.runs()).data.slice().reverse();
+  $("runs").replaceChildren(
+    ...runs.map((r) => {
+      const tr = document.createElement("tr");
+      const m = r.metrics?.[0] ?? {};
+      const cells = [
+        String(r.id),
+        r.state,
+        r.controller,
+        fmt(m["rms_temperature_error_C"], 3),
+        fmt(m["rms_strain_error"], 3),
+        r.reason ?? "",
+      ];
+      for (const c of cells) {
+        const td = document.createElement("td");
+        td.textContent = c;
+        tr.append(td);
+      }
+      const actions = document.createElement("td");
+      if (r.state !== "queued") {
+        actions.append(
+          link("CSV", r.links.csv),
+          document.createTextNode(" "),
+          link("HDF5", r.links.h5),
+          document.createTextNode(" "),
+          button("Open", () => void openRun(r)),
+          button("Replay 3D", () => void act(() => api.replay(r.id, 5))),
+        );
+      }
+      tr.append(actions);
+      return tr;
+    }),
+  );
+}
+
+// -- gains -----------------------------------------------------------------------------
+function buildGains(): void {
+  const form = $("gains");
+  form.replaceChildren();
+  for (const f of GAIN_FIELDS) {
+    const id = `gain-${f.key}`;
+    const label = document.createElement("label");
+    const name = document.createElement("span");
+    name.textContent = f.label;
+    const inp = document.createElement("input");
+    inp.id = id;
+    inp.inputMode = "decimal";
+    inp.setAttribute("aria-label", f.label);
+    const unit = document.createElement("small");
+    unit.textContent = f.unit;
+    label.htmlFor = id;
+    label.append(name, inp, unit);
+    form.append(label);
+    // `change` fires when an edit is committed: Enter, or leaving the field.
+    inp.addEventListener("change", () => void commitGain(f.key, inp));
+    inp.addEventListener("keydown", (e) => {
+      if (e.key === "Enter") {
+        e.preventDefault();
+        inp.blur();
+      }
+    });
+  }
+  form.addEventListener("submit", (e) => e.preventDefault());
+}
+
+async function commitGain(key: (typeof GAIN_FIELDS)[number]["key"], inp: HTMLInputElement): Promise<void> {
+  const field = GAIN_FIELDS.find((f) => f.key === key);
+  if (!field) return;
+  const parsed = parseGain(field, inp.value);
+  if (!parsed.ok) {
+    showError(parsed.error);
+    await refreshGains();
+    return;
+  }
+  const g = await act(() => api.patchGains({ paper: { [key]: parsed.value } }));
+  if (g) showGains(g.paper as PaperGains);
+}
+
+function showGains(g: PaperGains): void {
+  for (const f of GAIN_FIELDS) {
+    const inp = input(`gain-${f.key}`);
+    if (document.activeElement !== inp) inp.value = String(g[f.key]);
+  }
+}
+
+async function refreshGains(): Promise<void> {
+  try {
+    showGains((await api.gains()).paper as PaperGains);
+  } catch {
+    /* the offline banner says it */
+  }
+}
+
+function presets(): { name: string; gains: PaperGains }[] {
+  return [{ name: "paper", gains: PAPER_PRESET }, ...parsePresets(localStorage.getItem(PRESETS_KEY))];
+}
+
+function showPresets(): void {
+  select("presets").replaceChildren(...presets().map((p) => new Option(p.name, p.name)));
+}
+
+// -- wiring -----------------------------------------------------------------------------
+function wire(): void {
+  $("estop").onclick = () => void act(() => api.estop()).then(() => pollHealth());
+  $("reset").onclick = () => void act(() => api.reset()).then(() => pollHealth());
+  $("start").onclick = () => {
+    if (!state.selected) return showError("choose or upload a trajectory first");
+    void act(() =>
+      api.startRun({
+        trajectory_id: state.selected!.id,
+        controller: select("controller").value as "paper" | "model",
+        preheat: input("preheat").checked,
+      }),
+    ).then(() => {
+      state.viewing = null;
+      void pollHealth();
+      void refreshRuns();
+    });
+  };
+  $("stop").onclick = () => {
+    const id = state.health?.run_id;
+    if (id) void act(() => api.stopRun(id)).then(() => refreshRuns());
+  };
+  $("take").onclick = () => {
+    if (lease()) {
+      void act(() => api.releaseLease()).then(() => setLease(null)).then(() => pollHealth());
+    } else {
+      void act(() => api.takeLease("panel")).then((l) => {
+        if (l) setLease(l.token);
+        void pollHealth();
+      });
+    }
+  };
+  input("trajfile").addEventListener("change", () => {
+    const el = input("trajfile");
+    const f = el.files?.[0];
+    if (f) void upload(f).finally(() => (el.value = "")); // the same file again is a new upload
+  });
+  const drop = $("drop");
+  drop.addEventListener("dragover", (e) => {
+    e.preventDefault();
+    drop.classList.add("over");
+  });
+  drop.addEventListener("dragleave", () => drop.classList.remove("over"));
+  drop.addEventListener("drop", (e) => {
+    e.preventDefault();
+    drop.classList.remove("over");
+    const f = e.dataTransfer?.files[0];
+    if (f) void upload(f);
+  });
+  select("trajectories").addEventListener("change", () => {
+    const t = state.trajectories.find((x) => String(x.id) === select("trajectories").value);
+    if (t) select_(t);
+  });
+  input("show3d").checked = localStorage.getItem(SHOW3D_KEY) !== "off";
+  input("show3d").addEventListener("change", () => {
+    localStorage.setItem(SHOW3D_KEY, input("show3d").checked ? "on" : "off");
+    show3d(state.health?.viser_url ?? null);
+  });
+  $("poly-preview").onclick = () => void polyPreview();
+  $("poly-upload").onclick = async () => {
+    if (!(await polyPreview())) return;
+    const spec = polynomialSpec(polyForm());
+    if (!spec.ok) return;
+    const traj = await act(() => api.createTrajectory(spec.value));
+    if (traj) {
+      await refreshTrajectories();
+      select_(traj);
+    }
+  };
+  for (const r of document.querySelectorAll<HTMLInputElement>('input[name="window"]')) {
+    r.addEventListener("change", () => {
+      state.windowS = r.value === "all" ? null : Number(r.value);
+      state.dirty = true;
+    });
+  }
+  $("preset-load").onclick = () => {
+    const p = presets().find((x) => x.name === select("presets").value);
+    if (p) void act(() => api.patchGains({ paper: p.gains })).then((g) => g && showGains(g.paper as PaperGains));
+  };
+  $("preset-save").onclick = () => {
+    const name = prompt("Name of the preset")?.trim();
+    if (!name) return;
+    const gains = Object.fromEntries(GAIN_FIELDS.map((f) => [f.key, Number(input(`gain-${f.key}`).value)]));
+    const saved = parsePresets(localStorage.getItem(PRESETS_KEY)).filter((p) => p.name !== name);
+    localStorage.setItem(PRESETS_KEY, JSON.stringify([...saved, { name, gains }]));
+    showPresets();
+  };
+}
+
+async function main(): Promise<void> {
+  buildGains();
+  showPresets();
+  wire();
+  ($("start") as HTMLButtonElement).disabled = true;
+  new TelemetrySocket(socketUrl("/ws/telemetry"), onMessage, setOnline).start();
+  requestAnimationFrame(redraw);
+  await pollHealth();
+  try {
+    state.rig = await api.rig();
+    await Promise.all([refreshTrajectories(), refreshRuns(), refreshGains()]);
+  } catch (err) {
+    if (!(err instanceof ApiError)) throw err;
+  }
+  setInterval(() => void pollHealth(), 1000);
+  setInterval(() => void refreshRuns(), 3000);
+  setInterval(() => void refreshGains(), 2000);
+  setInterval(() => {
+    if (lease()) void api.takeLease("panel").catch(() => setLease(null));
+  }, 10000);
+}
+
+void main();

@@ -1,0 +1,127 @@
+import { describe, expect, it } from "vitest";
+import { reconnectDelay } from "../src/logic/backoff";
+import { runCsvToColumns } from "../src/logic/csv";
+import { GAIN_FIELDS, PAPER_PRESET, parseGain, parsePresets } from "../src/logic/gains";
+import { limitCurves, limitViolations } from "../src/logic/limits";
+import { evaluate, parseCoefficients, polynomialSpec } from "../src/logic/poly";
+import { SeriesStore, emptyColumns, lowerBound } from "../src/logic/series";
+
+const RIG = { ambient_C: 22, a2_per_s: 0.047, quasi_static_C_per_s: 1.6, max_temperature_C: 90 };
+
+function rows(t: number[]) {
+  const c = emptyColumns();
+  for (const x of t) {
+    c.t.push(x);
+    c.ref.push(40);
+    c.meas.push(39 + x / 100);
+    c.width.push(10);
+    c.strainModel.push(0.01);
+    c.strainMeas.push(null);
+  }
+  return c;
+}
+
+describe("series", () => {
+  it("grows and windows the last seconds", () => {
+    const s = new SeriesStore();
+    s.push(rows([0, 1, 2, 3, 4, 5]));
+    s.push(rows([6, 7, 8, 9]));
+    expect(s.length).toBe(10);
+    expect(s.view(3).t).toEqual([6, 7, 8, 9]);
+    expect(s.view(null).t.length).toBe(10);
+  });
+  it("thins long runs to at most maxPoints", () => {
+    const s = new SeriesStore();
+    s.push(rows(Array.from({ length: 10000 }, (_, i) => i * 0.002)));
+    const v = s.view(null, 1000);
+    expect(v.t.length).toBeLessThanOrEqual(1000);
+    expect(v.t[0]).toBe(0);
+  });
+  it("trims an idle window", () => {
+    const s = new SeriesStore();
+    s.push(rows([0, 1, 2, 3, 4]));
+    s.trimBefore(2.5);
+    expect(s.cols.t).toEqual([3, 4]);
+    expect(s.cols.meas.length).toBe(2);
+  });
+  it("refuses ragged batches", () => {
+    const bad = rows([0, 1]);
+    bad.meas.pop();
+    expect(() => new SeriesStore().push(bad)).toThrow(/meas/);
+  });
+  it("lowerBound", () => {
+    expect(lowerBound([0, 1, 2, 3], 1.5)).toBe(2);
+    expect(lowerBound([0, 1, 2, 3], -1)).toBe(0);
+    expect(lowerBound([0, 1, 2, 3], 9)).toBe(4);
+  });
+});
+
+describe("limits", () => {
+  it("draws the quasi-static and passive-cooling bounds", () => {
+    const { upper, lower } = limitCurves([0, 2], [40, 41], RIG);
+    expect(upper[1]).toBeCloseTo(43.2);
+    expect(lower[1]).toBeCloseTo(22 + 18 * Math.exp(-0.094));
+  });
+  it("names the samples that break them", () => {
+    expect(limitViolations([0, 2, 4], [40, 41, 42], RIG)).toEqual([]);
+    expect(limitViolations([0, 2], [40, 45], RIG)[0]).toMatch(/heating faster than 1.6/);
+    expect(limitViolations([0, 2], [40, 45], RIG, true)).toEqual([]);
+    expect(limitViolations([0, 2], [60, 50], RIG)[0]).toMatch(/passive cooling/);
+  });
+});
+
+describe("polynomial editor", () => {
+  it("parses coefficients in any separator", () => {
+    expect(parseCoefficients("38, 0; 0.005  1e-6")).toEqual({ ok: true, value: [38, 0, 0.005, 1e-6] });
+  });
+  it("says what is wrong, in words", () => {
+    const r = polynomialSpec({ coefficients: "38, x", duration_s: "-5", sample_s: "", variable: "temperature" });
+    expect(r.ok).toBe(false);
+    if (!r.ok) {
+      expect(r.errors).toContain('coefficient c1: "x" is not a number');
+      expect(r.errors).toContain("duration must be more than 0 s");
+      expect(r.errors).toContain("sample interval is empty");
+    }
+    const deg = parseCoefficients(Array(14).fill("1").join(","));
+    expect(deg.ok ? [] : deg.errors).toContain("degree 13 is above the limit 12");
+  });
+  it("builds the API's spec and evaluates", () => {
+    const r = polynomialSpec({ coefficients: "38 0 0.005", duration_s: "120", sample_s: "2", variable: "temperature", name: " p " });
+    expect(r).toEqual({
+      ok: true,
+      value: { kind: "polynomial", variable: "temperature", coefficients: [38, 0, 0.005], duration_s: 120, sample_s: 2, name: "p" },
+    });
+    expect(evaluate([38, 0, 0.005], 10)).toBeCloseTo(38.5);
+  });
+});
+
+describe("gains", () => {
+  const kp = GAIN_FIELDS.find((f) => f.key === "kp")!;
+  it("checks range and number", () => {
+    expect(parseGain(kp, "60")).toEqual({ ok: true, value: 60 });
+    expect(parseGain(kp, "abc")).toEqual({ ok: false, error: 'Kp: "abc" is not a number' });
+    expect(parseGain(kp, "5000")).toMatchObject({ ok: false });
+  });
+  it("keeps only well-formed presets", () => {
+    const good = { name: "mine", gains: { ...PAPER_PRESET, kp: 60 } };
+    const bad = { name: "bad", gains: { ...PAPER_PRESET, kp: -1 } };
+    expect(parsePresets(JSON.stringify([good, bad, 3, null]))).toEqual([good]);
+    expect(parsePresets("{not json")).toEqual([]);
+    expect(parsePresets(null)).toEqual([]);
+  });
+});
+
+describe("reconnect and CSV", () => {
+  it("backs off to 5 s", () => {
+    expect([0, 1, 2, 10].map(reconnectDelay)).toEqual([250, 500, 1000, 5000]);
+  });
+  it("reads a run's CSV", () => {
+    const csv = "t_s,t_traj_s,T_ref_C,T_meas_C,T_true_C,width_ms,switch,strain_model,strain_measured,encoder_counts\n" +
+      "0.000,0.000,35.0000,22.0000,22.0000,28,1,0.0195000,0.0194991,-1\n0.002,0.002,35.0000,22.0100,22.0,28,1,0.0195,nan,-1\n";
+    const c = runCsvToColumns(csv);
+    expect(c.t).toEqual([0, 0.002]);
+    expect(c.meas).toEqual([22, 22.01]);
+    expect(c.strainMeas).toEqual([0.0194991, null]);
+    expect(() => runCsvToColumns("a,b\n1,2\n")).toThrow(/t_s/);
+  });
+});

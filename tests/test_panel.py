@@ -1,0 +1,172 @@
+"""The panel in a real browser: Debian's chromium, headless, driven by
+Playwright, against a real `smalab serve`. Screenshots go to test-artifacts/."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Browser, Page, expect, sync_playwright
+
+from tests.server import Server
+
+ROOT = Path(__file__).resolve().parents[1]
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+POLY = {
+    "kind": "polynomial",
+    "name": "rising polynomial",
+    "coefficients": [36, 0.05],
+    "duration_s": 200,
+    "sample_s": 2,
+}
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    assert (ROOT / "frontend" / "dist" / "index.html").exists(), "build the panel: ./scripts/setup"
+    with Server(tmp_path_factory.mktemp("panel"), speed=20.0) as srv:
+        yield srv
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser: Browser, server: Server, request: pytest.FixtureRequest) -> Iterator[Page]:
+    ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(server.url + "/")
+    expect(pg.get_by_text("connected", exact=True)).to_be_visible(timeout=15000)
+    if "3d" not in request.node.name:
+        # Headless chromium draws the 3D view's WebGL in software, which starves a
+        # 2-core machine; the tests that are not about it switch it off.
+        pg.get_by_label("Show 3D view").uncheck()
+    yield pg
+    ARTIFACTS.mkdir(exist_ok=True)
+    pg.screenshot(path=str(ARTIFACTS / f"{request.node.name}.png"), full_page=True)
+    ctx.close()
+    assert not errors, errors
+    server.http.post("/api/estop")  # leave the rig idle for the next test
+    server.http.post("/api/reset")
+
+
+def samples(page: Page, chart: str) -> int:
+    return int(page.locator(f"#{chart}").get_attribute("data-samples") or 0)
+
+
+def test_panel_loads_with_its_controls(page: Page) -> None:
+    expect(page).to_have_title("SMA Lab")
+    for name in ("Start", "Stop", "Emergency stop", "Reset"):
+        expect(page.get_by_role("button", name=name, exact=True)).to_be_visible()
+    for name in ("Kp", "KD", "KI", "KT"):
+        expect(page.get_by_label(name, exact=True)).to_have_value(
+            {"Kp": "55", "KD": "45000", "KI": "0.0001", "KT": "700"}[name]
+        )
+    expect(page.get_by_label("Trajectory file")).to_be_attached()
+    expect(page.locator("#loop")).to_contain_text("500 Hz")
+
+
+def test_upload_preview_run_tune_and_stop(page: Page, server: Server, tmp_path: Path) -> None:
+    f = tmp_path / "poly.json"
+    f.write_text(json.dumps(POLY))
+    page.get_by_label("Trajectory file").set_input_files(str(f))
+    expect(page.locator("#selected")).to_contain_text("rising polynomial")
+    page.wait_for_function("Number(document.querySelector('#preview').dataset.points) > 50")
+
+    page.get_by_role("button", name="Start", exact=True).click()
+    expect(page.locator("#progress")).to_contain_text("is running", timeout=10000)
+    page.wait_for_function("Number(document.querySelector('#chart-temp').dataset.points) > 100")
+    first = samples(page, "chart-temp")
+    deadline = time.monotonic() + 5
+    while samples(page, "chart-temp") <= first + 1000 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    health = server.http.get("/api/health").json()
+    assert samples(page, "chart-temp") > first + 1000, health  # the plots' data grow
+
+    kp = page.get_by_label("Kp", exact=True)
+    kp.fill("60")
+    kp.press("Enter")
+    deadline = time.monotonic() + 5
+    while server.http.get("/api/gains").json()["paper"]["kp"] != 60 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert server.http.get("/api/gains").json()["paper"]["kp"] == 60
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "panel-mid-run.png"), full_page=False)
+
+    page.get_by_role("button", name="Emergency stop").click()
+    expect(page.locator("#trip")).to_contain_text("emergency stop", timeout=5000)
+    assert server.http.get("/api/health").json()["safety"]["tripped"]
+    page.get_by_role("button", name="Reset", exact=True).click()
+    expect(page.locator("#trip")).to_be_hidden(timeout=5000)
+    server.http.patch("/api/gains", json={"paper": {"kp": 55}})
+
+
+def test_bad_file_is_explained_in_words(page: Page, tmp_path: Path) -> None:
+    f = tmp_path / "bad.csv"
+    f.write_text("t_s,T_C\n0,40\n2,oops\n")
+    page.get_by_label("Trajectory file").set_input_files(str(f))
+    expect(page.locator("#errors")).to_contain_text("line 3")
+    f2 = tmp_path / "hot.json"
+    f2.write_text(json.dumps({"kind": "steps", "steps": [{"T_C": 120, "hold_s": 5}]}))
+    page.get_by_label("Trajectory file").set_input_files(str(f2))
+    expect(page.locator("#errors")).to_contain_text("above the rig's limit")
+
+
+def test_polynomial_editor_shows_errors_before_a_run(page: Page) -> None:
+    page.get_by_text("Polynomial editor").click()
+    page.get_by_label("Coefficients c0, c1, …").fill("40, 2")
+    page.get_by_label("Duration (s)").fill("10")
+    page.get_by_role("button", name="Preview").click()
+    expect(page.get_by_label("Trajectory problems")).to_contain_text("quasi-static")
+    page.get_by_label("Coefficients c0, c1, …").fill("40, x")
+    page.get_by_role("button", name="Preview").click()
+    expect(page.get_by_label("Trajectory problems")).to_contain_text('coefficient c1: "x" is not a number')
+    page.get_by_label("Coefficients c0, c1, …").fill("38, 0.05")
+    page.get_by_role("button", name="Use this trajectory").click()
+    expect(page.locator("#selected")).to_contain_text("polynomial (editor)")
+
+
+def test_the_3d_view_loads_and_its_wire_bends_during_a_run(page: Page, server: Server) -> None:
+    frame = page.frame_locator("#view3d")
+    expect(frame.locator("body")).to_be_attached(timeout=15000)
+    src = page.locator("#view3d").get_attribute("src")
+    assert src and src.startswith("http://127.0.0.1:")
+    before = server.http.get("/api/view").json()
+    traj = server.upload({"kind": "steps", "steps": [{"T_C": 55, "hold_s": 60}]})
+    server.start_run(traj["id"])
+    deadline = time.monotonic() + 20
+    bent = None
+    while time.monotonic() < deadline:
+        v = server.http.get("/api/view").json()
+        if v["wires"] and v["wires"][0]["curvature_model_per_mm"] > 0.02:  # straight is ~0
+            bent = v
+            break
+        time.sleep(0.2)
+    assert bent is not None, "the wire never bent"
+    assert bent["updates"] > before["updates"] + 20  # redrawn at well over 20 Hz x seconds
+    tip = bent["wires"][0]["drawn_tip_mm"]
+    assert tip[1] > 1.0  # the drawn tube's tip has left the straight line (y = 0)
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "panel-3d.png"), full_page=True)
