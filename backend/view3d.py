@@ -111,6 +111,9 @@ class WireView:
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner
             self.server = viser.ViserServer(host=self.host, port=self.port_asked, verbose=False)
         self.port = int(self.server.get_port())
+        self.server.gui.configure_theme(
+            control_layout="collapsible", control_width="small", show_logo=False, show_share_button=False
+        )
         self._build_scene()
         self._thread = threading.Thread(target=self._redraw_loop, name="smalab-view3d", daemon=True)
         self._thread.start()
@@ -141,14 +144,16 @@ class WireView:
         length = wire.length_cm * 10
         radius = wire.d_cm * 10 / 2
         enc = self.rig.encoder
-        self.server.initial_camera.position = (length * 0.45, -length * 1.1, length * 1.2)
-        self.server.initial_camera.look_at = (length * 0.45, length * 0.25, 0.0)
+        # Framed on the wire: from the front and a little above, the arc's plane tilted toward us.
+        self.server.initial_camera.position = (length * 0.45, -length * 0.6, length * 0.75)
+        self.server.initial_camera.look_at = (length * 0.4, length * 0.3, 0.0)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
         sc.add_box("/clamp", color=(90, 90, 100), dimensions=(2.0, 2.0, self.rig.n_wires * WIRE_GAP_MM + 1.0),
                    position=(-1.0, 0.0, 0.0))  # fmt: skip
+        below = -(self.rig.n_wires * WIRE_GAP_MM) / 2 - 1.5  # the encoder sits under the wires' plane
         sc.add_cylinder(
-            "/encoder", radius=1.2, height=self.rig.n_wires * WIRE_GAP_MM + 1.0, color=(60, 60, 60),
-            position=(enc.x_cm * 10, enc.y_cm * 10, 0.0),
+            "/encoder", radius=1.2, height=2.0, color=(60, 60, 60),
+            position=(enc.x_cm * 10, enc.y_cm * 10, below),
         )  # fmt: skip
         self.tubes = []
         self.ghosts = []

@@ -25,6 +25,7 @@ def test_schemathesis_finds_no_server_error(tmp_path: Path) -> None:
             capture_output=True,
             text=True,
             timeout=600,
+            cwd=tmp_path,  # schemathesis keeps a cache folder where it runs
         )  # fmt: skip
         assert srv.http.get("/api/health").json()["status"] == "ok"  # still standing
     assert p.returncode == 0, p.stdout[-4000:] + p.stderr[-2000:]
