@@ -41,23 +41,10 @@ class RunSetup:
     preheat_max_s: float = 600.0  # give up a preheat that takes longer, s
 
     def limits(self) -> RigLimits:
-        return RigLimits(
-            ambient_C=self.rig.ambient_C,
-            max_temperature_C=self.max_temperature_C,
-            a2_per_s=self.rig.thermal.a2_per_s,
-            period_ms=self.period_ms,
-            wire=self.model_wire,
-            sigma_MPa=self.rig.load.sigma_MPa,
-        )
+        return RigLimits.for_rig(self.rig, self.model_wire, self.max_temperature_C, self.period_ms)
 
     def plant_knowledge(self) -> PlantKnowledge:
-        return PlantKnowledge(
-            ambient_C=self.rig.ambient_C,
-            current_A=self.rig.current_A,
-            period_ms=self.period_ms,
-            sensor_lag_s=self.rig.rtd.lag_s,
-            thermal=self.rig.thermal,
-        )
+        return PlantKnowledge.for_rig(self.rig, self.period_ms)
 
 
 @dataclass(frozen=True)

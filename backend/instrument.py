@@ -100,13 +100,8 @@ class Instrument:
             rtd=RTDParams(noise_C=settings.sim_noise_C),
         )
         self.model_wire = WireParams()
-        self.limits = RigLimits(
-            ambient_C=self.rig.ambient_C,
-            max_temperature_C=settings.max_temperature_C,
-            a2_per_s=self.rig.thermal.a2_per_s,
-            period_ms=settings.period_ms,
-            wire=self.model_wire,
-            sigma_MPa=self.rig.load.sigma_MPa,
+        self.limits = RigLimits.for_rig(
+            self.rig, self.model_wire, settings.max_temperature_C, settings.period_ms
         )
         self.per = period_ticks(settings.period_ms, self.rig.tick_s)
         self.paper_gains = PaperGains()

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from sim import constitutive
-from sim.params import WireParams
+from sim.params import RigParams, WireParams
 
 Array = NDArray[np.float64]
 
@@ -95,6 +95,19 @@ class RigLimits:
     period_ms: float = 200.0
     wire: WireParams = field(default_factory=WireParams)
     sigma_MPa: float = 0.0  # the load the strain conversion assumes
+
+    @classmethod
+    def for_rig(
+        cls, rig: RigParams, model_wire: WireParams, max_temperature_C: float, period_ms: float
+    ) -> RigLimits:
+        return cls(
+            ambient_C=rig.ambient_C,
+            max_temperature_C=max_temperature_C,
+            a2_per_s=rig.thermal.a2_per_s,
+            period_ms=period_ms,
+            wire=model_wire,
+            sigma_MPa=rig.load.sigma_MPa,
+        )
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from backend.control.feedforward import Eq13
 from backend.control.model import ModelGains, ModelState, ModelTerms, model_step
 from backend.control.paper import PaperGains, PaperState, PaperTerms, paper_step
 from backend.trajectories import Sampled
-from sim.params import ThermalParams
+from sim.params import RigParams, ThermalParams
 
 ControllerName = Literal["paper", "model"]
 CONTROLLERS: tuple[ControllerName, ...] = ("paper", "model")
@@ -30,6 +30,17 @@ class PlantKnowledge:
     sensor_lag_s: float = 0.3
     thermal: ThermalParams = field(default_factory=ThermalParams)
     eq13: Eq13 = field(default_factory=Eq13)
+
+    @classmethod
+    def for_rig(cls, rig: RigParams, period_ms: float) -> PlantKnowledge:
+        """What the controllers know of this rig: its room, supply, sensor lag and Eqs. 11/12."""
+        return cls(
+            ambient_C=rig.ambient_C,
+            current_A=rig.current_A,
+            period_ms=period_ms,
+            sensor_lag_s=rig.rtd.lag_s,
+            thermal=rig.thermal,
+        )
 
 
 class Controller(Protocol):

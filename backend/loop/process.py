@@ -157,13 +157,7 @@ class Loop:
             self.safety = SafetyMonitor(self.cfg.limits, self.n, self.cfg.tick_s)
         self.paper_gains, self.model_gains = cmd.paper_gains, cmd.model_gains
         self._pending_gains = None
-        plant = PlantKnowledge(
-            ambient_C=self.cfg.rig.ambient_C,
-            current_A=self.cfg.rig.current_A,
-            period_ms=self.cfg.period_ms,
-            sensor_lag_s=self.cfg.rig.rtd.lag_s,
-            thermal=self.cfg.rig.thermal,
-        )
+        plant = PlantKnowledge.for_rig(self.cfg.rig, self.cfg.period_ms)
         self.program = RunProgram(cmd.refs, plant, cmd.options, cmd.paper_gains, cmd.model_gains)
         self.run_id = cmd.run_id
         self._run_tick0 = self.tick
