@@ -25,9 +25,11 @@ def free_port() -> int:
 
 
 class Server:
-    def __init__(self, storage: Path, speed: float = 20.0, host: str = "127.0.0.1", **env: str) -> None:
+    def __init__(
+        self, storage: Path, speed: float = 20.0, host: str = "127.0.0.1", port: int | None = None, **env: str
+    ) -> None:
         self.storage = storage
-        self.port = free_port()
+        self.port = port or free_port()
         self.host = host
         self.url = f"http://127.0.0.1:{self.port}"
         self.ws_url = f"ws://127.0.0.1:{self.port}/ws/telemetry"

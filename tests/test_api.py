@@ -108,6 +108,27 @@ def test_upload_run_telemetry_csv_and_figures_agree_with_simulate(server: Server
         assert "run_started" in kinds and "run_ended" in kinds
 
 
+def test_the_3d_view_follows_telemetry_and_replays_a_run(server: Server) -> None:
+    short = server.upload({"kind": "steps", "steps": [{"T_C": 50, "hold_s": 60}]})
+    run_ = server.start_run(short["id"])
+    time.sleep(0.5)
+    u0, t0 = server.http.get("/api/view").json()["updates"], time.monotonic()
+    time.sleep(2.0)
+    u1, t1 = server.http.get("/api/view").json()["updates"], time.monotonic()
+    assert (u1 - u0) / (t1 - t0) >= 20  # redrawn at least 20 times a second during a run
+    done = server.wait_run(run_["id"])
+    v = server.http.get("/api/view").json()
+    assert v["url"].startswith("http://127.0.0.1:")
+    assert v["wires"][0]["curvature_model_per_mm"] > 0.02  # bent by the run (straight is ~0)
+    r = server.http.post(f"/api/runs/{done['id']}/replay", json={"speed": 20})
+    assert r.status_code == 202
+    deadline = time.monotonic() + 5
+    while server.http.get("/api/view").json()["replaying"] != done["id"] and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert server.http.get("/api/view").json()["replaying"] == done["id"]
+    assert server.http.post("/api/runs/999999/replay", json={"speed": 1}).status_code == 404
+
+
 def test_multipart_csv_upload(server: Server) -> None:
     files = {"file": ("ramp.csv", "t_s,T_C\n0,40\n20,45\n", "text/csv")}
     r = server.http.post("/api/trajectories", files=files)

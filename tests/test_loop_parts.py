@@ -152,26 +152,28 @@ class _Events:
         self.items.append(ev)
 
 
-def _loop() -> tuple[Loop, TelemetryRing, _Events]:
-    cfg = LoopConfig()
-    ring = TelemetryRing.create(1, 1 << 17)
+def _loop(rig: RigParams | None = None) -> tuple[Loop, TelemetryRing, _Events]:
+    cfg = LoopConfig(rig=rig or RigParams())
+    ring = TelemetryRing.create(1, 1 << 18)
     ev = _Events()
     loop = Loop(cfg, make_driver(cfg), ring, ev)
     loop.driver.open()
     return loop, ring, ev
 
 
-def test_loop_step_reproduces_the_headless_run_exactly() -> None:
+@pytest.mark.parametrize("rate_hz", [500.0, 2000.0])
+def test_loop_step_reproduces_the_headless_run_exactly(rate_hz: float) -> None:
     spec = {"kind": "steps", "steps": [{"T_C": 35, "hold_s": 30}, {"T_C": 38, "hold_s": 20}]}
     ref = sample(parse_json(spec), RigLimits())
-    loop, ring, ev = _loop()
+    rig = RigParams(tick_s=1.0 / rate_hz)
+    loop, ring, ev = _loop(rig)
     try:
         loop.handle(m.StartRun(1, (ref,), ProgramOptions(), PaperGains(), ModelGains(), seed=4))
         while loop.program is not None:
             loop.step([], 0.0, 0.0)
         rows, _, _ = ring.read_since(0)
         rows = rows[rows["run_id"] == 1]
-        headless = run([ref], RunSetup(seed=4)).table
+        headless = run([ref], RunSetup(rig=rig, seed=4)).table
         assert len(rows) == len(headless.t_s)
         np.testing.assert_array_equal(rows["switch"], headless.switch)
         np.testing.assert_allclose(rows["T_meas_C"], headless.T_meas_C, atol=1e-9)
