@@ -113,3 +113,21 @@ def test_bad_settings_refused() -> None:
         WireParams(A_s_C=60.0, A_f_C=50.0)
     with pytest.raises(ValueError, match="n_wires"):
         RigParams(n_wires=0)
+
+
+def test_antagonistic_pair_bends_toward_the_heated_wire() -> None:
+    from sim.joint import joint_curvature
+
+    w = WireParams()
+    straight = 1 / 1.37 - 2 * 0.0195 / 0.05334  # Eq. 1 at eps_L: about 0
+    assert float(joint_curvature(25.0, 25.0, w, w)) == pytest.approx(0.0, abs=1e-12)
+    hot_a = float(joint_curvature(80.0, 25.0, w, w))
+    hot_b = float(joint_curvature(25.0, 80.0, w, w))
+    assert hot_a == pytest.approx(-hot_b)
+    # austenite (E_A) against martensite (E_M): most of the way to the arc 1/r0
+    xi = math.exp(math.log(100) / 25 * (39.5 - 80.0))
+    k_free = 1 / 1.37 - 2 * 0.0195 * xi / 0.05334
+    E_hot = 104_310 + xi * (48_690 - 104_310)
+    expected = (E_hot * k_free + 48_690 * (-straight)) / (E_hot + 48_690)
+    assert hot_a == pytest.approx(expected)
+    assert 0.6 / 1.37 < hot_a < 1 / 1.37
