@@ -11,6 +11,7 @@ a killed server left unfinished as incomplete, repairing their files.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import math
 import multiprocessing as mp
@@ -593,8 +594,7 @@ class Instrument:
 
 
 def _json(value: Any) -> Any:
-    import json
-
+    """An attribute stored as JSON text, decoded."""
     return json.loads(value) if isinstance(value, str) else value
 
 
