@@ -189,3 +189,21 @@ def test_offline_banner_and_reconnection(browser: Browser, tmp_path: Path) -> No
             srv2.stop()
     finally:
         ctx.close()
+
+
+def test_open_an_old_run_and_replay_it_in_3d(page: Page, server: Server) -> None:
+    traj = server.upload({"kind": "steps", "name": "short", "steps": [{"T_C": 40, "hold_s": 20}]})
+    run_id = server.start_run(traj["id"])["id"]
+    assert server.wait_run(run_id)["state"] == "complete"
+    row = page.locator("#runs tr", has=page.get_by_role("cell", name=str(run_id), exact=True))
+    expect(row).to_contain_text("complete", timeout=10000)
+    row.get_by_role("button", name="Open").click()
+    expect(page.locator("#viewing")).to_contain_text(f"Showing run {run_id}")
+    page.wait_for_function("Number(document.querySelector('#chart-temp').dataset.samples) > 9000")
+    row.get_by_role("button", name="Replay 3D").click()
+    deadline = time.monotonic() + 5
+    while server.http.get("/api/view").json()["replaying"] != run_id and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert server.http.get("/api/view").json()["replaying"] == run_id
+    page.get_by_role("button", name="Back to live").click()
+    expect(page.locator("#viewing")).to_have_text("")
