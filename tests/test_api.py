@@ -129,6 +129,18 @@ def test_the_3d_view_follows_telemetry_and_replays_a_run(server: Server) -> None
     assert server.http.post("/api/runs/999999/replay", json={"speed": 1}).status_code == 404
 
 
+def test_downloads_while_a_run_goes(server: Server) -> None:
+    run_ = server.start_run(server.upload(LONG)["id"])
+    time.sleep(1.5)
+    h5 = server.http.get(f"/api/runs/{run_['id']}/data.h5")
+    assert h5.status_code == 200
+    with h5py.File(io.BytesIO(h5.content)) as f:
+        assert f.attrs["state"] == "running (snapshot)" and len(f["T_meas_C"]) > 1000
+    c = server.http.get(f"/api/runs/{run_['id']}/data.csv")
+    assert c.status_code == 200 and c.text.count("\n") > 1000
+    assert 0 < server.http.get(f"/api/runs/{run_['id']}").json()["progress"] < 1
+
+
 def test_multipart_csv_upload(server: Server) -> None:
     files = {"file": ("ramp.csv", "t_s,T_C\n0,40\n20,45\n", "text/csv")}
     r = server.http.post("/api/trajectories", files=files)
