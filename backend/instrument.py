@@ -79,7 +79,6 @@ class LoopView:
 class _Recording:
     run_id: int
     writer: runfile.RunWriter
-    refs: tuple[Sampled, ...]
     tick0: int
     start_s: float | None
     end_event: m.Event | None = None
@@ -124,7 +123,7 @@ class Instrument:
         self._pump: threading.Thread | None = None
         self._ready = threading.Event()
         self._last_flush = time.monotonic()
-        self._pending_start: tuple[int, tuple[Sampled, ...], dict[str, Any]] | None = None
+        self._pending_start: tuple[int, dict[str, Any]] | None = None
         self._last_spawn = 0.0
         self._closing = False
 
@@ -222,7 +221,7 @@ class Instrument:
                 try:
                     attrs = {"state": "incomplete", "reason": "the server stopped during the run"}
                     runfile.repair(path, attrs)
-                    metrics = self._metrics_from_file(run, path)
+                    metrics = self._metrics_from_file(path)
                 except Exception as exc:  # a file we cannot read is reported, not hidden
                     log.error("run %s: file %s could not be repaired: %s", run.id, path, exc)
             reason = (
@@ -316,7 +315,7 @@ class Instrument:
                     "period_ms": self.settings.period_ms,
                 },
             }
-            self._pending_start = (run.id, refs, attrs)
+            self._pending_start = (run.id, attrs)
             self.send(m.StartRun(run.id, refs, options, paper, model, seed))
 
     def stop_run(self, rid: int) -> RunRow:
@@ -351,12 +350,14 @@ class Instrument:
         path = Path(run.path)
         if not path.exists():
             raise InstrumentError(404, f"run {run.id} has no data yet")
+        return self._file_table(path)[0]
+
+    def _file_table(self, path: Path, start_s: float | None = None) -> tuple[RunTable, tuple[Sampled, ...]]:
+        """A run file as its table, with the trajectory it carries (its own copy)."""
         attrs, cols, _ = runfile.read(path)
-        traj = self.index.trajectory(run.trajectory_id)
-        spec = traj.spec if traj is not None else _json(attrs.get("trajectory"))
-        refs = (sample(parse_json(spec), self.limits),) * self.rig.n_wires
-        start_s = float(attrs.get("start_s", math.nan))
-        return self._table(cols, refs, start_s)
+        refs = (sample(parse_json(_json(attrs["trajectory"])), self.limits),) * self.rig.n_wires
+        start = start_s if start_s is not None else float(attrs.get("start_s", math.nan))
+        return self._table(cols, refs, start), refs
 
     def _table(self, cols: dict[str, NDArray[Any]], refs: tuple[Sampled, ...], start_s: float) -> RunTable:
         t_s = cols["t_s"]
@@ -376,13 +377,10 @@ class Instrument:
             model_wire=self.model_wire,
         )
 
-    def _metrics_from_file(self, run: RunRow, path: Path) -> list[dict[str, Any]] | None:
-        attrs, cols, _ = runfile.read(path)
-        if len(cols["t_s"]) == 0:
+    def _metrics_from_file(self, path: Path, start_s: float | None = None) -> list[dict[str, Any]] | None:
+        table, refs = self._file_table(path, start_s)
+        if len(table.t_s) == 0:
             return None
-        spec = _json(attrs.get("trajectory"))
-        refs = (sample(parse_json(spec), self.limits),) * self.rig.n_wires
-        table = self._table(cols, refs, float(attrs.get("start_s", math.nan)))
         return [mt.to_dict() for mt in table.metrics(refs)]
 
     # -- gains, safety ------------------------------------------------------
@@ -460,10 +458,10 @@ class Instrument:
             self._start_next()
         elif kind == "run_started" and ev.run_id is not None:
             assert self._pending_start is not None and self._pending_start[0] == ev.run_id
-            rid, refs, attrs = self._pending_start
+            rid, attrs = self._pending_start
             writer = runfile.RunWriter(self.path_for(rid), self.rig.n_wires, attrs, ev.tick, self.rig.tick_s)
             start_s = None if attrs["preheat"] else 0.0
-            self._rec = _Recording(rid, writer, refs, ev.tick, start_s)
+            self._rec = _Recording(rid, writer, ev.tick, start_s)
             self._last_flush = time.monotonic()
             held = self._held.pop(rid, [])
             for chunk in held:
@@ -509,11 +507,7 @@ class Instrument:
         rec.writer.flush()
         metrics: list[dict[str, Any]] | None = None
         try:
-            attrs, cols, _ = runfile.read(rec.writer.path)
-            if len(cols["t_s"]):
-                start = rec.start_s if rec.start_s is not None else math.nan
-                table = self._table(cols, rec.refs, start)
-                metrics = [mt.to_dict() for mt in table.metrics(rec.refs)]
+            metrics = self._metrics_from_file(rec.writer.path, rec.start_s)
         except Exception:
             log.exception("run %s: figures could not be computed", rec.run_id)
         final: dict[str, Any] = {"state": state, "reason": reason or ""}

@@ -17,7 +17,6 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 from fastapi import Depends, FastAPI, Request, Response, WebSocket
 from fastapi import Path as PathParam
@@ -424,13 +423,7 @@ def create_app(settings: Settings) -> FastAPI:
         # Still being written: a consistent snapshot of what is there so far.
         attrs, cols, events = runfile.read(path)
         buf = io.BytesIO()
-        with h5py.File(buf, "w") as f:
-            for key, data in cols.items():
-                f.create_dataset(key, data=data)
-            f.create_dataset("events", data=np.array([json.dumps(e).encode() for e in events], dtype="S4096"))
-            for key, value in attrs.items():
-                f.attrs[key] = value
-            f.attrs["state"] = "running (snapshot)"
+        runfile.write_plain(buf, {**attrs, "state": "running (snapshot)"}, cols, events)
         return Response(
             buf.getvalue(),
             media_type="application/x-hdf5",

@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import h5py
 import numpy as np
@@ -140,17 +140,29 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]], list[dict
     return attrs, cols, events
 
 
-def repair(path: Path, final_attrs: dict[str, Any]) -> None:
-    """Rewrite a file left by a killed writer as a plain, finished one."""
-    attrs, cols, events = read(path)
-    tmp = path.with_suffix(".repair.h5")
-    with h5py.File(tmp, "w") as f:
+def write_plain(
+    target: Path | BinaryIO,
+    attrs: dict[str, Any],
+    cols: dict[str, NDArray[Any]],
+    events: list[dict[str, Any]],
+) -> None:
+    """A finished (non-SWMR) run file with these contents, to a path or a buffer."""
+    with h5py.File(target, "w") as f:
         for name, data in cols.items():
             f.create_dataset(name, data=data, maxshape=(None, *data.shape[1:]), chunks=True)
         f.create_dataset("events", data=np.array([json.dumps(e).encode() for e in events], dtype=EVENT_DTYPE))
-        for key, value in {**attrs, **final_attrs}.items():
-            f.attrs[key] = value if isinstance(value, str | int | float) else json.dumps(value)
-        f.flush()
-    with open(tmp, "rb+") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+        for key, value in attrs.items():
+            _put_attr(f, key, value)
+
+
+def repair(path: Path, final_attrs: dict[str, Any]) -> None:
+    """Rewrite a file left by a killed writer as a plain, finished one (atomically)."""
+    attrs, cols, events = read(path)
+    tmp = path.with_name(path.name + ".repair")
+    try:
+        write_plain(tmp, {**attrs, **final_attrs}, cols, events)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
