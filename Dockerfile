@@ -14,6 +14,7 @@ COPY pyproject.toml README.md ./
 COPY backend backend
 COPY sim sim
 COPY hardware hardware
+COPY smalab_root smalab_root
 COPY examples examples
 RUN pip install --no-cache-dir .
 COPY --from=panel /panel/dist /app/panel

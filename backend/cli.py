@@ -16,11 +16,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import NoReturn
 
-from backend import __version__
-from backend.control.controllers import CONTROLLERS
-from backend.headless import RunResult, RunSetup, run
-from backend.trajectories import Trajectory, TrajectoryError, parse_csv, parse_json, sample
-from sim.params import RigParams, RTDParams
+from smalab.backend import __version__
+from smalab.backend.control.controllers import CONTROLLERS
+from smalab.backend.headless import RunResult, RunSetup, run
+from smalab.backend.trajectories import Trajectory, TrajectoryError, parse_csv, parse_json, sample
+from smalab.sim.params import RigParams, RTDParams
 
 MAX_FILE_BYTES = 64 * 1024 * 1024
 
@@ -164,8 +164,8 @@ def serve(args: argparse.Namespace) -> int:
     import uvicorn
     from pydantic import ValidationError
 
-    from backend.api.app import create_app
-    from backend.settings import Settings
+    from smalab.backend.api.app import create_app
+    from smalab.backend.settings import Settings
 
     overrides = {
         "host": args.host,
@@ -182,7 +182,7 @@ def serve(args: argparse.Namespace) -> int:
     except ValidationError as exc:
         msgs = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'settings'}: {e['msg']}" for e in exc.errors())
         raise CliError(msgs) from None
-    from backend.rigfile import RigFileError
+    from smalab.backend.rigfile import RigFileError
 
     try:
         spec, settings = settings.rig_spec()

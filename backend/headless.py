@@ -13,14 +13,14 @@ from typing import TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from backend import metrics
-from backend.control.controllers import ControllerName, PlantKnowledge
-from backend.control.program import PreheatTimeout, ProgramOptions, RunProgram
-from backend.control.schedule import lay_windows
-from backend.runtable import RunTable
-from backend.trajectories import RigLimits, Sampled
-from sim.params import RigParams, WireParams
-from sim.rig import Block, SimRig, conversion_ticks, encoder_counts, initial_state
+from smalab.backend import metrics
+from smalab.backend.control.controllers import ControllerName, PlantKnowledge
+from smalab.backend.control.program import PreheatTimeout, ProgramOptions, RunProgram
+from smalab.backend.control.schedule import lay_windows
+from smalab.backend.runtable import RunTable
+from smalab.backend.trajectories import RigLimits, Sampled
+from smalab.sim.params import RigParams, WireParams
+from smalab.sim.rig import Block, SimRig, conversion_ticks, encoder_counts, initial_state
 
 Array = NDArray[np.float64]
 T = TypeVar("T", bound=np.generic)

@@ -16,7 +16,6 @@ import logging
 import math
 import multiprocessing as mp
 import os
-import queue
 import shutil
 import threading
 import time
@@ -28,9 +27,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from backend import __version__
-from backend.calibration.constitutive_fit import correct_lag
-from backend.calibration.experiment import (
+from smalab.backend import __version__
+from smalab.backend.calibration.constitutive_fit import correct_lag
+from smalab.backend.calibration.experiment import (
     PlannedSegment,
     feedforward_line,
     fit_constitutive_run,
@@ -38,40 +37,34 @@ from backend.calibration.experiment import (
     operating_range,
     thermal_plan,
 )
-from backend.calibration.figures import constitutive_figure, thermal_figures
-from backend.calibration.store import CalibrationStore, jsonable, slug
-from backend.calibration.thermal_fit import to_thermal_params
-from backend.control.controllers import ControllerName
-from backend.control.feedforward import Eq13
-from backend.control.model import ModelGains
-from backend.control.paper import PaperGains
-from backend.control.program import ProgramOptions
-from backend.headless import period_ticks
-from backend.loop import messages as m
-from backend.loop.process import LoopConfig, loop_main
-from backend.loop.ring import TelemetryRing
-from backend.loop.safety import SafetyLimits
-from backend.rigfile import RigSpec
-from backend.runtable import RunTable
-from backend.settings import Settings
-from backend.storage import runfile
-from backend.storage.index import FINAL_STATES, Index, RunRow, TrajectoryRow
-from backend.trajectories import RigLimits, Sampled, Trajectory, TrajectoryError, parse_json, sample
-from sim.params import ThermalParams, WireParams
+from smalab.backend.calibration.figures import constitutive_figure, thermal_figures
+from smalab.backend.calibration.store import CalibrationStore, jsonable, slug
+from smalab.backend.calibration.thermal_fit import to_thermal_params
+from smalab.backend.control.controllers import ControllerName
+from smalab.backend.control.feedforward import Eq13
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.control.program import ProgramOptions
+from smalab.backend.errors import Conflict, InstrumentError, Invalid, NotFound, Unavailable
+from smalab.backend.headless import period_ticks
+from smalab.backend.loop import messages as m
+from smalab.backend.loop.channel import EventChannel
+from smalab.backend.loop.process import LoopConfig, loop_main
+from smalab.backend.loop.ring import TelemetryRing
+from smalab.backend.loop.safety import SafetyLimits
+from smalab.backend.rigfile import RigSpec
+from smalab.backend.runtable import RunTable
+from smalab.backend.settings import Settings
+from smalab.backend.storage import runfile
+from smalab.backend.storage.index import FINAL_STATES, Index, RunRow, TrajectoryRow
+from smalab.backend.trajectories import RigLimits, Sampled, Trajectory, TrajectoryError, parse_json, sample
+from smalab.sim.params import ThermalParams, WireParams
 
 log = logging.getLogger("smalab")
 
 RING_CAPACITY = 1 << 16  # rows: 131 s at 500 Hz, 6.5 s at 20x speed
 PUMP_S = 0.02  # the pump's period: telemetry batches about 50 times a second
 FLUSH_S = 0.5  # the run file is flushed at least this often
-
-
-class InstrumentError(Exception):
-    """A request the instrument refuses; status is the HTTP status to answer."""
-
-    def __init__(self, status: int, message: str) -> None:
-        super().__init__(message)
-        self.status = status
 
 
 Listener = Callable[[str, Any], None]  # ("telemetry", rows) | ("event", Event)
@@ -131,7 +124,7 @@ class Instrument:
         self._ctx = mp.get_context("spawn")
         self._proc: Any = None
         self._cmd: Any = None
-        self._events: Any = None
+        self._events: EventChannel | None = None
         self._ring: TelemetryRing | None = None
         self._pos = 0
         self._last_tick = -1
@@ -180,7 +173,9 @@ class Instrument:
         assert self._ring is not None
         self._last_spawn = time.monotonic()
         parent, child = self._ctx.Pipe()
-        self._events = self._ctx.Queue()
+        if self._events is not None:
+            self._events.close()
+        self._events = EventChannel(self._ctx)
         self._cmd = parent
         self._proc = self._ctx.Process(
             target=loop_main,
@@ -214,7 +209,7 @@ class Instrument:
     def send(self, cmd: m.Command) -> None:
         with self._lock:
             if self._cmd is None:
-                raise InstrumentError(503, "the control loop is not running")
+                raise Unavailable("the control loop is not running")
             self._cmd.send(cmd)
 
     def subscribe(self, listener: Listener) -> Callable[[], None]:
@@ -291,14 +286,14 @@ class Instrument:
     ) -> RunRow:
         row = self.index.trajectory(trajectory_id)
         if row is None:
-            raise InstrumentError(404, f"no trajectory {trajectory_id}")
+            raise NotFound(f"no trajectory {trajectory_id}")
         try:
             ref = self.sampled(row)
         except TrajectoryError as exc:  # the rig's limits changed since the upload
-            raise InstrumentError(422, f"trajectory {trajectory_id} no longer fits this rig: {exc}") from None
+            raise Invalid(f"trajectory {trajectory_id} no longer fits this rig: {exc}") from None
         with self._lock:
             if self.view.tripped is not None:
-                raise InstrumentError(409, f"the rig is tripped ({self.view.tripped}); reset first")
+                raise Conflict(f"the rig is tripped ({self.view.tripped}); reset first")
             gains = {"paper": asdict(paper or self.paper_gains), "model": asdict(model or self.model_gains)}
             rid = self.index.add_run(
                 trajectory_id, controller, seed, preheat, ref.duration_s, gains, self.path_for, purpose, job
@@ -370,7 +365,7 @@ class Instrument:
     def stop_run(self, rid: int) -> RunRow:
         run = self.index.run(rid)
         if run is None:
-            raise InstrumentError(404, f"no run {rid}")
+            raise NotFound(f"no run {rid}")
         if run.state == "queued":
             self.index.update_run(
                 rid, state="stopped", reason="stopped before it started", ended_s=time.time()
@@ -378,7 +373,7 @@ class Instrument:
         elif run.state == "running":
             self.send(m.StopRun(rid))
         else:
-            raise InstrumentError(409, f"run {rid} is already {run.state}")
+            raise Conflict(f"run {rid} is already {run.state}")
         out = self.index.run(rid)
         assert out is not None
         return out
@@ -389,7 +384,7 @@ class Instrument:
         while True:
             run = self.index.run(rid)
             if run is None:
-                raise InstrumentError(404, f"no run {rid}")
+                raise NotFound(f"no run {rid}")
             if run.state in FINAL_STATES or time.monotonic() > end:
                 return run
             time.sleep(0.05)
@@ -398,7 +393,7 @@ class Instrument:
         """The run's per-tick table, from its file."""
         path = Path(run.path)
         if not path.exists():
-            raise InstrumentError(404, f"run {run.id} has no data yet")
+            raise NotFound(f"run {run.id} has no data yet")
         return self._file_table(path)[0]
 
     def _file_table(self, path: Path, start_s: float | None = None) -> tuple[RunTable, tuple[Sampled, ...]]:
@@ -454,12 +449,7 @@ class Instrument:
             time.sleep(PUMP_S)
 
     def _drain_events(self) -> list[m.Event]:
-        out: list[m.Event] = []
-        while True:
-            try:
-                out.append(self._events.get_nowait())
-            except (queue.Empty, OSError, ValueError, EOFError):
-                return out
+        return self._events.drain() if self._events is not None else []
 
     def _pump_once(self) -> None:
         assert self._ring is not None
@@ -644,7 +634,7 @@ class Instrument:
 
     def activate_calibration(self, version: int | None) -> dict[str, Any] | None:
         if version is not None and self.calibrations.get(version) is None:
-            raise InstrumentError(404, f"no calibration version {version}")
+            raise NotFound(f"no calibration version {version}")
         self.calibrations.activate(version)
         self._use_calibration(version)
         return self.calibrations.get(version) if version is not None else None
@@ -702,9 +692,9 @@ class Instrument:
                 max_width_ms=self._max_width_ms(),
             )
         except ValueError as exc:
-            raise InstrumentError(422, str(exc)) from None
+            raise Invalid(str(exc)) from None
         if self.view.tripped is not None:
-            raise InstrumentError(409, f"the rig is tripped ({self.view.tripped}); reset first")
+            raise Conflict(f"the rig is tripped ({self.view.tripped}); reset first")
         traj, _ = self.add_trajectory(plan.spec)
         job = {"kind": "thermal", "state": "queued", "segments": jsonable(plan.segments), "version": None,
                "error": None}  # fmt: skip
@@ -792,15 +782,15 @@ class Instrument:
         """Fit Tanaka and Liang-Rogers to a finished run with an encoder (Fig. 7)."""
         run = self.index.run(rid)
         if run is None:
-            raise InstrumentError(404, f"no run {rid}")
+            raise NotFound(f"no run {rid}")
         if run.state in ("queued", "running"):
-            raise InstrumentError(409, f"run {rid} is {run.state}; fit it when it has finished")
+            raise Conflict(f"run {rid} is {run.state}; fit it when it has finished")
         table = self.run_table(run)
         t, T, eps = table.t_s, table.T_meas_C[:, 0], table.strain_measured[:, 0]
         try:
             cmp = fit_constitutive_run(t, T, eps, self.rig.load, self.plant.sensor_lag_s, self.sensing_wire)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            raise InstrumentError(422, f"run {rid}: {exc}") from None
+            raise Invalid(f"run {rid}: {exc}") from None
         best = cmp.tanaka if cmp.better == "tanaka" else cmp.liang_rogers
 
         def law(fit: Any) -> dict[str, Any]:

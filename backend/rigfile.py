@@ -20,11 +20,11 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from backend.control.controllers import PlantKnowledge
-from backend.control.feedforward import Eq13
-from hardware.s626_driver import S626Config, S626Wire
-from hardware.serial_driver import SerialConfig
-from sim.params import EncoderParams, LoadParams, RigParams, RTDParams, ThermalParams, WireParams
+from smalab.backend.control.controllers import PlantKnowledge
+from smalab.backend.control.feedforward import Eq13
+from smalab.hardware.s626_driver import S626Config, S626Wire
+from smalab.hardware.serial_driver import SerialConfig
+from smalab.sim.params import EncoderParams, LoadParams, RigParams, RTDParams, ThermalParams, WireParams
 
 
 class RigFileError(ValueError):

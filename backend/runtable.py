@@ -14,10 +14,10 @@ from typing import TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from backend import metrics
-from backend.trajectories import Sampled
-from sim import constitutive, geometry
-from sim.params import RigParams, WireParams
+from smalab.backend import metrics
+from smalab.backend.trajectories import Sampled
+from smalab.sim import constitutive, geometry
+from smalab.sim.params import RigParams, WireParams
 
 Array = NDArray[np.float64]
 

@@ -13,7 +13,7 @@ from typing import Any
 from pydantic import Field, ValidationError, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from backend.rigfile import RigFileError, RigSpec, builtin_rig, load_rig_file, resolve
+from smalab.backend.rigfile import RigFileError, RigSpec, builtin_rig, load_rig_file, resolve
 
 
 class Settings(BaseSettings):
@@ -36,6 +36,8 @@ class Settings(BaseSettings):
     duty_limit: float = Field(0.9, gt=0.0, le=1.0)
     watchdog_ms: float = Field(50.0, ge=5.0, le=1000.0)
     storage_dir: Path = Path("data")
+    # Below this much free space (MB) no run starts, and a recording run ends tripped.
+    storage_min_free_mb: float = Field(64.0, ge=0.0)
     auth_token: str | None = Field(None, min_length=16)
     lease_s: float = Field(30.0, ge=1.0, le=3600.0)
     max_upload_bytes: int = Field(32 * 1024 * 1024, ge=1024)

@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
-from sim import constitutive
-from sim.params import RigParams, WireParams
+from smalab.sim import constitutive
+from smalab.sim.params import RigParams, WireParams
 
 Array = NDArray[np.float64]
 

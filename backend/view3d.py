@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from backend.runtable import RunTable
-from sim import constitutive, geometry
-from sim.params import RigParams, WireParams
+from smalab.backend.runtable import RunTable
+from smalab.sim import constitutive, geometry
+from smalab.sim.params import RigParams, WireParams
 
 log = logging.getLogger("smalab.view3d")
 

@@ -4,13 +4,13 @@
 
 For each simulated rig (the paper's, a room at 30 °C, heat loss a2 = 0.06 1/s, both),
 the thermal model is identified from the rig's own open-loop segments (the default
-plan of backend.calibration.thermal_fit, hold --hold-s, cool 15 s, P = 200 ms; planned
+plan of smalab.backend.calibration.thermal_fit, hold --hold-s, cool 15 s, P = 200 ms; planned
 with the *default* model, as an operator who does not yet know the rig would). Then
 each controller tracks the paper's step sequence and 6th-order polynomial (--preheat)
 twice on the same rig and seed: with the default model (PlantKnowledge(): ambient
 22 °C, a2 0.047, Eq. 12 and Eq. 13 of the paper) and with the calibrated one (fitted
 ambient, a2, Eq. 12 coefficients and RTD lag, and the Eq. 13 line the instrument
-uses: backend.calibration.experiment.feedforward_line, the chord of the fitted
+uses: smalab.backend.calibration.experiment.feedforward_line, the chord of the fitted
 x(dT + 2 °C) over the operating range). The column "Eq. 13 in range" is the
 alternative tried and not taken: a least-squares line through the segments in the
 operating range only. Identification seeds
@@ -33,14 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
-from backend.calibration import thermal_fit as tf
-from backend.calibration.experiment import feedforward_line, operating_range
-from backend.control.controllers import ControllerName, PlantKnowledge
-from backend.control.feedforward import Eq13
-from backend.headless import RunResult, RunSetup, run
-from backend.trajectories import Sampled, Trajectory, parse_json, sample
 from benchmarks.machine import describe
-from sim.params import RigParams, ThermalParams, WireParams
+from smalab.backend.calibration import thermal_fit as tf
+from smalab.backend.calibration.experiment import feedforward_line, operating_range
+from smalab.backend.control.controllers import ControllerName, PlantKnowledge
+from smalab.backend.control.feedforward import Eq13
+from smalab.backend.headless import RunResult, RunSetup, run
+from smalab.backend.trajectories import Sampled, Trajectory, parse_json, sample
+from smalab.sim.params import RigParams, ThermalParams, WireParams
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PERIOD_MS = 200.0
@@ -251,7 +251,8 @@ def main() -> None:
     print("\n".join(fits))
     print(
         f"\nRMS temperature error, °C: mean over {args.seeds} tracking seeds (n/a: no figure, see notes); "
-        "ratio: mean (range) of the per-seed ratios. 'paper fig.': backend.metrics (steps: steady state "
+        "ratio: mean (range) of the per-seed ratios. 'paper fig.': smalab.backend.metrics "
+        "(steps: steady state "
         "from each first reach; polynomial: tracking from the first reach); 'window': fixed window "
         "(steps: second half of each step; polynomial: all of it)\n"
     )

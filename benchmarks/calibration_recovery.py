@@ -19,11 +19,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from backend.calibration import constitutive_fit as cf
-from backend.calibration import force
-from backend.calibration import thermal_fit as tf
 from benchmarks.machine import describe
-from sim.params import LoadParams, RigParams, ThermalParams, WireParams
+from smalab.backend.calibration import constitutive_fit as cf
+from smalab.backend.calibration import force
+from smalab.backend.calibration import thermal_fit as tf
+from smalab.sim.params import LoadParams, RigParams, ThermalParams, WireParams
 
 Rows = dict[str, list[tuple[float, float]]]  # name -> [(error, sd)] per seed
 

@@ -71,7 +71,7 @@ def _bare(seconds: float, out: Any) -> None:
     import gc
     import os
 
-    from backend.loop.timing import wait_until
+    from smalab.backend.loop.timing import wait_until
 
     with contextlib.suppress(OSError, AttributeError):
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))

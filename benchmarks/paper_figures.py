@@ -20,12 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from backend.headless import RunSetup, run
-from backend.trajectories import parse_json, sample
 from benchmarks.machine import describe
-from sim import thermal
-from sim.params import RigParams, ThermalParams
-from sim.rig import SimRig
+from smalab.backend.headless import RunSetup, run
+from smalab.backend.trajectories import parse_json, sample
+from smalab.sim import thermal
+from smalab.sim.params import RigParams, ThermalParams
+from smalab.sim.rig import SimRig
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 CASES = (

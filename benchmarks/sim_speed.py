@@ -16,9 +16,9 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from backend.headless import RunSetup, run
-from backend.trajectories import parse_json, sample
 from benchmarks.machine import describe
+from smalab.backend.headless import RunSetup, run
+from smalab.backend.trajectories import parse_json, sample
 
 STEPS = Path(__file__).resolve().parents[1] / "examples" / "steps_paper.json"
 

@@ -1,7 +1,7 @@
 """An emulator of the serial board: protocol v1 over a pseudo-terminal, the
 simulated rig's physics behind it.
 
-    python -m hardware.emulator --channels 1
+    python -m smalab.hardware.emulator --channels 1
     # prints: device /dev/pts/N
     smalab serve --rig serial --device /dev/pts/N
 
@@ -25,9 +25,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from hardware import protocol as p
-from sim.params import RigParams, RTDParams
-from sim.rig import SimRig, encoder_counts
+from smalab.hardware import protocol as p
+from smalab.sim.params import RigParams, RTDParams
+from smalab.sim.rig import SimRig, encoder_counts
 
 FW_MAX_TRIP_C = 120.0
 FW_VERSION = (1, 0)
@@ -210,7 +210,9 @@ def run_pty(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hardware.emulator", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m smalab.hardware.emulator", description=__doc__.split("\n\n")[0]
+    )
     ap.add_argument("--channels", type=int, default=1, help="wires on the board (1-8)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--ambient", type=float, default=22.0, help="room temperature, °C")

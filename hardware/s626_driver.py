@@ -38,10 +38,10 @@ from dataclasses import dataclass
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
-from hardware.driver import Fault, Reading
+from smalab.hardware.driver import Fault, Reading
 
 if TYPE_CHECKING:
-    from hardware.driver import Driver
+    from smalab.hardware.driver import Driver
 
 log = logging.getLogger(__name__)
 

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from functools import partial
 from typing import Protocol
 
-from hardware import protocol as p
-from hardware.driver import Fault, Reading
+from smalab.hardware import protocol as p
+from smalab.hardware.driver import Fault, Reading
 
 
 class Port(Protocol):

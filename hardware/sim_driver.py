@@ -16,9 +16,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from hardware.driver import Fault, Reading
-from sim.params import RigParams
-from sim.rig import SimRig, conversion_ticks, encoder_counts
+from smalab.hardware.driver import Fault, Reading
+from smalab.sim.params import RigParams
+from smalab.sim.rig import SimRig, conversion_ticks, encoder_counts
 
 
 class SimDriver:

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim.params import WireParams
+from smalab.sim.params import WireParams
 
 Array = NDArray[np.float64]
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim.params import EncoderParams, WireParams
+from smalab.sim.params import EncoderParams, WireParams
 
 Array = NDArray[np.float64]
 

@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim import constitutive, geometry
-from sim.params import WireParams
+from smalab.sim import constitutive, geometry
+from smalab.sim.params import WireParams
 
 
 def joint_curvature(

@@ -24,8 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import lfilter
 
-from sim import constitutive, geometry, thermal
-from sim.params import LoadParams, RigParams, WireParams
+from smalab.sim import constitutive, geometry, thermal
+from smalab.sim.params import LoadParams, RigParams, WireParams
 
 Array = NDArray[np.float64]
 

@@ -12,7 +12,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim.params import ThermalParams
+from smalab.sim.params import ThermalParams
 
 Array = NDArray[np.float64]
 

@@ -46,7 +46,16 @@ class Server:
         self.http = httpx.Client(base_url=self.url, timeout=30.0)
 
     def start(self, wait: bool = True) -> Server:
-        cmd = [sys.executable, "-m", "backend.cli", "serve", "--host", self.host, "--port", str(self.port)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "smalab.backend.cli",
+            "serve",
+            "--host",
+            self.host,
+            "--port",
+            str(self.port),
+        ]
         cmd += ["--storage", str(self.storage), *self.args]
         if self.speed is not None:
             cmd += ["--sim-speed", str(self.speed)]

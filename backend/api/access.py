@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 from fastapi import Request
 
-from backend.instrument import InstrumentError
-from backend.settings import Settings
+from smalab.backend.api.errors import ApiError
+from smalab.backend.settings import Settings
 
 LEASE_HEADER = "X-Lease"
 
@@ -42,7 +42,7 @@ class Access:
         expected = self.settings.auth_token or ""
         got = request.headers.get("authorization", "")
         if not (got.startswith("Bearer ") and hmac.compare_digest(got[7:], expected)):
-            raise InstrumentError(401, "this server needs 'Authorization: Bearer <token>' for changes")
+            raise ApiError(401, "this server needs 'Authorization: Bearer <token>' for changes")
 
     def lease(self) -> Lease | None:
         with self._lock:
@@ -56,9 +56,7 @@ class Access:
             return
         if not hmac.compare_digest(request.headers.get(LEASE_HEADER, ""), lease.token):
             left = lease.expires - time.monotonic()
-            raise InstrumentError(
-                423, f"control is held by {lease.holder!r} for {left:.0f} s more; you can watch"
-            )
+            raise ApiError(423, f"control is held by {lease.holder!r} for {left:.0f} s more; you can watch")
         with self._lock:
             lease.expires = time.monotonic() + self.settings.lease_s
 
@@ -67,7 +65,7 @@ class Access:
         with self._lock:
             if current is not None and not (token and hmac.compare_digest(token, current.token)):
                 left = current.expires - time.monotonic()
-                raise InstrumentError(409, f"control is held by {current.holder!r} for {left:.0f} s more")
+                raise ApiError(409, f"control is held by {current.holder!r} for {left:.0f} s more")
             tok = current.token if current is not None else secrets.token_urlsafe(24)
             self._lease = Lease(holder, tok, time.monotonic() + self.settings.lease_s)
             return self._lease
@@ -77,6 +75,6 @@ class Access:
         if current is None:
             return
         if not (token and hmac.compare_digest(token, current.token)):
-            raise InstrumentError(423, f"control is held by {current.holder!r}; only they can release it")
+            raise ApiError(423, f"control is held by {current.holder!r}; only they can release it")
         with self._lock:
             self._lease = None

@@ -25,25 +25,28 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend import __version__
-from backend.api import schemas as s
-from backend.api.access import LEASE_HEADER, Access
-from backend.api.telemetry import Sensing, StatusMessage, TelemetryHub
-from backend.control.model import ModelGains
-from backend.control.paper import PaperGains
-from backend.instrument import Instrument, InstrumentError
-from backend.loop.messages import Stall
-from backend.settings import Settings
-from backend.storage import runfile
-from backend.storage.index import RunRow, TrajectoryRow
-from backend.trajectories import (
+from smalab.backend import __version__
+from smalab.backend.api import schemas as s
+from smalab.backend.api.access import LEASE_HEADER, Access
+from smalab.backend.api.errors import ApiError, status_of
+from smalab.backend.api.telemetry import Sensing, StatusMessage, TelemetryHub
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.errors import InstrumentError, Invalid, NotFound
+from smalab.backend.instrument import Instrument
+from smalab.backend.loop.messages import Stall
+from smalab.backend.settings import Settings
+from smalab.backend.storage import runfile
+from smalab.backend.storage.errors import StorageError
+from smalab.backend.storage.index import RunRow, TrajectoryRow
+from smalab.backend.trajectories import (
     QUASI_STATIC_HEATING_RATE,
     QUASI_STATIC_STRAIN_RATE,
     Sampled,
     TrajectoryError,
     parse_csv,
 )
-from backend.view3d import WireView
+from smalab.backend.view3d import WireView
 
 PREVIEW_POINTS = 2000
 PANEL_DIR = Path(__file__).resolve().parents[2] / "frontend" / "dist"  # built by scripts/setup
@@ -149,6 +152,14 @@ def create_app(settings: Settings) -> FastAPI:
     # -- errors ----------------------------------------------------------
     @app.exception_handler(InstrumentError)
     async def _instrument_error(_: Request, exc: InstrumentError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=status_of(exc))
+
+    @app.exception_handler(StorageError)
+    async def _storage_error(_: Request, exc: StorageError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=status_of(exc))
+
+    @app.exception_handler(ApiError)
+    async def _api_error(_: Request, exc: ApiError) -> JSONResponse:
         return JSONResponse({"detail": str(exc)}, status_code=exc.status)
 
     @app.exception_handler(TrajectoryError)
@@ -187,7 +198,7 @@ def create_app(settings: Settings) -> FastAPI:
         async for chunk in request.stream():
             body += chunk
             if len(body) > settings.max_upload_bytes:
-                raise InstrumentError(413, f"upload is over the {settings.max_upload_bytes} byte limit")
+                raise ApiError(413, f"upload is over the {settings.max_upload_bytes} byte limit")
         return bytes(body)
 
     # -- health ----------------------------------------------------------------
@@ -235,7 +246,7 @@ def create_app(settings: Settings) -> FastAPI:
             try:
                 spec = json.loads(body)
             except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise InstrumentError(422, f"body is not valid JSON: {exc}") from None
+                raise Invalid(f"body is not valid JSON: {exc}") from None
         elif ctype.startswith("multipart/form-data"):
             # Read under the size limit (chunked uploads carry no length), then let
             # Starlette parse the form from the same bytes: it reads request._body.
@@ -243,15 +254,15 @@ def create_app(settings: Settings) -> FastAPI:
             try:
                 form = await request.form(max_files=1, max_fields=4)
             except Exception as exc:
-                raise InstrumentError(422, f"malformed multipart body: {exc}") from None
+                raise Invalid(f"malformed multipart body: {exc}") from None
             upload = form.get("file")
             if upload is None or isinstance(upload, str):
-                raise InstrumentError(422, "multipart upload needs a file in the field 'file'")
+                raise Invalid("multipart upload needs a file in the field 'file'")
             raw = await upload.read()
             try:
                 text = raw.decode("utf-8-sig")
             except UnicodeDecodeError:
-                raise InstrumentError(422, f"{upload.filename}: not UTF-8 text") from None
+                raise Invalid(f"{upload.filename}: not UTF-8 text") from None
             name = Path(upload.filename or "upload").stem
             if (upload.filename or "").lower().endswith(".csv") or text.lstrip().startswith("t_s"):
                 spec = parse_csv(text, name=name).model_dump(exclude_none=True)
@@ -259,13 +270,13 @@ def create_app(settings: Settings) -> FastAPI:
                 try:
                     spec = json.loads(text)
                 except json.JSONDecodeError as exc:
-                    raise InstrumentError(
-                        422, f"{upload.filename}: not valid JSON: {exc.msg} at line {exc.lineno}"
+                    raise Invalid(
+                        f"{upload.filename}: not valid JSON: {exc.msg} at line {exc.lineno}"
                     ) from None
         else:
-            raise InstrumentError(415, "send the trajectory as application/json or multipart/form-data")
+            raise ApiError(415, "send the trajectory as application/json or multipart/form-data")
         if not isinstance(spec, dict):
-            raise InstrumentError(422, "a trajectory is a JSON object with a 'kind'")
+            raise Invalid("a trajectory is a JSON object with a 'kind'")
         return spec
 
     @app.post(
@@ -336,7 +347,7 @@ def create_app(settings: Settings) -> FastAPI:
     def get_traj_row(tid: int) -> TrajectoryRow:
         row = inst().index.trajectory(tid)
         if row is None:
-            raise InstrumentError(404, f"no trajectory {tid}")
+            raise NotFound(f"no trajectory {tid}")
         return row
 
     @app.get("/api/trajectories/{tid}", response_model=s.TrajectoryPublic, tags=["trajectories"])
@@ -349,7 +360,7 @@ def create_app(settings: Settings) -> FastAPI:
     )
     def delete_trajectory(tid: int = TrajId) -> Response:
         if not inst().index.delete_trajectory(tid):
-            raise InstrumentError(404, f"no trajectory {tid}")
+            raise NotFound(f"no trajectory {tid}")
         return Response(status_code=204)
 
     # -- runs ------------------------------------------------------------------
@@ -389,7 +400,7 @@ def create_app(settings: Settings) -> FastAPI:
     def get_run_row(rid: int) -> RunRow:
         run = inst().index.run(rid)
         if run is None:
-            raise InstrumentError(404, f"no run {rid}")
+            raise NotFound(f"no run {rid}")
         return run
 
     @app.get("/api/runs/{rid}", response_model=s.RunPublic, tags=["runs"])
@@ -428,7 +439,7 @@ def create_app(settings: Settings) -> FastAPI:
         run = get_run_row(rid)
         path = Path(run.path)
         if not path.exists():
-            raise InstrumentError(404, f"run {rid} has no data yet")
+            raise NotFound(f"run {rid} has no data yet")
         name = f"run-{rid}.h5"
         if run.state != "running":
             return FileResponse(path, media_type="application/x-hdf5", filename=name)
@@ -535,7 +546,7 @@ def create_app(settings: Settings) -> FastAPI:
         i = inst()
         record = i.calibrations.get(version) if version is not None else None
         if version is not None and record is None:
-            raise InstrumentError(404, f"no calibration version {version}")
+            raise NotFound(f"no calibration version {version}")
         rec = record or {}
         figures = {n: f"/api/calibration/versions/{version}/{n}" for n in rec.get("figures", [])}
         return s.CalibrationPublic(
@@ -564,7 +575,7 @@ def create_app(settings: Settings) -> FastAPI:
     def get_job_row(rid: int) -> RunRow:
         run = get_run_row(rid)
         if run.purpose != "calibration_thermal":
-            raise InstrumentError(404, f"run {rid} is not a calibration job")
+            raise NotFound(f"run {rid} is not a calibration job")
         return run
 
     @app.get("/api/calibration/jobs/{rid}", response_model=s.CalibrationJobPublic, tags=["calibration"])
@@ -631,7 +642,7 @@ def create_app(settings: Settings) -> FastAPI:
     ) -> FileResponse:
         record = inst().calibrations.get(version)
         if record is None or name not in record.get("figures", []):
-            raise InstrumentError(404, f"calibration {version} has no figure {name}")
+            raise NotFound(f"calibration {version} has no figure {name}")
         return FileResponse(inst().calibrations.folder_for(version) / name, media_type="image/png")
 
     if settings.allow_test_commands:

@@ -1,6 +1,6 @@
 """Write the schemas the panel's TypeScript types are generated from.
 
-    python -m backend.api.export_schemas frontend/schema
+    python -m smalab.backend.api.export_schemas frontend/schema
 
 openapi.json is the app's OpenAPI description; ws.schema.json is the JSON
 schema of the WebSocket messages. `frontend/scripts/gen-types.mjs` turns
@@ -14,9 +14,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from backend.api.app import create_app
-from backend.api.telemetry import WS_MESSAGE_ADAPTER
-from backend.settings import Settings
+from smalab.backend.api.app import create_app
+from smalab.backend.api.telemetry import WS_MESSAGE_ADAPTER
+from smalab.backend.settings import Settings
 
 
 def schemas() -> dict[str, Any]:

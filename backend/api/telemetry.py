@@ -20,11 +20,11 @@ from fastapi import WebSocket
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
-from backend.calibration.force import encoder_strain_sd, sense_stress
-from backend.loop import messages as m
-from backend.loop.ring import PREHEATING, RUNNING, TRIPPED
-from sim import constitutive, geometry
-from sim.params import RigParams, WireParams
+from smalab.backend.calibration.force import encoder_strain_sd, sense_stress
+from smalab.backend.loop import messages as m
+from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED
+from smalab.sim import constitutive, geometry
+from smalab.sim.params import RigParams, WireParams
 
 CLIENT_QUEUE = 256  # batches: about 5 s of telemetry
 _NOT_DROPPED = ',"dropped":0}'

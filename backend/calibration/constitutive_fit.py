@@ -38,11 +38,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from backend.control.feedforward import model_width_ms
-from sim import constitutive
-from sim.geometry import measured_strain
-from sim.params import Law, LoadParams, RigParams, ThermalParams, WireParams
-from sim.rig import SimRig, conversion_ticks
+from smalab.backend.control.feedforward import model_width_ms
+from smalab.sim import constitutive
+from smalab.sim.geometry import measured_strain
+from smalab.sim.params import Law, LoadParams, RigParams, ThermalParams, WireParams
+from smalab.sim.rig import SimRig, conversion_ticks
 
 Array = NDArray[np.float64]
 
@@ -266,7 +266,7 @@ def heating_ramp_switch(
     """Open-loop switch pattern (n_ticks,) for a slow heating ramp from ambient to T_end_C.
 
     Each period's width is the model feed-forward (Eqs. 11/12 inverted plus the rate
-    term, backend.control.feedforward.model_width_ms) for the ramp's next value; with
+    term, smalab.backend.control.feedforward.model_width_ms) for the ramp's next value; with
     the true ThermalParams the wire follows the ramp to within a fraction of a °C.
     """
     per = round(period_ms * 1e-3 / tick_s)

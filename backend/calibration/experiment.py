@@ -13,10 +13,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from backend.calibration.constitutive_fit import HeatingData, LawComparison, compare_laws, correct_lag
-from backend.calibration.thermal_fit import SegmentFit, ThermalFit, default_plan, fit_segment, fit_thermal
-from sim.params import LoadParams, ThermalParams, WireParams
-from sim.thermal import power_for_rise
+from smalab.backend.calibration.constitutive_fit import (
+    HeatingData,
+    LawComparison,
+    compare_laws,
+    correct_lag,
+)
+from smalab.backend.calibration.thermal_fit import (
+    SegmentFit,
+    ThermalFit,
+    default_plan,
+    fit_segment,
+    fit_thermal,
+)
+from smalab.sim.params import LoadParams, ThermalParams, WireParams
+from smalab.sim.thermal import power_for_rise
 
 Array = NDArray[np.float64]
 

@@ -13,10 +13,10 @@ import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from backend.calibration.constitutive_fit import LawComparison  # noqa: E402
-from backend.calibration.experiment import PlannedSegment, ThermalResult  # noqa: E402
-from sim import constitutive, thermal  # noqa: E402
-from sim.params import ThermalParams  # noqa: E402
+from smalab.backend.calibration.constitutive_fit import LawComparison  # noqa: E402
+from smalab.backend.calibration.experiment import PlannedSegment, ThermalResult  # noqa: E402
+from smalab.sim import constitutive, thermal  # noqa: E402
+from smalab.sim.params import ThermalParams  # noqa: E402
 
 Array = NDArray[np.float64]
 

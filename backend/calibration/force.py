@@ -29,8 +29,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim import constitutive, geometry
-from sim.params import EncoderParams, WireParams
+from smalab.sim import constitutive, geometry
+from smalab.sim.params import EncoderParams, WireParams
 
 Array = NDArray[np.float64]
 

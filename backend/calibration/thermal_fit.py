@@ -46,10 +46,10 @@ from scipy import stats
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
-from backend.control.feedforward import Eq13
-from sim import thermal
-from sim.params import RigParams, ThermalParams
-from sim.rig import SimRig, conversion_ticks
+from smalab.backend.control.feedforward import Eq13
+from smalab.sim import thermal
+from smalab.sim.params import RigParams, ThermalParams
+from smalab.sim.rig import SimRig, conversion_ticks
 
 Array = NDArray[np.float64]
 A1Form = Literal["two_exp", "one_exp", "constant"]
@@ -608,7 +608,7 @@ def to_thermal_params(fit: ThermalFit, base: ThermalParams | None = None) -> The
 
 
 def to_eq13(fit: ThermalFit) -> Eq13:
-    """The identified Eq. 13 line as backend.control.feedforward.Eq13."""
+    """The identified Eq. 13 line as smalab.backend.control.feedforward.Eq13."""
     if not (math.isfinite(fit.eq13_slope_A2_per_C) and math.isfinite(fit.eq13_intercept_A2)):
         raise ValueError("the Eq. 13 line is not identified (fewer than 2 distinct rises)")
     return Eq13(slope_A2_per_C=fit.eq13_slope_A2_per_C, intercept_A2=fit.eq13_intercept_A2)

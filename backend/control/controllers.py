@@ -11,11 +11,11 @@ import bisect
 from dataclasses import asdict, dataclass, field
 from typing import Literal, Protocol
 
-from backend.control.feedforward import Eq13
-from backend.control.model import ModelGains, ModelState, ModelTerms, model_step
-from backend.control.paper import PaperGains, PaperState, PaperTerms, paper_step
-from backend.trajectories import Sampled
-from sim.params import RigParams, ThermalParams
+from smalab.backend.control.feedforward import Eq13
+from smalab.backend.control.model import ModelGains, ModelState, ModelTerms, model_step
+from smalab.backend.control.paper import PaperGains, PaperState, PaperTerms, paper_step
+from smalab.backend.trajectories import Sampled
+from smalab.sim.params import RigParams, ThermalParams
 
 ControllerName = Literal["paper", "model"]
 CONTROLLERS: tuple[ControllerName, ...] = ("paper", "model")

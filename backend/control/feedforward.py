@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sim import thermal
-from sim.params import ThermalParams
+from smalab.sim import thermal
+from smalab.sim.params import ThermalParams
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from backend.control.feedforward import width_for_power
-from sim import thermal
-from sim.params import ThermalParams
+from smalab.backend.control.feedforward import width_for_power
+from smalab.sim import thermal
+from smalab.sim.params import ThermalParams
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from backend.control.feedforward import Eq13, eq13_width_ms
+from smalab.backend.control.feedforward import Eq13, eq13_width_ms
 
 EQ13_PAPER = Eq13()
 

@@ -12,16 +12,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from backend.control.controllers import (
+from smalab.backend.control.controllers import (
     ControllerName,
     ModelController,
     PaperController,
     PlantKnowledge,
     make_controller,
 )
-from backend.control.model import ModelGains
-from backend.control.paper import PaperGains
-from backend.trajectories import Sampled
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.trajectories import Sampled
 
 
 @dataclass(frozen=True)

@@ -10,11 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from backend.control.controllers import PlantKnowledge
-from backend.control.model import ModelGains
-from backend.control.paper import PaperGains
-from backend.control.program import ProgramOptions
-from backend.trajectories import Sampled
+from smalab.backend.control.controllers import PlantKnowledge
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.control.program import ProgramOptions
+from smalab.backend.trajectories import Sampled
 
 # --- commands -------------------------------------------------------------
 

@@ -24,20 +24,20 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from backend.control.controllers import PlantKnowledge
-from backend.control.model import ModelGains
-from backend.control.paper import PaperGains
-from backend.control.program import PreheatTimeout, RunProgram
-from backend.control.schedule import lay_windows
-from backend.headless import period_ticks
-from backend.loop import messages as m
-from backend.loop.ring import PREHEATING, RUNNING, TRIPPED, TelemetryRing
-from backend.loop.safety import SafetyLimits, SafetyMonitor
-from backend.loop.timing import Lateness, wait_until
-from hardware.driver import Driver
-from hardware.s626_driver import S626Config
-from hardware.serial_driver import SerialConfig
-from sim.params import RigParams
+from smalab.backend.control.controllers import PlantKnowledge
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.control.program import PreheatTimeout, RunProgram
+from smalab.backend.control.schedule import lay_windows
+from smalab.backend.headless import period_ticks
+from smalab.backend.loop import messages as m
+from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED, TelemetryRing
+from smalab.backend.loop.safety import SafetyLimits, SafetyMonitor
+from smalab.backend.loop.timing import Lateness, wait_until
+from smalab.hardware.driver import Driver
+from smalab.hardware.s626_driver import S626Config
+from smalab.hardware.serial_driver import SerialConfig
+from smalab.sim.params import RigParams
 
 
 class EventSink(Protocol):
@@ -72,17 +72,17 @@ class LoopConfig:
 
 def make_driver(cfg: LoopConfig) -> Driver:
     if cfg.driver == "sim":
-        from hardware.sim_driver import SimDriver
+        from smalab.hardware.sim_driver import SimDriver
 
         return SimDriver(cfg.rig, seed=cfg.seed, watchdog_ms=cfg.watchdog_ms)
     if cfg.driver == "serial":
-        from hardware.serial_driver import SerialDriver
+        from smalab.hardware.serial_driver import SerialDriver
 
         if cfg.serial is None:
             raise ValueError("driver serial without its configuration")
         return SerialDriver(cfg.serial)
     if cfg.driver == "s626":
-        from hardware.s626_driver import S626Driver
+        from smalab.hardware.s626_driver import S626Driver
 
         if cfg.s626 is None:
             raise ValueError("driver s626 without its configuration")
@@ -309,7 +309,9 @@ def _die_with_parent() -> None:
         libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
-def loop_main(cfg: LoopConfig, cmd_conn: Connection, events: Any, ring_name: str, ring_capacity: int) -> None:
+def loop_main(
+    cfg: LoopConfig, cmd_conn: Connection, events: EventSink, ring_name: str, ring_capacity: int
+) -> None:
     """The loop process. Returns (and leaves every output off) on Shutdown, on
     the backend's death, or on any error, which it reports first."""
     _die_with_parent()

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hardware.driver import Fault, Reading
+from smalab.hardware.driver import Fault, Reading
 
 
 @dataclass(frozen=True)

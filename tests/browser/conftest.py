@@ -1,0 +1,52 @@
+"""Shared by the browser tests: one headless Debian chromium per session, driven by Playwright."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Browser, Page, expect, sync_playwright
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+@pytest.fixture(scope="session")
+def browser() -> Iterator[Browser]:
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+        yield b
+        b.close()
+
+
+@contextmanager
+def panel_page(browser: Browser, url: str, name: str, *, show_3d: bool = True) -> Iterator[Page]:
+    """The panel open and connected; on leaving, a screenshot to test-artifacts/<name>.png
+    and a failure if the page raised. show_3d=False starts it with the 3D view off
+    (the panel remembers the switch): headless chromium draws WebGL in software."""
+    ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+    if not show_3d:
+        ctx.add_init_script("localStorage.setItem('smalab.show3d', 'off')")
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.goto(url + "/")
+    expect(pg.get_by_text("connected", exact=True)).to_be_visible(timeout=15000)
+    yield pg
+    ARTIFACTS.mkdir(exist_ok=True)
+    pg.screenshot(path=str(ARTIFACTS / f"{name}.png"), full_page=True)
+    ctx.close()
+    assert not errors, errors

@@ -1,0 +1,187 @@
+"""Calibration fits on the simulated rig with known (and changed) parameters.
+
+Tolerances are stated next to each assertion; they are several times the spread seen
+over seeds (benchmarks/calibration_recovery.py gives the full table). Segments are
+short here (hold 60 s = 2.8 / a2) to keep the file fast; the fit extrapolates the rise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from smalab.backend.calibration import constitutive_fit as cf
+from smalab.backend.calibration import force
+from smalab.backend.calibration import thermal_fit as tf
+from smalab.sim import thermal
+from smalab.sim.params import LoadParams, RigParams, ThermalParams, WireParams
+
+RIG = RigParams()
+
+
+def run_plan(
+    rig: RigParams, plan: list[tf.PlanSegment], seed: int, hold_s: float = 60.0, cool_s: float = 15.0
+) -> list[tf.SegmentFit]:
+    return tf.fit_plan_on_sim(rig, plan, seed * 100, hold_s=hold_s, cool_s=cool_s)
+
+
+def test_plan_spans_x_and_stays_below_80C() -> None:
+    plan = tf.default_plan(2.0, 200.0)
+    x = np.array([p.x_A2 for p in plan])
+    assert np.sum(x < 1.0) >= 4  # where the fast exponential lives
+    assert len(set(x.round(6))) >= 8
+    assert max(p.predicted_rise_C for p in plan) + 22.0 <= 80.0
+    assert all(p.pulse_width_ms % 2.0 == 0 for p in plan)
+    pat = tf.segment_switch(plan[3].pulse_width_ms, 200.0, 2.0, 2.0, 10.0, 3.0)
+    assert pat.switch.size == round(15.0 / 0.002)
+    hold = pat.switch[round(pat.t_on_s / 0.002) : round(pat.t_off_s / 0.002)]
+    assert hold.mean() * 4.0 == pytest.approx(pat.x_A2)
+    assert not pat.switch[: round(pat.t_on_s / 0.002)].any() and not pat.switch[-1]
+
+
+@pytest.mark.parametrize(
+    ("label", "rig"),
+    [
+        ("paper", RIG),
+        (
+            "changed",
+            replace(
+                RIG,
+                ambient_C=30.0,
+                thermal=ThermalParams(
+                    a2_per_s=0.06, a1_c1=6.0, a1_k1_per_A2=3.0, a1_c2=4.0, a1_k2_per_A2=0.2
+                ),
+            ),
+        ),
+    ],
+)
+def test_thermal_identification_recovers_truth(label: str, rig: RigParams) -> None:
+    th = rig.thermal
+    fit = tf.fit_thermal(
+        run_plan(rig, tf.default_plan(2.0, 200.0, ambient_C=rig.ambient_C, prior=th), seed=1),
+        th.R_ohm,
+        rig.current_A,
+        configured_ambient_C=22.0,
+    )
+    assert fit.a2_per_s == pytest.approx(th.a2_per_s, rel=0.005)  # measured spread ~0.05 %
+    assert fit.lag_s == pytest.approx(rig.rtd.lag_s, rel=0.05)  # measured bias ~1 %
+    assert fit.ambient_C == pytest.approx(rig.ambient_C, abs=0.02)
+    assert fit.ambient_offset_C == pytest.approx(rig.ambient_C - 22.0, abs=0.02)
+    x = np.array(fit.x_A2)
+    np.testing.assert_allclose(fit.rise_C, thermal.steady_rise(x, th), rtol=0.003)
+    assert fit.a1.form == "two_exp", fit.a1.reason
+    got = (fit.a1.c1, fit.a1.k1_per_A2, fit.a1.c2, fit.a1.k2_per_A2)
+    want = (th.a1_c1, th.a1_k1_per_A2, th.a1_c2, th.a1_k2_per_A2)
+    np.testing.assert_allclose(got, want, rtol=0.03)  # measured < 0.5 %
+    # The identified model reproduces Eq. 11/12 over the plan's range.
+    ident = tf.to_thermal_params(fit)
+    xs = np.linspace(0.04, max(x), 50)
+    np.testing.assert_allclose(thermal.steady_rise(xs, ident), thermal.steady_rise(xs, th), rtol=0.005)
+    line = tf.to_eq13(fit)
+    pred = line.slope_A2_per_C * np.array(fit.rise_C) + line.intercept_A2
+    assert np.sqrt(np.mean((pred - x) ** 2)) == pytest.approx(fit.eq13_residual_rms_A2)
+    assert fit.eq13_slope_sd_A2_per_C > 0 and fit.eq13_slope_A2_per_C > 0
+
+
+def test_short_segment_gives_rise_with_larger_sd() -> None:
+    seg = tf.default_plan()[6]
+    long = run_plan(RIG, [seg], seed=2, hold_s=90.0)[0]
+    short = run_plan(RIG, [seg], seed=2, hold_s=12.0, cool_s=0.0)[0]
+    true = float(thermal.steady_rise(seg.x_A2, RIG.thermal))
+    assert not short.reached_steady and long.reached_steady
+    assert short.rise_sd_C > 5 * long.rise_sd_C
+    assert abs(short.rise_C - true) < max(4 * short.rise_sd_C, 0.02 * true)
+    assert abs(long.rise_C - true) < 0.003 * true
+
+
+def test_model_selection_prefers_simpler_form_with_few_x() -> None:
+    x = np.array([0.5, 1.5, 3.0])
+    a1 = thermal.a1(x, RIG.thermal)
+    sd = 1e-3 * a1
+    few = tf.select_a1(x, a1, sd)
+    assert few.form != "two_exp" and "two_exp not tried" in few.reason
+    one = tf.select_a1(x[:1], a1[:1], sd[:1])
+    assert one.form == "constant"
+    # Points from a single exponential: two exponentials are not supported or not better.
+    xs = np.linspace(0.1, 3.0, 9)
+    single = 3.0 * np.exp(-0.15 * xs)
+    rng = np.random.default_rng(0)
+    pick = tf.select_a1(xs, single + rng.normal(0, 1e-3, xs.size), np.full(xs.size, 1e-3))
+    assert pick.form == "one_exp", pick.reason
+    assert pick.k2_per_A2 == pytest.approx(0.15, abs=0.01)
+
+
+def test_combine_flags_inconsistent_values() -> None:
+    ok = tf.combine(np.array([1.0, 1.01, 0.99]), np.array([0.01, 0.01, 0.01]))
+    assert ok.consistent and ok.value == pytest.approx(1.0)
+    bad = tf.combine(np.array([1.0, 1.2]), np.array([0.01, 0.01]))
+    assert not bad.consistent and bad.sd > 0.05
+
+
+SWITCH = cf.heating_ramp_switch(22.0, 85.0, 0.25, 2.0, 200.0, 0.002, RIG.thermal)
+
+
+def heating(truth: WireParams, sigma_MPa: float, seed: int) -> cf.HeatingData:
+    rig = replace(RIG, true_wire=truth, load=LoadParams(sigma_MPa=sigma_MPa))
+    t, T, eps = cf.run_heating_on_sim(SWITCH, rig, seed)
+    return cf.HeatingData(cf.correct_lag(t, T, RIG.rtd.lag_s), eps, rig.load)
+
+
+@pytest.mark.parametrize(
+    ("truth", "sigma"),
+    [
+        (WireParams(), 0.0),
+        (WireParams().shifted(5.0), 50.0),
+        (replace(WireParams(law="liang_rogers"), A_s_C=42.0, A_f_C=60.0), 0.0),
+    ],
+)
+def test_constitutive_fit_recovers_truth_and_law(truth: WireParams, sigma: float) -> None:
+    cmp = cf.compare_laws([heating(truth, sigma, seed=4)])
+    assert cmp.better == truth.law, cmp.summary
+    assert cmp.delta_aic > 100
+    fit = cmp.tanaka if truth.law == "tanaka" else cmp.liang_rogers
+    assert fit.value("A_s_C") == pytest.approx(truth.A_s_C, abs=0.05)  # measured < 0.01 °C
+    assert fit.value("A_f_C") == pytest.approx(truth.A_f_C, abs=0.1)
+    assert fit.value("eps_L") == pytest.approx(truth.eps_L, rel=0.005)
+    assert fit.residual_rms < 6e-5  # ~ encoder quantisation plus T noise
+    for name in ("C_A_MPa_per_C", "E_A_MPa", "E_M_MPa"):
+        p = fit.params[name]
+        assert not p.fitted and p.sd == 0 and "one stress level" in p.note
+
+
+def test_several_loads_identify_C_A_and_moduli() -> None:
+    truth = replace(WireParams(), C_A_MPa_per_C=20.0)
+    data = [heating(truth, s, seed=5 + i) for i, s in enumerate((0.0, 60.0, 120.0))]
+    fit = cf.fit_constitutive(data, "tanaka")
+    assert fit.params["C_A_MPa_per_C"].fitted
+    for name, rel in (("C_A_MPa_per_C", 0.02), ("E_A_MPa", 0.03), ("E_M_MPa", 0.03), ("A_s_C", 0.002)):
+        assert fit.value(name) == pytest.approx(getattr(truth, name), rel=rel), name
+        assert abs(fit.value(name) - getattr(truth, name)) < 5 * fit.sd(name) + 1e-9, name
+
+
+def test_force_sensing_recovers_constant_load() -> None:
+    rig = replace(RIG, load=LoadParams(sigma_MPa=50.0))
+    t, T, eps = cf.run_heating_on_sim(SWITCH, rig, seed=6)
+    Tc = cf.correct_lag(t, T, rig.rtd.lag_s)
+    per = 10  # RTD samples per 200 ms period
+    e_m, T_m = force.period_means(eps, per), force.period_means(Tc, per)
+    est = force.sense_stress(e_m, T_m, rig.true_wire, T_sd_C=0.02, strain_sd=1e-5)
+    m = est.sensed
+    assert m.sum() > 50  # periods inside the transformation
+    err = est.sigma_MPa[m] - 50.0
+    assert abs(float(np.mean(err))) < 0.5  # MPa
+    assert np.mean(np.abs(err) < 2 * est.sigma_sd_MPa[m]) > 0.9
+    # Below A_s (martensite) and far above A_f the stress is not sensed: NaN, not a number.
+    cold = T_m < 35.0
+    assert cold.any() and not est.sensed[cold].any() and np.isnan(est.sigma_sd_MPa[cold]).all()
+    # Parameter sds add to the total.
+    with_p = force.sense_stress(e_m[m][:20], T_m[m][:20], rig.true_wire, param_sd={"A_s_C": 0.5})
+    assert np.all(with_p.sd_from_params_MPa > 5.0)  # ~C_A * 0.5 °C
+    assert np.all(with_p.sigma_sd_MPa >= with_p.sd_from_params_MPa)
+
+
+def test_encoder_strain_sd_is_quantisation() -> None:
+    sd = force.encoder_strain_sd(np.array([0, 100, 300]), RIG.encoder, RIG.true_wire)
+    assert np.all((sd > 5e-6) & (sd < 2e-5))
