@@ -37,6 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
+from scipy.signal import savgol_filter
 
 from smalab.backend.control.feedforward import model_width_ms
 from smalab.sim import constitutive
@@ -80,8 +81,9 @@ class ConstitutiveFit:
     wire: WireParams  # the prior with the fitted values
     residual_rms: float  # strain, 1
     n_samples: int
+    n_effective: int  # independent samples: distinct encoder strain values (see fit_constitutive)
     n_free: int
-    aic: float  # n ln(SSR / n) + 2 p
+    aic: float  # n_eff ln(SSR / n) + 2 p: the same n as the covariance's scaling
     converged: bool
 
     def value(self, name: str) -> float:
@@ -94,17 +96,16 @@ class ConstitutiveFit:
 def correct_lag(
     t_s: NDArray[np.floating], T_C: NDArray[np.floating], lag_s: float, window_s: float = 2.0
 ) -> Array:
-    """First-order lag compensation T + tau dT/dt, the slope by a centred moving least-squares line."""
+    """First-order lag compensation T + tau dT/dt, the slope of a least-squares line over
+    window_s (Savitzky-Golay, order 1); at the edges the slope of the line through the
+    first or last window (mode "interp"), not a flattened, edge-padded one."""
     t = np.asarray(t_s, dtype=np.float64)
     T = np.asarray(T_C, dtype=np.float64)
     if lag_s == 0 or t.size < 3:
         return T.copy()
     dt = float(np.median(np.diff(t)))
-    half = max(1, round(window_s / dt / 2))
-    k = np.arange(-half, half + 1, dtype=np.float64)
-    kern = k / float(np.sum(k * k)) / dt  # slope of a least-squares line through 2 half + 1 points
-    pad = np.pad(T, half, mode="edge")
-    slope = np.convolve(pad, kern[::-1], mode="valid")
+    window = min(2 * max(1, round(window_s / dt / 2)) + 1, t.size if t.size % 2 else t.size - 1)
+    slope = savgol_filter(T, window, polyorder=1, deriv=1, delta=dt, mode="interp")  # °C/s
     return np.asarray(T + lag_s * slope)
 
 
@@ -218,8 +219,11 @@ def fit_constitutive(
         wire=wire,
         residual_rms=math.sqrt(ssr / n),
         n_samples=n,
+        n_effective=n_eff,
         n_free=p,
-        aic=n * math.log(max(ssr, 1e-300) / n) + 2 * p,
+        # AIC with the effective count: the raw count would weigh a plateau of one encoder
+        # count as hundreds of independent samples and call a close comparison decisive.
+        aic=n_eff * math.log(max(ssr, 1e-300) / n) + 2 * p,
         converged=bool(sol.success),
     )
 

@@ -7,6 +7,7 @@ short here (hold 60 s = 2.8 / a2) to keep the file fast; the fit extrapolates th
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -15,7 +16,7 @@ import pytest
 from smalab.backend.calibration import constitutive_fit as cf
 from smalab.backend.calibration import force
 from smalab.backend.calibration import thermal_fit as tf
-from smalab.sim import thermal
+from smalab.sim import constitutive, thermal
 from smalab.sim.params import LoadParams, RigParams, ThermalParams, WireParams
 
 RIG = RigParams()
@@ -185,3 +186,33 @@ def test_force_sensing_recovers_constant_load() -> None:
 def test_encoder_strain_sd_is_quantisation() -> None:
     sd = force.encoder_strain_sd(np.array([0, 100, 300]), RIG.encoder, RIG.true_wire)
     assert np.all((sd > 5e-6) & (sd < 2e-5))
+
+
+def test_lag_correction_keeps_the_slope_at_the_edges() -> None:
+    # A ramp of 0.5 °C/s through a 0.3 s lag reads 0.15 °C low everywhere, the first and
+    # last second included (edge padding used to flatten the slope there).
+    t = np.arange(0.0, 20.0, 0.002)
+    T = 30.0 + 0.5 * t
+    out = cf.correct_lag(t, T, 0.3)
+    assert np.allclose(out - T, 0.15, atol=1e-9)
+
+
+def test_a_close_comparison_of_the_laws_is_not_called_decisive() -> None:
+    # Strain halfway between the two laws, read through an encoder's quantisation: each
+    # plateau of one count is one error, not hundreds of independent samples.
+    rng = np.random.default_rng(1)
+    T = np.linspace(25.0, 80.0, 6000)
+    zero = np.zeros_like(T)
+    mixed = 0.565 * constitutive.strain(T, zero, WireParams()) + 0.435 * constitutive.strain(
+        T, zero, WireParams(law="liang_rogers")
+    )
+    q = 1e-4  # strain per encoder count
+    eps = np.round((mixed + rng.normal(0.0, q / 3, T.size)) / q) * q
+    cmp = cf.compare_laws([cf.HeatingData(T, eps, LoadParams(sigma_MPa=0.0))])
+    fit = cmp.tanaka
+    assert fit.n_effective < fit.n_samples / 10
+    ssr = fit.residual_rms**2 * fit.n_samples
+    assert fit.aic == pytest.approx(fit.n_effective * math.log(ssr / fit.n_samples) + 2 * fit.n_free)
+    assert cmp.delta_aic < 10 and "(weak)" in cmp.summary
+    # With the raw sample count the same data would have read as decisive.
+    assert cmp.delta_aic * fit.n_samples / fit.n_effective > 10
