@@ -1,7 +1,7 @@
 # SMA Lab: the backend (loop, API, storage, 3D view) and the panel, on the
 # simulated rig. No Docker engine runs on the development machines: tests
 # validate docker-compose.yml with `docker-compose config`; nobody builds it there.
-FROM node:20-slim AS panel
+FROM node:22-slim AS panel
 WORKDIR /panel
 COPY frontend/package.json frontend/package-lock.json ./
 RUN npm ci --no-audit --no-fund
