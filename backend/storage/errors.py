@@ -22,3 +22,20 @@ class CorruptRunFile(StorageError):
         super().__init__(f"run file {path} cannot be read: {why}")
         self.path = path
         self.why = why
+
+
+class RunFileExists(StorageError):
+    """A new run's file name is taken: the old file is kept, never overwritten."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(f"run file {path} already exists: refusing to overwrite it")
+        self.path = path
+
+
+class CorruptIndex(StorageError):
+    """The SQLite index cannot be used; `smalab repair --storage DIR` rebuilds it from the run files."""
+
+    def __init__(self, path: Path, why: str) -> None:
+        super().__init__(f"index {path} is damaged: {why}")
+        self.path = path
+        self.why = why

@@ -1,15 +1,36 @@
 """The SQLite index of trajectories and runs. Small writes from a few
-threads, so one connection behind a lock."""
+threads, so one connection behind a lock.
+
+The run files are the record; the index is their catalogue. Opening it checks
+it first (`CorruptIndex`, one line: what and where), then re-indexes any run
+file in `runs/` that it does not list, from the file's own attributes (an
+emptied or replaced index must never let a new run take an old run's number).
+Run paths are stored relative to the storage folder, so a moved or copied
+folder serves its runs; absolute paths of older indexes are migrated on open.
+`RunRow.path` is always the absolute path of the file as it is now.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
+import re
 import sqlite3
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from smalab.backend.storage import runfile
+from smalab.backend.storage.errors import CorruptIndex, CorruptRunFile, StorageError, StorageFull
+
+log = logging.getLogger("smalab")
+
+SQLITE_HEADER = b"SQLite format 3\x00"
+RUN_FILE = re.compile(r"^run-(\d+)\.h5$")
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS trajectories (
@@ -85,27 +106,231 @@ class RunRow:
     job: dict[str, Any] | None = None  # an identification job's plan, state and result
 
 
+def check_header(path: Path) -> None:
+    """Raise CorruptIndex unless `path` is absent, empty, or starts as an SQLite database does."""
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(len(SQLITE_HEADER))
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise CorruptIndex(path, f"cannot be read: {exc.strerror or exc}") from None
+    if head and head != SQLITE_HEADER:
+        raise CorruptIndex(path, f"not an SQLite database (it starts {head[:16]!r})")
+
+
+def _db_error(path: Path, exc: sqlite3.Error) -> StorageError:
+    """An sqlite3 error as a storage error naming the index (StorageFull for a full disk)."""
+    text = str(exc)
+    if "full" in text or getattr(exc, "sqlite_errorcode", None) == sqlite3.SQLITE_FULL:
+        return StorageFull(f"index {path}: the disk is full ({text})")
+    if isinstance(exc, sqlite3.DatabaseError) and (
+        "malformed" in text or "not a database" in text or "corrupt" in text
+    ):
+        return CorruptIndex(path, text)
+    return StorageError(f"index {path}: {text}")
+
+
 class Index:
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
+    def __init__(self, path: Path, reindex: bool = True) -> None:
+        self.path = path
+        self.folder = path.parent  # the storage folder: run paths are stored relative to it
+        self.reindexed: list[Path] = []  # run files found on open that the index did not list
+        self.unreadable: list[tuple[Path, str]] = []  # run files found on open that could not be read
+        self._lock = threading.Lock()
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StorageError(f"storage folder {path.parent}: cannot be made: {exc}") from None
+        check_header(path)
+        try:
+            self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise _db_error(path, exc) from None
+        try:
+            self._open()
+        except sqlite3.Error as exc:
+            self._db.close()
+            err = _db_error(path, exc)
+            if type(err) is StorageError:  # an index that opens but will not read is damaged
+                err = CorruptIndex(path, str(exc))
+            raise err from None
+        except StorageError:
+            self._db.close()
+            raise
+        if reindex:
+            try:
+                self.reindex_files()
+            except StorageFull as exc:  # the files stay (a new run never overwrites one); said at start-up
+                log.error("%s: run files not re-indexed", exc)
+
+    def _open(self) -> None:
+        rows = self._db.execute("PRAGMA quick_check").fetchall()
+        if rows != [("ok",)]:
+            raise CorruptIndex(self.path, "; ".join(str(r[0]) for r in rows[:3]))
+        mode = self._db.execute("PRAGMA journal_mode").fetchone()[0]
+        if mode != "wal":
+            self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.executescript(SCHEMA)
+        tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if not {"trajectories", "runs"} <= tables:
+            self._db.executescript(SCHEMA)
         have = {row[1] for row in self._db.execute("PRAGMA table_info(runs)")}
         for name, decl in _ADDED_RUN_COLUMNS.items():
             if name not in have:
                 self._db.execute(f"ALTER TABLE runs ADD COLUMN {name} {decl}")
-        self._lock = threading.Lock()
+        self._migrate_paths()
+
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[sqlite3.Connection]:
+        """The connection, under the lock, with sqlite errors as storage errors naming the index."""
+        with self._lock:
+            try:
+                yield self._db
+            except sqlite3.Error as exc:
+                raise _db_error(self.path, exc) from None
 
     def close(self) -> None:
         with self._lock:
             self._db.close()
 
+    # -- paths ------------------------------------------------------------
+    def relative(self, path: Path) -> str:
+        """A run file's path as stored: relative to the storage folder when inside it."""
+        p = Path(path)
+        try:
+            return p.resolve().relative_to(self.folder.resolve()).as_posix()
+        except ValueError:
+            return str(p)
+
+    def absolute(self, stored: str) -> Path:
+        """A stored path as the file's path now (an old absolute path outside the folder whose
+        file is in this folder's runs/ is taken to mean that file: the folder was moved)."""
+        if not stored:
+            return self.folder / "runs" / "missing.h5"
+        p = Path(stored)
+        if not p.is_absolute():
+            return self.folder.resolve() / p
+        here = self.folder.resolve() / "runs" / p.name
+        if not p.exists() and here.exists():
+            return here
+        return p
+
+    def _migrate_paths(self) -> None:
+        """Absolute paths (older indexes) to paths relative to the storage folder."""
+        rows = self._db.execute("SELECT id, path FROM runs WHERE path LIKE '/%'").fetchall()
+        for rid, stored in rows:
+            rel = self.relative(self.absolute(stored))
+            if rel != stored:
+                self._db.execute("UPDATE runs SET path = ? WHERE id = ?", (rel, rid))
+        if rows:
+            log.info("index %s: %d run paths made relative to the storage folder", self.path, len(rows))
+
+    def restore_rows(self, table: str, rows: list[dict[str, Any]]) -> int:
+        """Put rows read back from a damaged index into this one (`repair`), keeping their
+        ids; a run that was queued is stopped (it would otherwise start by itself)."""
+        if table not in ("trajectories", "runs"):
+            raise ValueError(table)
+        n = 0
+        with self._locked() as db:
+            have = {r[1] for r in db.execute(f"PRAGMA table_info({table})")}
+            for row in rows:
+                row = {k: v for k, v in row.items() if k in have}
+                if table == "runs" and row.get("state") == "queued":
+                    row.update(state="stopped", reason="cancelled: the index was rebuilt")
+                cols = ", ".join(row)
+                marks = ", ".join("?" for _ in row)
+                cur = db.execute(
+                    f"INSERT OR IGNORE INTO {table} ({cols}) VALUES ({marks})", tuple(row.values())
+                )
+                n += cur.rowcount
+            if table == "runs":
+                self._migrate_paths()
+        return n
+
+    # -- run files the index does not list ----------------------------------
+    def reindex_files(self) -> list[Path]:
+        """Add a row for every run file in runs/ that no run lists, from the file's own
+        attributes; returns them (also in `reindexed`; unreadable ones in `unreadable`)."""
+        runs = self.folder / "runs"
+        if not runs.is_dir():
+            return []
+        with self._locked() as db:
+            known = {self.absolute(r[0]).name for r in db.execute("SELECT path FROM runs")}
+            top = max((int(m.group(1)) for p in runs.iterdir() if (m := RUN_FILE.match(p.name))), default=0)
+        found: list[Path] = []
+        for p in sorted(runs.iterdir()):
+            if RUN_FILE.match(p.name) is None or p.name in known:
+                continue
+            try:
+                attrs = runfile.read_attrs(p)
+            except CorruptRunFile as exc:
+                log.error("%s: not re-indexed (its number stays taken)", exc)
+                self.unreadable.append((p, exc.why))
+                continue
+            self._add_from_file(p, attrs)
+            found.append(p)
+            log.warning("run file %s was not in the index: re-indexed from its attributes", p)
+        with self._locked() as db:  # new runs are numbered past every file there, listed or not
+            seq = db.execute("SELECT seq FROM sqlite_sequence WHERE name = 'runs'").fetchone()
+            if seq is None:
+                db.execute("INSERT INTO sqlite_sequence (name, seq) VALUES ('runs', ?)", (top,))
+            elif seq[0] < top:
+                db.execute("UPDATE sqlite_sequence SET seq = ? WHERE name = 'runs'", (top,))
+        self.reindexed += found
+        return found
+
+    def _add_from_file(self, path: Path, attrs: dict[str, Any]) -> int:
+        spec = _json(attrs.get("trajectory"))
+        spec = spec if isinstance(spec, dict) else {}
+        metrics = _json(attrs.get("metrics"))
+        state = str(attrs.get("state", "incomplete"))
+        if state not in RUN_STATES or state == "queued":
+            state = "incomplete"  # e.g. "running (snapshot)"; "running" stays, for recovery to finish
+        mtime = path.stat().st_mtime
+        created = float(attrs.get("created", mtime))
+        cal = attrs.get("calibration_version")
+        want = attrs.get("run_id")
+        with self._locked() as db:
+            tid = next((i for i, text in db.execute("SELECT id, spec FROM trajectories")
+                        if json.loads(text) == spec), None)  # fmt: skip
+            if tid is None:
+                tid = db.execute(
+                    "INSERT INTO trajectories (created_s, name, kind, duration_s, spec)"
+                    " VALUES (?, ?, ?, ?, ?)",
+                    (created, spec.get("name"), str(spec.get("kind", "unknown")), _duration(spec),
+                     json.dumps(spec)),
+                ).lastrowid  # fmt: skip
+            taken = db.execute("SELECT 1 FROM runs WHERE id = ?", (want,)).fetchone() is not None
+            row = {
+                "id": want if isinstance(want, int) and not taken else None,
+                "created_s": created,
+                "trajectory_id": tid,
+                "controller": str(attrs.get("controller", "paper")),
+                "state": state,
+                "reason": attrs.get("reason") or None,
+                "seed": attrs.get("seed"),
+                "preheat": int(bool(attrs.get("preheat", 0))),
+                "started_s": created,
+                "ended_s": mtime if state in FINAL_STATES else None,
+                "progress": 1.0 if state == "complete" else 0.0,
+                "duration_s": _duration(spec),
+                "metrics": json.dumps(metrics) if metrics else None,
+                "gains": json.dumps(_json(attrs.get("gains")) or {}),
+                "path": self.relative(path),
+                "purpose": str(attrs.get("purpose", "run")),
+                "calibration_version": cal if isinstance(cal, int) and cal else None,
+            }
+            cols = ", ".join(row)
+            marks = ", ".join("?" for _ in row)
+            rid = db.execute(f"INSERT INTO runs ({cols}) VALUES ({marks})", tuple(row.values())).lastrowid
+            assert rid is not None
+            return rid
+
     # -- trajectories ---------------------------------------------------
     def add_trajectory(self, name: str | None, kind: str, duration_s: float, spec: dict[str, Any]) -> int:
-        with self._lock:
-            cur = self._db.execute(
+        with self._locked() as db:
+            cur = db.execute(
                 "INSERT INTO trajectories (created_s, name, kind, duration_s, spec) VALUES (?, ?, ?, ?, ?)",
                 (time.time(), name, kind, duration_s, json.dumps(spec)),
             )
@@ -118,24 +343,24 @@ class Index:
         return TrajectoryRow(row[0], row[1], row[2], row[3], row[4], json.loads(row[5]))
 
     def trajectory(self, tid: int) -> TrajectoryRow | None:
-        with self._lock:
-            row = self._db.execute(
+        with self._locked() as db:
+            row = db.execute(
                 f"SELECT {self._TRAJ_COLS} FROM trajectories WHERE id = ? AND NOT deleted",
                 (tid,),
             ).fetchone()
         return self._traj(row) if row else None
 
     def trajectories(self) -> list[TrajectoryRow]:
-        with self._lock:
-            rows = self._db.execute(
+        with self._locked() as db:
+            rows = db.execute(
                 f"SELECT {self._TRAJ_COLS} FROM trajectories WHERE NOT deleted ORDER BY id"
             ).fetchall()
         return [self._traj(r) for r in rows]
 
     def delete_trajectory(self, tid: int) -> bool:
         """Hide a trajectory (runs that used it keep their copy in their file)."""
-        with self._lock:
-            cur = self._db.execute("UPDATE trajectories SET deleted = 1 WHERE id = ? AND NOT deleted", (tid,))
+        with self._locked() as db:
+            cur = db.execute("UPDATE trajectories SET deleted = 1 WHERE id = ? AND NOT deleted", (tid,))
             return cur.rowcount > 0
 
     # -- runs -------------------------------------------------------------
@@ -151,8 +376,8 @@ class Index:
         purpose: str = "run",
         job: dict[str, Any] | None = None,
     ) -> int:
-        with self._lock:
-            cur = self._db.execute(
+        with self._locked() as db:
+            cur = db.execute(
                 "INSERT INTO runs (created_s, trajectory_id, controller, state, seed, preheat, duration_s,"
                 " gains, path, purpose, job) VALUES (?, ?, ?, 'queued', ?, ?, ?, ?, '', ?, ?)",
                 (
@@ -162,7 +387,7 @@ class Index:
             )  # fmt: skip
             rid = cur.lastrowid
             assert rid is not None
-            self._db.execute("UPDATE runs SET path = ? WHERE id = ?", (str(path_for(rid)), rid))
+            db.execute("UPDATE runs SET path = ? WHERE id = ?", (self.relative(path_for(rid)), rid))
             return rid
 
     def update_run(self, rid: int, **fields: Any) -> None:
@@ -173,8 +398,8 @@ class Index:
         if "job" in fields and fields["job"] is not None:
             fields["job"] = json.dumps(fields["job"])
         cols = ", ".join(f"{k} = ?" for k in fields)
-        with self._lock:
-            self._db.execute(f"UPDATE runs SET {cols} WHERE id = ?", (*fields.values(), rid))
+        with self._locked() as db:
+            db.execute(f"UPDATE runs SET {cols} WHERE id = ?", (*fields.values(), rid))
 
     _RUN_COLS = (
         "id, created_s, trajectory_id, controller, state, reason, seed, preheat, started_s, ended_s,"
@@ -184,19 +409,48 @@ class Index:
     def _run(self, r: tuple[Any, ...]) -> RunRow:
         return RunRow(
             r[0], r[1], r[2], r[3], r[4], r[5], r[6], bool(r[7]), r[8], r[9], r[10], r[11],
-            json.loads(r[12]) if r[12] else None, json.loads(r[13]), r[14], r[15], r[16],
+            json.loads(r[12]) if r[12] else None, json.loads(r[13]), str(self.absolute(r[14])), r[15], r[16],
             json.loads(r[17]) if r[17] else None,
         )  # fmt: skip
 
     def run(self, rid: int) -> RunRow | None:
-        with self._lock:
-            row = self._db.execute(f"SELECT {self._RUN_COLS} FROM runs WHERE id = ?", (rid,)).fetchone()
+        with self._locked() as db:
+            row = db.execute(f"SELECT {self._RUN_COLS} FROM runs WHERE id = ?", (rid,)).fetchone()
         return self._run(row) if row else None
 
     def runs(self) -> list[RunRow]:
-        with self._lock:
-            rows = self._db.execute(f"SELECT {self._RUN_COLS} FROM runs ORDER BY id").fetchall()
+        with self._locked() as db:
+            rows = db.execute(f"SELECT {self._RUN_COLS} FROM runs ORDER BY id").fetchall()
         return [self._run(r) for r in rows]
 
     def unfinished(self) -> list[RunRow]:
         return [r for r in self.runs() if r.state not in FINAL_STATES]
+
+
+def _json(value: Any) -> Any:
+    """An attribute stored as JSON text, decoded (None if it is not JSON)."""
+    if not isinstance(value, str):
+        return value
+    try:
+        return json.loads(value)
+    except json.JSONDecodeError:
+        return None
+
+
+def _duration(spec: dict[str, Any]) -> float:
+    """A trajectory's planned length from its spec, s (0 when it cannot be told), for re-indexing."""
+    try:
+        kind = spec.get("kind")
+        if kind == "steps":
+            return float(sum(float(s["hold_s"]) for s in spec["steps"]))
+        if kind == "polynomial":
+            return float(spec["duration_s"])
+        if kind == "table":
+            return float(spec["t_s"][-1]) if spec["t_s"] else 0.0
+        if kind == "open_loop":
+            if spec.get("segments"):
+                return float(sum(float(s["duration_s"]) for s in spec["segments"]))
+            return float(spec.get("duration_s") or 0.0)
+    except (KeyError, TypeError, ValueError, IndexError):
+        pass
+    return 0.0
