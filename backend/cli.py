@@ -91,6 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
     srv.add_argument("--storage", type=Path, default=None, help="run storage folder (default ./data)")
     srv.add_argument("--wires", type=int, default=None, help="wires on the supply (default 1)")
     srv.add_argument("--loop-rate", type=_finite, default=None, help="loop rate, Hz (default 500)")
+
+    rep = sub.add_parser(
+        "repair", help="rebuild a damaged run index from the run files (stop the server first)"
+    )
+    rep.add_argument("--storage", type=Path, default=Path("data"), help="run storage folder (default ./data)")
+    rep.add_argument("--rebuild", action="store_true", help="rebuild the index even if it reads as sound")
     return parser
 
 
@@ -190,10 +196,51 @@ def serve(args: argparse.Namespace) -> int:
         raise CliError(str(exc)) from None
     host = f"[{settings.host}]" if ":" in settings.host else settings.host
     where = f" on {spec.device}" if spec.device else ""
+    notes = check_storage(settings.storage_dir, settings.storage_min_free_mb, spec.name)
     print(f"SMA Lab {__version__}: rig {spec.name!r} ({spec.driver}{where}, from {spec.source})", flush=True)
     print(f"Storage {settings.storage_dir.resolve()}", flush=True)
+    for note in notes:
+        print(f"Warning: {note}", flush=True)
     print(f"Panel and API at http://{host}:{settings.port}/  (API docs at /docs)", flush=True)
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning")
+    return 0
+
+
+def check_storage(folder: Path, min_free_mb: float, rig_name: str) -> list[str]:
+    """The start-up check of the storage folder, before the server starts: raises CliError
+    (one line, exit 2) for an index that cannot be used; returns what to tell the user
+    (read-only for lack of space, run files re-indexed, a calibration that cannot be used)."""
+    from smalab.backend.calibration.store import CalibrationStore, slug
+    from smalab.backend.storage.check import open_storage
+    from smalab.backend.storage.errors import CorruptIndex, StorageError
+
+    try:
+        storage = open_storage(folder, min_free_mb)
+    except CorruptIndex as exc:
+        raise CliError(f"{exc}; `smalab repair --storage {folder}` rebuilds it from the run files") from None
+    except StorageError as exc:
+        raise CliError(str(exc)) from None
+    notes = storage.notes()
+    storage.close()
+    try:
+        problem = CalibrationStore(folder / "calibrations" / slug(rig_name)).problem
+    except OSError as exc:
+        problem = f"calibrations cannot be read: {exc}"
+    if problem is not None:
+        notes.append(problem)
+    return notes
+
+
+def repair(args: argparse.Namespace) -> int:
+    from smalab.backend.storage.check import repair_storage
+    from smalab.backend.storage.errors import StorageError
+
+    try:
+        report = repair_storage(args.storage, rebuild=args.rebuild)
+    except (StorageError, OSError) as exc:
+        raise CliError(str(exc)) from None
+    for line in report.lines():
+        print(line)
     return 0
 
 
@@ -205,6 +252,8 @@ def main(argv: list[str] | None = None) -> int:
             return simulate(args)
         if args.command == "serve":
             return serve(args)
+        if args.command == "repair":
+            return repair(args)
         raise CliError(f"unknown command {args.command}")
     except (CliError, TrajectoryError) as exc:
         print(f"smalab: error: {exc}", file=sys.stderr)

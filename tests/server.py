@@ -32,9 +32,11 @@ class Server:
         host: str = "127.0.0.1",
         port: int | None = None,
         args: tuple[str, ...] = (),
+        log_dir: Path | None = None,  # default: the storage folder (not on a full disk)
         **env: str,
     ) -> None:
         self.args = args
+        self.log_dir = log_dir
         self.storage = storage
         self.port = port or free_port()
         self.host = host
@@ -60,7 +62,7 @@ class Server:
         if self.speed is not None:
             cmd += ["--sim-speed", str(self.speed)]
         self.storage.mkdir(parents=True, exist_ok=True)
-        self.log = self.storage / f"server-{self.port}.log"
+        self.log = (self.log_dir or self.storage) / f"server-{self.port}.log"
         with self.log.open("a") as log:  # a file, not a pipe: a full pipe would block the server
             self.proc = subprocess.Popen(
                 cmd, env={**os.environ, **self.env}, stdout=log, stderr=subprocess.STDOUT, text=True

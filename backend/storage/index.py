@@ -23,13 +23,16 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
 from smalab.backend.storage import runfile
 from smalab.backend.storage.errors import CorruptIndex, CorruptRunFile, StorageError, StorageFull
+from smalab.backend.storage.space import free_bytes
 
 log = logging.getLogger("smalab")
 
 SQLITE_HEADER = b"SQLite format 3\x00"
+FULL_BYTES = 1_000_000  # below this free, a failure to open the index is the disk's, not the index's
 RUN_FILE = re.compile(r"^run-(\d+)\.h5$")
 
 SCHEMA = """
@@ -143,18 +146,20 @@ class Index:
         except OSError as exc:
             raise StorageError(f"storage folder {path.parent}: cannot be made: {exc}") from None
         check_header(path)
+        self.read_only: str | None = None  # why the index cannot be written (the disk is full), else None
         try:
             self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
-        except sqlite3.Error as exc:
-            raise _db_error(path, exc) from None
-        try:
             self._open()
         except sqlite3.Error as exc:
-            self._db.close()
-            err = _db_error(path, exc)
-            if type(err) is StorageError:  # an index that opens but will not read is damaged
-                err = CorruptIndex(path, str(exc))
-            raise err from None
+            with contextlib.suppress(Exception):
+                self._db.close()
+            if free_bytes(self.folder) < FULL_BYTES:  # SQLite could not make its WAL/shm files
+                self._open_read_only(exc)
+            else:
+                err = _db_error(path, exc)
+                if type(err) is StorageError:  # an index that opens but will not read is damaged
+                    err = CorruptIndex(path, str(exc))
+                raise err from None
         except StorageError:
             self._db.close()
             raise
@@ -163,6 +168,36 @@ class Index:
                 self.reindex_files()
             except StorageFull as exc:  # the files stay (a new run never overwrites one); said at start-up
                 log.error("%s: run files not re-indexed", exc)
+
+    def _open_read_only(self, exc: sqlite3.Error) -> None:
+        """The disk is full: the index as it is on disk, for reading only (writes raise StorageFull)."""
+        self.read_only = f"the disk holding {self.folder} is full ({free_bytes(self.folder)} bytes free)"
+        log.error("index %s: %s (%s): opened read-only", self.path, self.read_only, exc)
+        uri = f"file:{quote(str(self.path.resolve()))}"
+        db: sqlite3.Connection | None = None
+        if self.path.exists() and self.path.stat().st_size > 0:
+            wal = self.path.with_name(self.path.name + "-wal")
+            mode = "mode=ro" if wal.exists() and wal.stat().st_size > 0 else "immutable=1"
+            for query in dict.fromkeys((mode, "immutable=1")):
+                try:
+                    db = sqlite3.connect(
+                        f"{uri}?{query}", uri=True, check_same_thread=False, isolation_level=None
+                    )
+                    rows = db.execute("PRAGMA quick_check").fetchall()
+                except sqlite3.Error:
+                    db = None
+                    continue
+                if rows != [("ok",)]:
+                    db.close()
+                    raise CorruptIndex(self.path, "; ".join(str(r[0]) for r in rows[:3]))
+                break
+            if db is None:
+                raise StorageFull(f"index {self.path}: {self.read_only}, and it cannot be read ({exc})")
+        else:  # no index yet, and no room for one: an empty one in memory
+            db = sqlite3.connect(":memory:", check_same_thread=False, isolation_level=None)
+            db.executescript(SCHEMA)
+        db.execute("PRAGMA query_only = ON")
+        self._db = db
 
     def _open(self) -> None:
         rows = self._db.execute("PRAGMA quick_check").fetchall()
@@ -188,6 +223,8 @@ class Index:
             try:
                 yield self._db
             except sqlite3.Error as exc:
+                if self.read_only is not None and "readonly" in str(exc):
+                    raise StorageFull(f"index {self.path} is read-only: {self.read_only}") from None
                 raise _db_error(self.path, exc) from None
 
     def close(self) -> None:
