@@ -52,6 +52,7 @@ from smalab.backend.loop.channel import EventChannel
 from smalab.backend.loop.process import LoopConfig, loop_main
 from smalab.backend.loop.ring import TelemetryRing
 from smalab.backend.loop.safety import SafetyLimits
+from smalab.backend.loop.timing import sim_clock_health
 from smalab.backend.rigfile import RigSpec
 from smalab.backend.runtable import RunTable
 from smalab.backend.settings import Settings
@@ -854,6 +855,11 @@ class Instrument:
                     "realtime": self.view.realtime,
                     "restarts": self.view.restarts,
                     "pid": self._proc.pid if self._proc is not None else None,
+                    "events_dropped": int(stats.get("events_dropped", 0)),
+                    "gc_max_us": float(stats.get("gc_max_us", 0.0)),
+                    "sim_clock": sim_clock_health(self.settings.sim_speed, stats)
+                    if self.spec.driver == "sim"
+                    else None,
                 },
                 "latest": self.view.last_row,
             }

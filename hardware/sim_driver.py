@@ -4,13 +4,15 @@ The rig advances one tick per `write`, lazily: switch states are buffered and
 the rig is advanced a whole RTD conversion interval at a time (the reading
 only changes at conversions, and `sim.rig.advance` gives the same result for
 any block size). Its watchdog acts like a board's: kicked later than
-`watchdog_ms` of wall time after the previous kick, it latches the outputs
-off and reports `Fault.WATCHDOG` until reset.
+`watchdog_ms` after the previous kick, it latches the outputs off and reports
+`Fault.WATCHDOG` until reset. Its clock is the simulated rig's own by
+default: the simulated time only moves as ticks are written, so a loop that
+falls behind slows the simulated clock (the loop says so in its health) and
+is not a fault; tests pass a `clock` to exercise the watchdog.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
@@ -29,12 +31,12 @@ class SimDriver:
         rig: RigParams,
         seed: int = 0,
         watchdog_ms: float = 50.0,
-        clock: Callable[[], float] = time.monotonic,
+        clock: Callable[[], float] | None = None,
     ) -> None:
         self.params = rig
         self.n_channels = rig.n_wires
         self.watchdog_ms = watchdog_ms
-        self._clock = clock
+        self._clock = clock if clock is not None else self.sim_time_s
         self._conv = conversion_ticks(rig)
         self.reset_rig(seed)
         self._last_kick: float | None = None
@@ -46,6 +48,10 @@ class SimDriver:
         self._rig = SimRig(self.params, seed)
         self._pending: list[np.ndarray] = []
         self._reading = self._make_reading(None)
+
+    def sim_time_s(self) -> float:
+        """The simulated rig's time, s: the ticks written so far."""
+        return (self._rig.state.tick + len(self._pending)) * self.params.tick_s
 
     def open(self) -> None:
         self._open = True

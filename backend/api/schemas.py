@@ -184,6 +184,14 @@ class Lateness(BaseModel):
     max: float
 
 
+class SimClockHealth(BaseModel):
+    asked_x: float = Field(description="the asked --sim-speed, x real time")
+    actual_x: float | None = Field(description="the simulated clock's speed over the last 0.5 s, x real time")
+    ratio: float | None = Field(description="actual_x / asked_x: below 1 when the loop cannot keep up")
+    slowed_s: float = Field(description="wall time the simulated clock fell behind since the loop started, s")
+    note: str | None = Field(description='e.g. "running at 31x of the asked 40x: the loop cannot keep up"')
+
+
 class LoopHealth(BaseModel):
     rate_hz: float
     ticks: int
@@ -192,6 +200,13 @@ class LoopHealth(BaseModel):
     realtime: dict[str, bool]
     restarts: int
     pid: int | None = Field(None, description="the loop process's id")
+    events_dropped: int = Field(0, description="routine loop events (stats) dropped while the backend lagged")
+    gc_max_us: float = Field(0.0, description="the loop process's longest garbage collection, µs")
+    sim_clock: SimClockHealth | None = Field(
+        None,
+        description="with the simulated rig: a loop that cannot keep the asked speed slows the simulated "
+        "clock instead of tripping; null with a real driver (a stall there trips the rig)",
+    )
 
 
 class SafetyPublic(BaseModel):

@@ -31,9 +31,10 @@ from smalab.backend.control.program import PreheatTimeout, RunProgram
 from smalab.backend.control.schedule import lay_windows
 from smalab.backend.headless import period_ticks
 from smalab.backend.loop import messages as m
+from smalab.backend.loop.channel import EventChannel
 from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED, TelemetryRing
 from smalab.backend.loop.safety import SafetyLimits, SafetyMonitor
-from smalab.backend.loop.timing import Lateness, wait_until
+from smalab.backend.loop.timing import Lateness, Pacer, SimClock, wait_until
 from smalab.hardware.driver import Driver
 from smalab.hardware.s626_driver import S626Config
 from smalab.hardware.serial_driver import SerialConfig
@@ -284,14 +285,15 @@ class Loop:
             self.driver.write(self.outputs)
 
 
-def _try_realtime() -> dict[str, bool]:
-    """SCHED_FIFO and mlockall where permitted; quietly carry on where not."""
+def _try_realtime(fifo: bool = True) -> dict[str, bool]:
+    """SCHED_FIFO (when `fifo`) and mlockall where permitted; quietly carry on where not."""
     got = {"sched_fifo": False, "mlock": False}
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-        got["sched_fifo"] = True
-    except (OSError, AttributeError):
-        pass
+    if fifo:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            got["sched_fifo"] = True
+        except (OSError, AttributeError):
+            pass
     try:
         # MCL_CURRENT only: with MCL_FUTURE every later mapping (a thread's
         # stack, numpy's buffers) is faulted in whole, which stalls the first
@@ -309,11 +311,45 @@ def _die_with_parent() -> None:
         libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
+def wants_fifo(cfg: LoopConfig) -> bool:
+    """SCHED_FIFO for real drivers and the sim at real time or slower. A dry run
+    faster than real time computes most of each wake: at FIFO priority that is
+    CPU the kernel counts against every real-time task (95 % of each second,
+    `sched_rt_runtime_us`), and once over it all of them, other servers' loops
+    too, stop for the rest of the second (about 50 ms). Its clock slows instead."""
+    return cfg.driver != "sim" or cfg.sim_speed <= 1.0
+
+
+class _GcPause:
+    """A gc callback: the longest collection so far, µs."""
+
+    def __init__(self) -> None:
+        self.max_us = 0.0
+        self._t = 0.0
+
+    def __call__(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            self._t = time.perf_counter()
+        else:
+            self.max_us = max(self.max_us, (time.perf_counter() - self._t) * 1e6)
+
+
+def _flush_events(events: EventChannel, timeout_s: float) -> None:
+    """Before the process ends: the outbox into the pipe (a run's end must arrive)."""
+    end = time.monotonic() + timeout_s
+    while events.flush() and time.monotonic() < end:
+        time.sleep(0.002)
+
+
 def loop_main(
-    cfg: LoopConfig, cmd_conn: Connection, events: EventSink, ring_name: str, ring_capacity: int
+    cfg: LoopConfig, cmd_conn: Connection, events: EventChannel, ring_name: str, ring_capacity: int
 ) -> None:
     """The loop process. Returns (and leaves every output off) on Shutdown, on
-    the backend's death, or on any error, which it reports first."""
+    the backend's death, or on any error, which it reports first.
+
+    One thread, no helpers: events go out through `events` on this thread
+    (no feeder thread to share the GIL with) and commands are polled once a
+    wake. Its stats say how long its garbage collections took."""
     _die_with_parent()
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
@@ -322,14 +358,16 @@ def loop_main(
     driver = make_driver(cfg)
     loop = Loop(cfg, driver, ring, events)
     loop.tripped = cfg.start_tripped
+    sim = cfg.driver == "sim"
     try:
-        rt = _try_realtime() if cfg.realtime else {"sched_fifo": False, "mlock": False}
+        rt = _try_realtime(wants_fifo(cfg)) if cfg.realtime else {"sched_fifo": False, "mlock": False}
         loop.emit(
             "loop_ready", None, rate_hz=cfg.rate_hz, sim_speed=cfg.sim_speed, tripped=cfg.start_tripped, **rt
         )
-        time.sleep(0.05)  # let the event queue's feeder thread start before the clock does
         gc.collect()
-        gc.freeze()  # what exists now is never scanned again: no long collections mid-run
+        gc.freeze()  # what exists now is never scanned again: collections stay short
+        gc_pause = _GcPause()
+        gc.callbacks.append(gc_pause)
         try:
             driver.open()  # the board's watchdog runs from here: kick within watchdog_ms
         except Exception as exc:  # no board, wrong firmware, no permission: say so and stop
@@ -340,33 +378,34 @@ def loop_main(
         ticks_per_wake = max(1, math.floor(cfg.sim_speed))
         wake_s = cfg.tick_s * ticks_per_wake / cfg.sim_speed
         spin_s = min(0.0003, wake_s / 4)
-        t0 = time.perf_counter()
+        pacer = Pacer(wake_s, cfg.watchdog_ms / 1000.0, slows=sim, t0=time.perf_counter())
+        clock = SimClock(cfg.sim_speed, cfg.tick_s) if sim else None
         next_stats = time.monotonic()
-        wake = 0
         while not stop["flag"]:
-            deadline = t0 + wake * wake_s
-            now = wait_until(deadline, spin_s)
-            late_us = (now - deadline) * 1e6
+            now = wait_until(pacer.deadline(), spin_s)
+            late_s, trips = pacer.woke(now)
+            late_us = late_s * 1e6
             loop.lateness.add(late_us)
-            if late_us > cfg.watchdog_ms * 1000.0 and loop.tripped is None:
+            if trips and loop.tripped is None:
                 loop.trip(f"loop stalled: a tick was {late_us / 1000:.0f} ms late")
             wall = time.time()
+            commands: list[m.Command] = []
+            while cmd_conn.poll():
+                commands.append(cmd_conn.recv())
+            if any(isinstance(c, m.Shutdown) for c in commands):
+                stop["flag"] = True
             for i in range(ticks_per_wake):
-                commands: list[m.Command] = []
-                while cmd_conn.poll():
-                    commands.append(cmd_conn.recv())
-                if any(isinstance(c, m.Shutdown) for c in commands):
-                    stop["flag"] = True
-                loop.step(commands, late_us if i == 0 else 0.0, wall)
-            wake += 1
-            if late_us > 10 * wake_s * 1e6:
-                # Far behind (a stall): re-anchor instead of racing to catch up.
-                t0 = time.perf_counter() - wake * wake_s
+                loop.step(commands if i == 0 else [], late_us if i == 0 else 0.0, wall)
+            events.flush()
             if cfg.parent_pid is not None and os.getppid() != cfg.parent_pid:
                 break
             if time.monotonic() >= next_stats:
                 next_stats += cfg.stats_every_s
-                loop.emit("stats", None, **loop.lateness.snapshot())
+                extra: dict[str, Any] = {"events_dropped": events.dropped, "gc_max_us": gc_pause.max_us}
+                if clock is not None:
+                    actual = clock.sample(loop.tick, time.perf_counter())
+                    extra.update(sim_speed_actual=actual, sim_slowed_s=pacer.slowed_s)
+                loop.emit("stats", None, **loop.lateness.snapshot(), **extra)
     except (EOFError, BrokenPipeError):
         pass  # the backend went away: fall through to outputs off
     except Exception:
@@ -379,4 +418,6 @@ def loop_main(
             loop.end_run("incomplete", "the loop stopped")
         with contextlib.suppress(Exception):
             driver.close()
+        with contextlib.suppress(Exception):
+            _flush_events(events, 2.0)
         ring.close()

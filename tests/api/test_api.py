@@ -293,16 +293,21 @@ def test_gain_change_lands_at_the_next_period_and_in_the_file(server: Server) ->
     server.http.patch("/api/gains", json={"paper": {"kp": 55}})
 
 
-def test_stall_trips_the_watchdog_and_latches(server: Server) -> None:
-    # A test-only command blocks the loop for 120 ms: past the 50 ms watchdog.
-    inst_cmd = server.http.post("/api/runs", json={"trajectory_id": server.upload(LONG)["id"]})
-    assert inst_cmd.status_code == 201
+def test_a_stall_on_the_sim_slows_its_clock_and_does_not_trip(server: Server) -> None:
+    # A test-only command blocks the loop for 120 ms: past the 50 ms a real
+    # driver's loop trips at (tests/hardware/test_serial_rig.py). The simulated
+    # rig did not wait: its clock fell behind, and health says so.
+    run_ = server.start_run(server.upload(LONG)["id"])
+    h0 = server.wait_for(lambda h: h["run_id"] == run_["id"] and h["loop"]["sim_clock"] is not None)
     r = server.http.post("/api/test/stall", json={"ms": 120})
     assert r.status_code == 200
-    h = server.wait_for(lambda h: h["safety"]["tripped"])
-    assert "stalled" in h["safety"]["reason"] or "watchdog" in h["safety"]["reason"]
-    run_ = server.wait_run(inst_cmd.json()["id"])
-    assert run_["state"] == "tripped"
+    slowed0 = h0["loop"]["sim_clock"]["slowed_s"]
+    h = server.wait_for(lambda h: h["loop"]["sim_clock"]["slowed_s"] >= slowed0 + 0.1, timeout_s=60)
+    assert h["loop"]["sim_clock"]["asked_x"] == 20.0
+    assert not h["safety"]["tripped"], h["safety"]
+    assert server.http.get(f"/api/runs/{run_['id']}").json()["state"] == "running"
+    server.http.post(f"/api/runs/{run_['id']}/stop")
+    assert server.wait_run(run_["id"])["state"] == "stopped"
 
 
 def test_queue_runs_one_after_another(server: Server) -> None:

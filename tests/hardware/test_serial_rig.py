@@ -65,6 +65,21 @@ def test_a_run_on_the_emulated_board_completes(tmp_path: Path) -> None:
         assert all(r["T_true_C"] in ("", "nan") for r in table)  # no truth on hardware
 
 
+def test_a_stalled_loop_on_a_real_driver_trips_and_latches(tmp_path: Path) -> None:
+    # The test-only stall blocks the loop for 120 ms, past its 50 ms limit: with a
+    # board (here its emulator) the outputs were held that long, so it trips
+    # (the sim slows its clock instead: tests/api/test_api.py).
+    with emulator("--channels", "1") as (_, dev), serial_server(tmp_path, dev) as server:
+        traj = server.upload({"kind": "steps", "steps": [{"T_C": 40, "hold_s": 60}]})
+        run = server.start_run(traj["id"])
+        h = server.wait_for(lambda h: h["run_id"] == run["id"])
+        assert h["loop"]["sim_clock"] is None
+        assert server.http.post("/api/test/stall", json={"ms": 120}).status_code == 200
+        h = server.wait_for(lambda h: h["safety"]["tripped"], timeout_s=30)
+        assert "stalled" in h["safety"]["reason"] or "watchdog" in h["safety"]["reason"]
+        assert server.wait_run(run["id"])["state"] == "tripped"
+
+
 def test_a_board_that_vanishes_mid_run_trips_and_keeps_the_data(tmp_path: Path) -> None:
     with emulator("--channels", "1") as (proc, dev), serial_server(tmp_path, dev) as server:
         traj = server.upload({"kind": "steps", "steps": [{"T_C": 40, "hold_s": 60}]})

@@ -654,6 +654,18 @@ export interface components {
         };
         /** LoopHealth */
         LoopHealth: {
+            /**
+             * Events Dropped
+             * @description routine loop events (stats) dropped while the backend lagged
+             * @default 0
+             */
+            events_dropped: number;
+            /**
+             * Gc Max Us
+             * @description the loop process's longest garbage collection, µs
+             * @default 0
+             */
+            gc_max_us: number;
             /** Late Ticks */
             late_ticks: number;
             lateness_us: components["schemas"]["Lateness"];
@@ -670,6 +682,8 @@ export interface components {
             };
             /** Restarts */
             restarts: number;
+            /** @description with the simulated rig: a loop that cannot keep the asked speed slows the simulated clock instead of tripping; null with a real driver (a stall there trips the rig) */
+            sim_clock?: components["schemas"]["SimClockHealth"] | null;
             /** Ticks */
             ticks: number;
         };
@@ -968,6 +982,34 @@ export interface components {
             reason: string | null;
             /** Tripped */
             tripped: boolean;
+        };
+        /** SimClockHealth */
+        SimClockHealth: {
+            /**
+             * Actual X
+             * @description the simulated clock's speed over the last 0.5 s, x real time
+             */
+            actual_x: number | null;
+            /**
+             * Asked X
+             * @description the asked --sim-speed, x real time
+             */
+            asked_x: number;
+            /**
+             * Note
+             * @description e.g. "running at 31x of the asked 40x: the loop cannot keep up"
+             */
+            note: string | null;
+            /**
+             * Ratio
+             * @description actual_x / asked_x: below 1 when the loop cannot keep up
+             */
+            ratio: number | null;
+            /**
+             * Slowed S
+             * @description wall time the simulated clock fell behind since the loop started, s
+             */
+            slowed_s: number;
         };
         /**
          * ThermalCalibrationCreate
