@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import json
 import os
@@ -150,3 +151,77 @@ def messages(ws: ClientConnection, seconds: float) -> list[dict[str, Any]]:
         except TimeoutError:
             break
     return out
+
+
+class SilentSocket:
+    """A telemetry WebSocket that completes the handshake and then never reads:
+    a stuck or hostile watcher. Its receive buffer is kept small so the server's
+    sends back up within seconds. `read_close()` reads on (everything buffered)
+    until the server's close frame or the end of the stream."""
+
+    def __init__(self, server: Server, rcvbuf: int = 16384) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+        self.sock.settimeout(10.0)
+        self.sock.connect(("127.0.0.1", server.port))
+        key = base64.b64encode(os.urandom(16)).decode()
+        self.sock.sendall(
+            (
+                "GET /ws/telemetry HTTP/1.1\r\n"
+                f"Host: 127.0.0.1:{server.port}\r\n"
+                f"Origin: {server.url}\r\n"
+                "Upgrade: websocket\r\nConnection: Upgrade\r\n"
+                f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+            ).encode()
+        )
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = self.sock.recv(1)
+            if not chunk:
+                raise ConnectionError("the server closed the socket during the handshake")
+            head += chunk
+        if not head.startswith(b"HTTP/1.1 101"):
+            raise ConnectionError(head.decode(errors="replace"))
+
+    def read_close(self, timeout_s: float = 30.0) -> tuple[int, str] | None:
+        """(code, reason) of the server's close frame; None if the stream ended without one."""
+        buf = bytearray()
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            frame = _frame(buf)
+            if frame is not None:
+                opcode, payload, used = frame
+                del buf[:used]
+                if opcode == 8:
+                    code = int.from_bytes(payload[:2], "big") if len(payload) >= 2 else 1005
+                    return code, payload[2:].decode(errors="replace")
+                continue
+            try:
+                chunk = self.sock.recv(1 << 20)
+            except TimeoutError:
+                continue
+            if not chunk:
+                return None
+            buf += chunk
+        raise TimeoutError("no close from the server")
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def _frame(buf: bytearray) -> tuple[int, bytes, int] | None:
+    """One unmasked server frame from the front of buf: (opcode, payload, bytes used)."""
+    if len(buf) < 2:
+        return None
+    n, at = buf[1] & 0x7F, 2
+    if n == 126:
+        if len(buf) < 4:
+            return None
+        n, at = int.from_bytes(buf[2:4], "big"), 4
+    elif n == 127:
+        if len(buf) < 10:
+            return None
+        n, at = int.from_bytes(buf[2:10], "big"), 10
+    if len(buf) < at + n:
+        return None
+    return buf[0] & 0x0F, bytes(buf[at : at + n]), at + n

@@ -2,15 +2,26 @@
 
 The pump thread hands the hub each batch of ring rows (about 50 a second,
 every tick's samples); the hub builds one JSON text per batch and puts it on
-each client's bounded queue. A client that cannot keep up loses its oldest
-batches (counted in `dropped`), never the loop's time nor the other clients'.
+each client's queue. The loop never waits on a client (the pump reads the
+loop's shared-memory ring), and no client waits on another: each has its own
+sender task. A client's queue is bounded in size (`CLIENT_QUEUE` batches,
+`CLIENT_BYTES`) and in time: a batch older than `MAX_AGE_S` when its turn
+comes is skipped, so what a slow client gets is late by at most about that.
+Skipped batches are counted in the next batch's `dropped`. A client whose
+send has not gone through for `STUCK_S`, or that lost most of its batches
+over `SLOW_WINDOW_S`, is dropped: closed with code `SLOW_CLOSE_CODE` and a
+reason that says why (the panel reconnects by itself). Run and safety events
+are never skipped.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import math
+import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
@@ -26,7 +37,15 @@ from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED
 from smalab.sim import constitutive, geometry
 from smalab.sim.params import RigParams, WireParams
 
-CLIENT_QUEUE = 256  # batches: about 5 s of telemetry
+CLIENT_QUEUE = 64  # batches: about 1.3 s of telemetry
+CLIENT_BYTES = 8 << 20  # queued text per client
+MAX_AGE_S = 1.0  # a batch older than this when its turn comes is skipped
+STUCK_S = 3.0  # a send that has not gone through for this long: the client is dropped
+SLOW_WINDOW_S = 10.0  # ... or one that lost over SLOW_LOST_FRACTION of its batches in this window
+SLOW_LOST_FRACTION = 0.5
+SLOW_CLOSE_CODE = 4008  # "too slow": an application close code (4000-4999)
+CLOSE_WAIT_S = 60.0  # how long the close may wait for a client that does not read (a suspended task)
+log = logging.getLogger("smalab")
 _NOT_DROPPED = ',"dropped":0}'
 
 
@@ -236,10 +255,59 @@ def event_message(ev: m.Event) -> RunEventMessage | SafetyEventMessage | None:
 
 
 class _Client:
+    """One watcher: its queue of (time queued, text, may be skipped), and how it keeps up."""
+
     def __init__(self, ws: WebSocket) -> None:
         self.ws = ws
-        self.queue: asyncio.Queue[str] = asyncio.Queue(CLIENT_QUEUE)
-        self.dropped = 0
+        self.queue: deque[tuple[float, str, bool]] = deque()
+        self.bytes = 0
+        self.ready = asyncio.Event()
+        self.dropped = 0  # skipped since the last batch it got
+        self.sending_since: float | None = None
+        self.window_start = time.monotonic()
+        self.window_sent = 0
+        self.window_lost = 0
+        self.kicked: str | None = None
+        self.kick = asyncio.Event()
+
+    def offer(self, now: float, text: str, skippable: bool) -> None:
+        self.queue.append((now, text, skippable))
+        self.bytes += len(text)
+        while len(self.queue) > CLIENT_QUEUE or self.bytes > CLIENT_BYTES:
+            i = next((k for k, item in enumerate(self.queue) if item[2]), None)
+            if i is None:
+                break  # only events queued: they stay
+            _, old, _ = self.queue[i]
+            del self.queue[i]
+            self.bytes -= len(old)
+            self.lost(1)
+        self.ready.set()
+
+    def take(self, now: float) -> str | None:
+        """The next text worth sending, skipping batches older than MAX_AGE_S."""
+        while self.queue:
+            t, text, skippable = self.queue.popleft()
+            self.bytes -= len(text)
+            if skippable and now - t > MAX_AGE_S:
+                self.lost(1)
+                continue
+            return text
+        return None
+
+    def lost(self, n: int) -> None:
+        self.dropped += n
+        self.window_lost += n
+
+    def too_slow(self, now: float) -> str | None:
+        """Why this client should be dropped now, if it should."""
+        if self.sending_since is not None and now - self.sending_since > STUCK_S:
+            return f"too slow: nothing taken for {now - self.sending_since:.1f} s"
+        if now - self.window_start >= SLOW_WINDOW_S:
+            sent, lost = self.window_sent, self.window_lost
+            self.window_start, self.window_sent, self.window_lost = now, 0, 0
+            if lost > SLOW_LOST_FRACTION * (sent + lost) and lost > 0:
+                return f"too slow: lost {lost} of {sent + lost} batches in {SLOW_WINDOW_S:.0f} s"
+        return None
 
 
 class TelemetryHub:
@@ -280,40 +348,63 @@ class TelemetryHub:
                 return
             text = msg.model_dump_json()
         with contextlib.suppress(RuntimeError):  # the event loop is closing
-            self.loop.call_soon_threadsafe(self._fanout, text)
+            self.loop.call_soon_threadsafe(self._fanout, text, kind == "telemetry", time.monotonic())
 
-    def _fanout(self, text: str) -> None:
+    def _fanout(self, text: str, skippable: bool, queued: float | None = None) -> None:
+        now = time.monotonic()
         for client in list(self.clients):
-            if client.queue.full():
-                with contextlib.suppress(asyncio.QueueEmpty):
-                    client.queue.get_nowait()
-                client.dropped += 1
-            client.queue.put_nowait(text)
+            why = client.too_slow(now)
+            if why is not None:
+                self._drop(client, why)
+                continue
+            client.offer(queued if queued is not None else now, text, skippable)
+
+    def _drop(self, client: _Client, why: str) -> None:
+        self.clients.discard(client)
+        client.queue.clear()
+        client.bytes = 0
+        client.kicked = f"{why}; reconnect to resume"
+        client.kick.set()
+        log.warning("telemetry client %s dropped: %s", _peer(client.ws), why)
 
     async def serve(self, ws: WebSocket, hello: StatusMessage) -> None:
         client = _Client(ws)
         await ws.send_text(hello.model_dump_json())
         self.clients.add(client)
         receiver = asyncio.create_task(self._drain_incoming(ws))
+        sender = asyncio.create_task(self._send(client))
+        kicked = asyncio.create_task(client.kick.wait())
         try:
-            while True:
-                getter = asyncio.create_task(client.queue.get())
-                done, _ = await asyncio.wait({getter, receiver}, return_when=asyncio.FIRST_COMPLETED)
-                if receiver in done:
-                    getter.cancel()
-                    return
-                text = getter.result()
+            await asyncio.wait({receiver, sender, kicked}, return_when=asyncio.FIRST_COMPLETED)
+            if client.kicked is not None:
+                sender.cancel()  # a send waiting for room has written nothing yet
+                with contextlib.suppress(Exception):
+                    await asyncio.wait_for(ws.close(SLOW_CLOSE_CODE, client.kicked[:120]), CLOSE_WAIT_S)
+        finally:
+            self.clients.discard(client)
+            for task in (receiver, sender, kicked):
+                task.cancel()
+
+    async def _send(self, client: _Client) -> None:
+        while True:
+            await client.ready.wait()
+            client.ready.clear()
+            while (text := client.take(time.monotonic())) is not None:
                 if client.dropped and text.endswith(_NOT_DROPPED):
                     # `dropped` is the message's last field: say this client's count.
                     text = text[: -len(_NOT_DROPPED)] + f',"dropped":{client.dropped}}}'
                     client.dropped = 0
-                await ws.send_text(text)
-        finally:
-            self.clients.discard(client)
-            receiver.cancel()
+                client.sending_since = time.monotonic()
+                await client.ws.send_text(text)
+                client.sending_since = None
+                client.window_sent += 1
 
     async def _drain_incoming(self, ws: WebSocket) -> None:
         """The telemetry socket is one-way; reading notices the client leaving."""
         with contextlib.suppress(Exception):
             while True:
                 await ws.receive_text()
+
+
+def _peer(ws: WebSocket) -> str:
+    return f"{ws.client.host}:{ws.client.port}" if ws.client is not None else "?"
