@@ -1,7 +1,11 @@
 """The `smalab` command line.
 
-    smalab simulate TRAJECTORY [--controller paper|model] [--seed N] [--ambient C]
+    smalab simulate TRAJECTORY [--wire W=FILE[:CONTROLLER]]... [--wires N]
+                    [--controller paper|model] [--seed N] [--ambient C]
                     [--noise C] [--preheat] [--wire-offset C] [--csv OUT] [--json]
+
+TRAJECTORY is wire 0's; each --wire gives another wire its own trajectory
+(and optionally its controller); wires given none are held off.
 
 Bad files and options print one line `smalab: error: ...` and exit 2.
 """
@@ -17,7 +21,7 @@ from pathlib import Path
 from typing import NoReturn
 
 from smalab.backend import __version__
-from smalab.backend.control.controllers import CONTROLLERS
+from smalab.backend.control.controllers import CONTROLLERS, ControllerName
 from smalab.backend.headless import RunResult, RunSetup, run
 from smalab.backend.trajectories import Trajectory, TrajectoryError, parse_csv, parse_json, sample
 from smalab.sim.params import RigParams, RTDParams
@@ -53,6 +57,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "trajectory", type=Path, help="a trajectory as JSON, or a CSV with header t_s,T_C or t_s,strain"
+    )
+    sim.add_argument(
+        "--wire",
+        action="append",
+        default=[],
+        metavar="W=FILE[:CONTROLLER]",
+        help="wire W's own trajectory (and controller); repeat for more wires",
+    )
+    sim.add_argument(
+        "--wires", type=int, default=None, metavar="N", help="wires on the supply (default: as many as given)"
     )
     sim.add_argument("--controller", choices=CONTROLLERS, default="paper", help="default: paper")
     sim.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
@@ -114,9 +128,13 @@ def load_trajectory(path: Path) -> Trajectory:
     return parse_json(data)
 
 
-def summary(result: RunResult, controller: str, seed: int) -> dict[str, object]:
+def summary(
+    result: RunResult, controller: str, seed: int, controllers: list[str] | None = None
+) -> dict[str, object]:
+    """Wire 0's figures at the top level (as before per-wire programs); with several
+    wires, every wire's under `wires`."""
     m = result.metrics[0]
-    return {
+    out: dict[str, object] = {
         "controller": controller,
         "seed": seed,
         **m.to_dict(),
@@ -124,23 +142,59 @@ def summary(result: RunResult, controller: str, seed: int) -> dict[str, object]:
         "trajectory_start_s": float(result.table.t_s[0] - result.table.t_traj_s[0]),
         "warnings": list(result.warnings),
     }
+    if len(result.metrics) > 1:
+        names = controllers or [controller] * len(result.metrics)
+        out["wires"] = [
+            {"wire": w, "controller": names[w] if mw.kind != "off" else "off", **mw.to_dict()}
+            for w, mw in enumerate(result.metrics)
+        ]
+    return out
+
+
+def wire_programs(
+    args: argparse.Namespace,
+) -> tuple[dict[int, tuple[Trajectory, ControllerName]], int]:
+    """Each wire's trajectory and controller (wire 0: TRAJECTORY), and the number of wires."""
+    progs: dict[int, tuple[Trajectory, ControllerName]] = {
+        0: (load_trajectory(args.trajectory), args.controller)
+    }
+    for item in args.wire:
+        wire_text, sep, rest = item.partition("=")
+        if not sep or not wire_text.strip().isdigit() or not rest:
+            raise CliError(f"--wire {item!r}: give it as W=FILE or W=FILE:CONTROLLER (e.g. 1=ramp.json)")
+        w = int(wire_text)
+        path_text, controller = rest, args.controller
+        head, colon, tail = rest.rpartition(":")
+        if colon and tail in CONTROLLERS:
+            path_text, controller = head, tail
+        if w in progs:
+            raise CliError(f"--wire {item!r}: wire {w} already has a trajectory")
+        progs[w] = (load_trajectory(Path(path_text)), controller)
+    n = args.wires if args.wires is not None else max(progs) + 1
+    if n < 1 or max(progs) >= n:
+        raise CliError(f"--wires {n}: the trajectories name wires up to {max(progs)}")
+    return progs, n
 
 
 def simulate(args: argparse.Namespace) -> int:
     if args.noise < 0:
         raise CliError(f"--noise must be >= 0, got {args.noise}")
-    traj = load_trajectory(args.trajectory)
+    progs, n_wires = wire_programs(args)
     base = RigParams()
     rig = replace(
         base,
         ambient_C=args.ambient,
         rtd=RTDParams(noise_C=args.noise),
         true_wire=base.true_wire.shifted(args.wire_offset),
+        n_wires=n_wires,
     )
     setup = RunSetup(rig=rig, controller=args.controller, seed=args.seed, preheat=args.preheat)
-    ref = sample(traj, setup.limits())
+    refs = [sample(progs[w][0], setup.limits()) if w in progs else None for w in range(n_wires)]
+    controllers: list[ControllerName] = [
+        progs[w][1] if w in progs else args.controller for w in range(n_wires)
+    ]
     try:
-        result = run([ref], setup)
+        result = run(refs, setup, controllers)
     except ValueError as exc:
         raise CliError(str(exc)) from None
     if args.csv is not None:
@@ -148,15 +202,18 @@ def simulate(args: argparse.Namespace) -> int:
             result.table.save_csv(args.csv)
         except OSError as exc:
             raise CliError(f"{args.csv}: cannot write: {exc}") from None
-    out = summary(result, args.controller, args.seed)
+    out = summary(result, args.controller, args.seed, list(controllers))
     for w in result.warnings:
         print(f"smalab: warning: {w}", file=sys.stderr)
     if args.json:
         print(json.dumps(out))
     else:
         for key, value in out.items():
-            if key != "warnings" and value is not None:
+            if key not in ("warnings", "wires") and value is not None:
                 print(f"{key:32s} {value:.6g}" if isinstance(value, float) else f"{key:32s} {value}")
+        for wi, mw in enumerate(result.metrics if len(result.metrics) > 1 else ()):
+            figs = ", ".join(f"{k} {v:.6g}" for k, v in mw.to_dict().items() if isinstance(v, float))
+            print(f"wire {wi} ({controllers[wi] if mw.kind != 'off' else 'off'}, {mw.kind}): {figs}")
     return 0
 
 

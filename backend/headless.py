@@ -7,6 +7,7 @@ and the rig is advanced by that period's ticks in one block.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TypeVar
 
@@ -16,7 +17,7 @@ from numpy.typing import NDArray
 from smalab.backend import metrics
 from smalab.backend.control.controllers import ControllerName, PlantKnowledge
 from smalab.backend.control.program import PreheatTimeout, ProgramOptions, RunProgram
-from smalab.backend.control.schedule import lay_windows
+from smalab.backend.control.schedule import lay_windows, period_ticks
 from smalab.backend.runtable import RunTable
 from smalab.backend.trajectories import RigLimits, Sampled
 from smalab.sim.params import RigParams, WireParams
@@ -55,13 +56,6 @@ class RunResult:
     warnings: tuple[str, ...]
 
 
-def period_ticks(period_ms: float, tick_s: float) -> int:
-    ticks = period_ms / (tick_s * 1000.0)
-    if abs(ticks - round(ticks)) > 1e-9 or round(ticks) < 1:
-        raise ValueError(f"period {period_ms} ms is not a whole number of {tick_s * 1000:g} ms ticks")
-    return round(ticks)
-
-
 def as_the_loop_reads(end_of_tick: NDArray[T], initial: NDArray[T], rig: RigParams) -> NDArray[T]:
     """Row k as the loop sees it at the start of tick k: the sample of the
     latest RTD conversion before it (the sim driver delivers a frame per
@@ -74,8 +68,11 @@ def as_the_loop_reads(end_of_tick: NDArray[T], initial: NDArray[T], rig: RigPara
     return out
 
 
-def run(refs: list[Sampled], setup: RunSetup) -> RunResult:
-    """Run one sampled trajectory per wire on a fresh simulated rig.
+def run(
+    refs: Sequence[Sampled | None], setup: RunSetup, controllers: Sequence[ControllerName] = ()
+) -> RunResult:
+    """Run one sampled trajectory per wire (None: held off) on a fresh simulated rig,
+    each wire with its own controller (empty: setup.controller for every wire).
 
     With setup.preheat, the trajectories' clock stands at 0 (each wire held at
     its first value) until every wire's reading has reached its first value
@@ -88,7 +85,7 @@ def run(refs: list[Sampled], setup: RunSetup) -> RunResult:
     dt = rig_params.tick_s
     per = period_ticks(setup.period_ms, dt)
     options = ProgramOptions(setup.controller, setup.preheat, setup.settle_s, setup.preheat_max_s)
-    program = RunProgram(refs, setup.plant_knowledge(), options)
+    program = RunProgram(refs, setup.plant_knowledge(), options, controllers=controllers)
     blocks: list[tuple[NDArray[np.bool_], Block]] = []
     try:
         while (widths := program.next_period(rig.reading_C)) is not None:
@@ -117,7 +114,7 @@ def run(refs: list[Sampled], setup: RunSetup) -> RunResult:
         rig=rig_params,
         model_wire=setup.model_wire,
     )
-    warnings = tuple(wn for r in refs for wn in r.warnings)
+    warnings = tuple(wn for r in refs if r is not None for wn in r.warnings)
     if rig_params.rtd.noise_C == 0:
         warnings += ("RTD noise is off (noise_C = 0): figures are better than any real rig's",)
     return RunResult(table=table, metrics=table.metrics(refs), warnings=warnings)

@@ -51,6 +51,19 @@ class Metrics:
         return out
 
 
+def held_off(T_true: Array, T_meas: Array) -> Metrics:
+    """A wire held off for the run: no reference, so no errors; its hottest reading."""
+    T = T_true if len(T_true) and np.isfinite(T_true).any() else T_meas
+    return Metrics(
+        kind="off",
+        rms_temperature_error_C=None,
+        rms_temperature_error_true_C=None,
+        rms_strain_error=None,
+        max_temperature_C=float(np.nanmax(T)) if len(T) and np.isfinite(T).any() else math.nan,
+        counted_s=0.0,
+    )
+
+
 def compute(
     kind: str,
     t_s: Array,

@@ -1,6 +1,8 @@
 """A run's per-tick table: what headless runs return, the loop records, and
 the CSV and HDF5 exports hold. Derived columns (the model's and the
-encoder's strain) are computed here, once, from the raw ones."""
+encoder's strain) come from backend.derived, once, from the raw ones. Each
+wire has its own program: a wire held off (no trajectory) has no reference
+(T_ref_C NaN) and figures of kind "off" (no errors, only its maximum)."""
 
 from __future__ import annotations
 
@@ -14,9 +16,8 @@ from typing import TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from smalab.backend import metrics
+from smalab.backend import derived, metrics
 from smalab.backend.trajectories import Sampled
-from smalab.sim import constitutive, geometry
 from smalab.sim.params import RigParams, WireParams
 
 Array = NDArray[np.float64]
@@ -64,7 +65,7 @@ class RunTable:
         *,
         t_s: Array,
         start_s: float,
-        refs: Sequence[Sampled],
+        refs: Sequence[Sampled | None],
         switch: NDArray[np.bool_],
         T_meas_C: Array,
         T_true_C: Array,
@@ -81,7 +82,7 @@ class RunTable:
         if T_ref_C is None:
             T_ref_C = np.full((n, W), np.nan)
             for w, r in enumerate(refs):
-                if len(r.T_C):
+                if r is not None and len(r.T_C):
                     T_ref_C[:, w] = r.reference_at(np.maximum(t_traj, 0.0))
         if width_ms is None:
             full = (n // period_ticks) * period_ticks
@@ -90,6 +91,7 @@ class RunTable:
             width_ms[:full] = np.repeat(per_period, period_ticks, axis=0)
             if full < n:
                 width_ms[full:] = switch[full:].sum(axis=0) * dt * 1000.0
+        strain_model, strain_measured = derived.strains(T_meas_C, encoder_counts, rig, model_wire)
         return cls(
             t_s=t_s,
             t_traj_s=t_traj,
@@ -98,8 +100,8 @@ class RunTable:
             T_true_C=T_true_C,
             width_ms=width_ms,
             switch=switch,
-            strain_model=constitutive.strain(T_meas_C, rig.load.sigma_MPa, model_wire),
-            strain_measured=geometry.measured_strain(encoder_counts, rig.encoder, model_wire),
+            strain_model=strain_model,
+            strain_measured=strain_measured,
             encoder_counts=encoder_counts,
             tick_s=dt,
         )
@@ -108,10 +110,13 @@ class RunTable:
     def n_wires(self) -> int:
         return int(self.T_meas_C.shape[1])
 
-    def metrics(self, refs: Sequence[Sampled]) -> tuple[metrics.Metrics, ...]:
+    def metrics(self, refs: Sequence[Sampled | None]) -> tuple[metrics.Metrics, ...]:
         """The paper's figures per wire, over the trajectory's own time."""
         out = []
         for w, r in enumerate(refs):
+            if r is None:
+                out.append(metrics.held_off(self.T_true_C[:, w], self.T_meas_C[:, w]))
+                continue
             on = (self.t_traj_s >= -1e-9) & (self.t_traj_s < r.duration_s - 1e-9)
             out.append(
                 metrics.compute(

@@ -23,8 +23,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from smalab.backend import derived
+from smalab.backend.instrument.listeners import Notification, Telemetry
 from smalab.backend.runtable import RunTable
-from smalab.sim import constitutive, geometry
+from smalab.sim import geometry
 from smalab.sim.params import RigParams, WireParams
 
 log = logging.getLogger("smalab.view3d")
@@ -182,11 +184,11 @@ class WireView:
         return float(geometry.curvature_from_strain(strain, self.wire)) / 10.0
 
     # -- feeding -----------------------------------------------------------------
-    def listener(self, kind: str, payload: Any) -> None:
-        """From the pump thread: keep only the newest row."""
-        if kind != "telemetry" or self.replaying is not None or not len(payload):
+    def listener(self, note: Notification) -> None:
+        """From the pump thread: keep only the newest row (events change nothing drawn)."""
+        if not isinstance(note, Telemetry) or self.replaying is not None or not len(note.rows):
             return
-        row = payload[-1]
+        row = note.rows[-1]
         with self._lock:
             self._latest = {
                 "T": row["T_meas_C"].astype(np.float64),
@@ -194,7 +196,7 @@ class WireView:
             }
 
     def shapes_for(self, T: NDArray[np.float64], counts: NDArray[np.int64] | None) -> list[WireShape]:
-        eps = constitutive.strain(T, self.rig.load.sigma_MPa, self.wire)
+        eps = derived.model_strain(T, self.rig, self.wire)
         out = []
         for w in range(len(T)):
             k_meas = theta = None

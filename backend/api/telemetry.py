@@ -13,17 +13,18 @@ import contextlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, assert_never
 
 import numpy as np
 from fastapi import WebSocket
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
+from smalab.backend import derived
 from smalab.backend.calibration.force import encoder_strain_sd, sense_stress
+from smalab.backend.instrument.listeners import Notification, Telemetry
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED
-from smalab.sim import constitutive, geometry
 from smalab.sim.params import RigParams, WireParams
 
 CLIENT_QUEUE = 256  # batches: about 5 s of telemetry
@@ -68,23 +69,90 @@ class TelemetryMessage(_Message):
     dropped: int = Field(0, description="batches this client lost since the last one it got")
 
 
-class RunEventMessage(_Message):
-    type: Literal["run_event"] = "run_event"
-    kind: str = Field(description="run_started, preheat_done, run_ended, gains_applied, refused")
-    run_id: int | None
+class _Stamped(_Message):
     tick: int
-    t_s: float
-    wall_s: float
-    data: dict[str, Any]
+    t_s: float = Field(description="rig time, s")
+    wall_s: float = Field(description="wall clock, s since the epoch")
 
 
-class SafetyEventMessage(_Message):
-    type: Literal["safety_event"] = "safety_event"
-    kind: Literal["tripped", "reset"]
+class RunStartedData(BaseModel):
+    seed: int | None
+
+
+class PreheatDoneData(BaseModel):
+    start_s: float | None = Field(description="run time the trajectory's clock started, s")
+
+
+class RunEndedData(BaseModel):
+    state: Literal["complete", "stopped", "tripped", "incomplete"]
     reason: str | None
-    tick: int
-    t_s: float
-    wall_s: float
+
+
+class GainsAppliedData(BaseModel):
+    paper: dict[str, float]
+    model: dict[str, float]
+    request_ids: list[int] = Field(description="the accepted changes (PATCH /api/gains) this carries")
+
+
+class RefusedData(BaseModel):
+    reason: str
+
+
+class RunStartedMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["run_started"] = "run_started"
+    run_id: int
+    data: RunStartedData
+
+
+class PreheatDoneMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["preheat_done"] = "preheat_done"
+    run_id: int
+    data: PreheatDoneData
+
+
+class RunEndedMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["run_ended"] = "run_ended"
+    run_id: int
+    data: RunEndedData
+
+
+class GainsAppliedMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["gains_applied"] = "gains_applied"
+    run_id: int | None
+    data: GainsAppliedData
+
+
+class RefusedMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["refused"] = "refused"
+    run_id: int | None
+    data: RefusedData
+
+
+RunEventMessage = Annotated[
+    RunStartedMessage | PreheatDoneMessage | RunEndedMessage | GainsAppliedMessage | RefusedMessage,
+    Field(discriminator="kind"),
+]
+
+
+class TrippedMessage(_Stamped):
+    type: Literal["safety_event"] = "safety_event"
+    kind: Literal["tripped"] = "tripped"
+    reason: str
+    estop: bool = Field(description="an emergency stop (else a safety limit or a fault)")
+
+
+class ResetMessage(_Stamped):
+    type: Literal["safety_event"] = "safety_event"
+    kind: Literal["reset"] = "reset"
+    reason: str | None = Field(description="a note, e.g. 'nothing to reset'")
+
+
+SafetyEventMessage = Annotated[TrippedMessage | ResetMessage, Field(discriminator="kind")]
 
 
 class StatusMessage(_Message):
@@ -98,8 +166,6 @@ WsMessage = Annotated[
     TelemetryMessage | RunEventMessage | SafetyEventMessage | StatusMessage, Field(discriminator="type")
 ]
 WS_MESSAGE_ADAPTER: TypeAdapter[WsMessage] = TypeAdapter(WsMessage)
-
-RUN_EVENTS = {"run_started", "preheat_done", "run_ended", "gains_applied", "refused"}
 
 
 def _per_wire(a: NDArray[Any]) -> list[list[Any]]:
@@ -167,7 +233,7 @@ class StressSensor:
     def __call__(
         self, T: NDArray[np.float64], counts: NDArray[Any], sensing: Sensing
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        eps = self._eps(geometry.measured_strain(counts, self.rig.encoder, sensing.wire))
+        eps = self._eps(derived.encoder_strain(counts, self.rig, sensing.wire))
         T_mean = self._T(T)
         conversions = max(1.0, self.period_ticks * self.rig.tick_s * self.rig.rtd.conversion_hz)
         est = sense_stress(
@@ -193,6 +259,7 @@ def telemetry_message(
     T = rows["T_meas_C"]
     sensor = sensor or StressSensor(rig, 1)
     sigma, sigma_sd = sensor(T, rows["encoder_counts"], sensing or Sensing(wire))
+    strain_model, strain_measured = derived.strains(T, rows["encoder_counts"], rig, wire)
     return TelemetryMessage.model_construct(
         type="telemetry",
         n_wires=rig.n_wires,
@@ -211,28 +278,49 @@ def telemetry_message(
         T_ref_C=_per_wire(rows["T_ref_C"]),
         width_ms=_per_wire(rows["width_ms"].astype(np.float64)),
         switch=_per_wire(rows["switch"]),
-        strain_model=_per_wire(constitutive.strain(T, rig.load.sigma_MPa, wire)),
-        strain_measured=_per_wire(geometry.measured_strain(rows["encoder_counts"], rig.encoder, wire)),
+        strain_model=_per_wire(strain_model),
+        strain_measured=_per_wire(strain_measured),
         stress_MPa=_per_wire(sigma),
         stress_sd_MPa=_per_wire(sigma_sd),
         dropped=0,
     )
 
 
-def event_message(ev: m.Event) -> RunEventMessage | SafetyEventMessage | None:
-    if ev.kind in ("tripped", "reset"):
-        return SafetyEventMessage(
-            kind=ev.kind,
-            reason=ev.data.get("reason"),
-            tick=ev.tick,
-            t_s=ev.t_s,
-            wall_s=ev.wall_s,
-        )
-    if ev.kind in RUN_EVENTS:
-        return RunEventMessage(
-            kind=ev.kind, run_id=ev.run_id, tick=ev.tick, t_s=ev.t_s, wall_s=ev.wall_s, data=ev.data
-        )
-    return None
+EventMessage = (
+    RunStartedMessage
+    | PreheatDoneMessage
+    | RunEndedMessage
+    | GainsAppliedMessage
+    | RefusedMessage
+    | TrippedMessage
+    | ResetMessage
+)
+
+
+def event_message(ev: m.Event) -> EventMessage | None:
+    """The WebSocket message for a loop event; None for the kinds clients are not sent."""
+    at = {"tick": ev.tick, "t_s": ev.t_s, "wall_s": ev.wall_s}
+    match ev:
+        case m.RunStarted():
+            return RunStartedMessage(**at, run_id=ev.run_id, data=RunStartedData(seed=ev.seed))
+        case m.PreheatDone():
+            return PreheatDoneMessage(**at, run_id=ev.run_id, data=PreheatDoneData(start_s=ev.start_s))
+        case m.RunEnded():
+            data = RunEndedData.model_validate({"state": ev.state, "reason": ev.reason})
+            return RunEndedMessage(**at, run_id=ev.run_id, data=data)
+        case m.GainsApplied():
+            gains = GainsAppliedData(paper=ev.paper, model=ev.model, request_ids=list(ev.request_ids))
+            return GainsAppliedMessage(**at, run_id=ev.run_id, data=gains)
+        case m.Refused():
+            return RefusedMessage(**at, run_id=ev.run_id, data=RefusedData(reason=ev.reason))
+        case m.Tripped():
+            return TrippedMessage(**at, reason=ev.reason, estop=ev.estop)
+        case m.ResetDone():
+            return ResetMessage(**at, reason=ev.note)
+        case m.LoopReady() | m.DriverOpen() | m.DriverFailed() | m.Stats() | m.LoopError():
+            return None  # the instrument's own business: health says what clients need of them
+        case _:
+            assert_never(ev)
 
 
 class _Client:
@@ -262,20 +350,20 @@ class TelemetryHub:
     def bind(self, loop: asyncio.AbstractEventLoop) -> None:
         self.loop = loop
 
-    def listener(self, kind: str, payload: Any) -> None:
+    def listener(self, note: Notification) -> None:
         """Called from the pump thread."""
         if self.loop is None or not self.clients:
             self._stale = True
             return
-        if kind == "telemetry":
+        if isinstance(note, Telemetry):
             sensing = self.sensing()
             if self._stale or sensing != self._sensing:  # a gap, or a new calibration: no old means
                 self.stress = StressSensor(self.rig, self.stress.period_ticks)
                 self._stale, self._sensing = False, sensing
-            batch = telemetry_message(payload, self.rig, self.wire, sensing, self.stress)
+            batch = telemetry_message(note.rows, self.rig, self.wire, sensing, self.stress)
             text = batch.model_dump_json()
         else:
-            msg = event_message(payload)
+            msg = event_message(note)
             if msg is None:
                 return
             text = msg.model_dump_json()

@@ -137,6 +137,18 @@ class OpenLoop:
         return {"width_ms": self.width_ms, "rule": "open_loop"}
 
 
+class HeldOff:
+    """A wire held off for the whole run: width 0, no reference."""
+
+    name = "off"
+
+    def decide(self, t_s: float, T_meas_C: float) -> float:
+        return 0.0
+
+    def terms(self) -> dict[str, float | str]:
+        return {"width_ms": 0.0, "rule": "held_off"}
+
+
 def make_controller(name: ControllerName, ref: Sampled, plant: PlantKnowledge) -> Controller:
     """The controller for a run; open-loop trajectories need none."""
     if ref.open_loop_width_ms is not None:

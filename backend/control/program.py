@@ -1,19 +1,25 @@
 """One run's sequence, shared by headless runs and the loop: the trajectory's
-clock (with the optional preheat), each wire's controller, and the widths
-for each PWM period. No clock of its own: the caller says when a period
-starts and what the RTDs read.
+clock (with the optional preheat), each wire's program (its reference and
+controller, or held off), and the widths for each PWM period. No clock of
+its own: the caller says when a period starts and what the RTDs read.
+
+All wires share one supply and one PWM period (section 2.5): each has its
+own trajectory and controller; a wire held off (no trajectory) gets width 0
+and no reference, and does not count toward the run's length.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from smalab.backend.control.controllers import (
+    Controller,
     ControllerName,
+    HeldOff,
     ModelController,
     PaperController,
     PlantKnowledge,
@@ -39,23 +45,47 @@ class PreheatTimeout(RuntimeError):
     pass
 
 
+@dataclass(frozen=True)
+class WireGains:
+    """One wire's gains (each controller reads its own kind)."""
+
+    paper: PaperGains = field(default_factory=PaperGains)
+    model: ModelGains = field(default_factory=ModelGains)
+
+
 class RunProgram:
     def __init__(
         self,
-        refs: Sequence[Sampled],
+        refs: Sequence[Sampled | None],
         plant: PlantKnowledge,
         options: ProgramOptions,
         paper_gains: PaperGains | None = None,
         model_gains: ModelGains | None = None,
+        controllers: Sequence[ControllerName] = (),
+        wire_gains: Sequence[WireGains | None] = (),
     ) -> None:
+        """refs: one per wire (None: held off); controllers: one per wire (empty:
+        options.controller for every wire); wire_gains: one per wire (empty or
+        None: paper_gains / model_gains)."""
         self.refs = list(refs)
+        if not any(r is not None for r in self.refs):
+            raise ValueError("every wire is held off: a run needs at least one trajectory")
+        names = list(controllers) or [options.controller] * len(self.refs)
+        if len(names) != len(self.refs):
+            raise ValueError(f"{len(names)} controllers for {len(self.refs)} wires")
         self.plant = plant
         self.options = options
         self.period_s = plant.period_ms / 1000.0
-        self.duration_s = max(r.duration_s for r in self.refs)
-        self.controllers = [make_controller(options.controller, r, plant) for r in self.refs]
+        self.duration_s = max(r.duration_s for r in self.refs if r is not None)
+        self.controllers: list[Controller] = [
+            make_controller(name, r, plant) if r is not None else HeldOff()
+            for name, r in zip(names, self.refs, strict=True)
+        ]
         self.set_gains(paper_gains, model_gains)
-        closed_loop = [r.open_loop_width_ms is None for r in self.refs]
+        for w, g in enumerate(wire_gains):
+            if g is not None:
+                self.set_wire_gains(w, g.paper, g.model)
+        closed_loop = [r is not None and r.open_loop_width_ms is None for r in self.refs]
         self.preheating = options.preheat and any(closed_loop)
         self._reached = [not c for c in closed_loop]
         self._settle_left = options.settle_s
@@ -64,12 +94,16 @@ class RunProgram:
         self.finished = False
 
     def set_gains(self, paper: PaperGains | None, model: ModelGains | None) -> None:
-        """New gains, used from the next period on."""
-        for c in self.controllers:
-            if isinstance(c, PaperController) and paper is not None:
-                c.gains = paper
-            elif isinstance(c, ModelController) and model is not None:
-                c.gains = model
+        """New gains for every wire, used from the next period on."""
+        for w in range(len(self.controllers)):
+            self.set_wire_gains(w, paper, model)
+
+    def set_wire_gains(self, w: int, paper: PaperGains | None, model: ModelGains | None) -> None:
+        c = self.controllers[w]
+        if isinstance(c, PaperController) and paper is not None:
+            c.gains = paper
+        elif isinstance(c, ModelController) and model is not None:
+            c.gains = model
 
     @property
     def t_traj_s(self) -> float:
@@ -83,7 +117,7 @@ class RunProgram:
         now = self.periods * self.period_s
         if self.preheating:
             for w, r in enumerate(self.refs):
-                if not self._reached[w] and readings_C[w] >= float(r.T_C[0]):
+                if r is not None and not self._reached[w] and readings_C[w] >= float(r.T_C[0]):
                     self._reached[w] = True
             if all(self._reached):
                 if self._settle_left <= 1e-9:
@@ -99,8 +133,8 @@ class RunProgram:
             self.finished = True
             return None
         widths = [
-            c.decide(t, float(readings_C[w])) if t < self.refs[w].duration_s else 0.0
-            for w, c in enumerate(self.controllers)
+            c.decide(t, float(readings_C[w])) if r is not None and t < r.duration_s else 0.0
+            for w, (c, r) in enumerate(zip(self.controllers, self.refs, strict=True))
         ]
         if self.options.max_width_ms is not None:
             widths = [min(w, self.options.max_width_ms) for w in widths]

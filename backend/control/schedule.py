@@ -13,6 +13,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 
+def period_ticks(period_ms: float, tick_s: float) -> int:
+    """The PWM period in whole loop ticks (raises ValueError if it is not whole)."""
+    ticks = period_ms / (tick_s * 1000.0)
+    if abs(ticks - round(ticks)) > 1e-9 or round(ticks) < 1:
+        raise ValueError(f"period {period_ms} ms is not a whole number of {tick_s * 1000:g} ms ticks")
+    return round(ticks)
+
+
 def width_ticks(widths_ms: list[float], period_ticks: int, tick_ms: float) -> list[int]:
     """Each width rounded to whole ticks, scaled down together to fit the period."""
     ticks = [max(0, round(w / tick_ms)) for w in widths_ms]

@@ -1,19 +1,21 @@
 """What crosses between the backend and the loop process (pickled).
 
 Commands go in through a pipe and apply at the next tick boundary (gains at
-the next PWM period); events come out through a queue, each stamped with the
-loop tick it happened at.
+the next PWM period); events come out through the event channel, each stamped
+with the loop tick it happened at. One frozen dataclass per event kind: the
+backend dispatches them with `match` (and `assert_never`), so a kind nobody
+handles is a type error, not a traceback.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import asdict, dataclass, field
+from typing import Any, ClassVar
 
-from smalab.backend.control.controllers import PlantKnowledge
+from smalab.backend.control.controllers import ControllerName, PlantKnowledge
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
-from smalab.backend.control.program import ProgramOptions
+from smalab.backend.control.program import ProgramOptions, WireGains
 from smalab.backend.trajectories import Sampled
 
 # --- commands -------------------------------------------------------------
@@ -21,13 +23,19 @@ from smalab.backend.trajectories import Sampled
 
 @dataclass(frozen=True)
 class StartRun:
+    """One program per wire: refs[w] is wire w's trajectory (None: held off),
+    controllers[w] its controller (empty: options.controller for every wire),
+    wire_gains[w] its gains at the start (empty / None: paper_gains, model_gains)."""
+
     run_id: int
-    refs: tuple[Sampled, ...]
+    refs: tuple[Sampled | None, ...]
     options: ProgramOptions
     paper_gains: PaperGains
     model_gains: ModelGains
     seed: int | None = None  # sim: start from a rig at rest with this seed
     plant: PlantKnowledge | None = None  # the calibration the controllers use (None: the rig's own)
+    controllers: tuple[ControllerName, ...] = ()
+    wire_gains: tuple[WireGains | None, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -47,8 +55,12 @@ class Reset:
 
 @dataclass(frozen=True)
 class SetGains:
+    """The gains in force for every wire from the next PWM period on. request_id
+    numbers the backend's accepted change (0: none), echoed in GainsApplied."""
+
     paper: PaperGains
     model: ModelGains
+    request_id: int = 0
 
 
 @dataclass(frozen=True)
@@ -63,17 +75,137 @@ class Stall:
     ms: float
 
 
-Command = StartRun | StopRun | EStop | Reset | SetGains | Shutdown | Stall
+@dataclass(frozen=True)
+class Trip:
+    """The backend ends the run and latches every output off (e.g. storage nearly
+    full); like EStop, reset clears it."""
+
+    reason: str
+
+
+Command = StartRun | StopRun | EStop | Reset | SetGains | Shutdown | Stall | Trip
 
 # --- events ---------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class Event:
+class _Stamp:
     tick: int
-    t_s: float
-    wall_s: float
-    kind: str  # loop_ready, run_started, preheat_done, run_ended, tripped, reset,
-    # gains_applied, refused, stats, loop_error
-    run_id: int | None = None
-    data: dict[str, Any] = field(default_factory=dict)
+    t_s: float  # rig time, s
+    wall_s: float  # wall clock, s since the epoch
+    kind: ClassVar[str]
+
+    def record(self) -> dict[str, Any]:
+        """As a JSON object in a run file's `events`: kind, tick, t_s, wall_s, then the fields."""
+        return {"kind": self.kind, **asdict(self)}
+
+
+@dataclass(frozen=True)
+class LoopReady(_Stamp):
+    kind: ClassVar[str] = "loop_ready"
+    rate_hz: float
+    sim_speed: float
+    tripped: str | None
+    sched_fifo: bool
+    mlock: bool
+
+
+@dataclass(frozen=True)
+class DriverOpen(_Stamp):
+    kind: ClassVar[str] = "driver_open"
+    driver: str
+
+
+@dataclass(frozen=True)
+class DriverFailed(_Stamp):
+    kind: ClassVar[str] = "driver_failed"
+    message: str
+
+
+@dataclass(frozen=True)
+class RunStarted(_Stamp):
+    kind: ClassVar[str] = "run_started"
+    run_id: int
+    seed: int | None
+
+
+@dataclass(frozen=True)
+class PreheatDone(_Stamp):
+    kind: ClassVar[str] = "preheat_done"
+    run_id: int
+    start_s: float | None
+
+
+@dataclass(frozen=True)
+class RunEnded(_Stamp):
+    kind: ClassVar[str] = "run_ended"
+    run_id: int
+    state: str  # complete, stopped, tripped, incomplete
+    reason: str | None
+
+
+@dataclass(frozen=True)
+class GainsApplied(_Stamp):
+    """The gains in force from this tick on; request_ids: the backend's accepted
+    changes this application carries (a later one supersedes earlier ones)."""
+
+    kind: ClassVar[str] = "gains_applied"
+    run_id: int | None
+    paper: dict[str, float]
+    model: dict[str, float]
+    request_ids: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Tripped(_Stamp):
+    kind: ClassVar[str] = "tripped"
+    run_id: int | None
+    reason: str
+    estop: bool
+
+
+@dataclass(frozen=True)
+class ResetDone(_Stamp):
+    kind: ClassVar[str] = "reset"
+    note: str | None = None  # "nothing to reset" when nothing was latched
+
+
+@dataclass(frozen=True)
+class Refused(_Stamp):
+    kind: ClassVar[str] = "refused"
+    run_id: int | None
+    reason: str
+
+
+@dataclass(frozen=True)
+class Stats(_Stamp):
+    """The loop's lateness so far (µs) and its tick counts."""
+
+    kind: ClassVar[str] = "stats"
+    lateness: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class LoopError(_Stamp):
+    kind: ClassVar[str] = "loop_error"
+    traceback: str
+
+
+Event = (
+    LoopReady
+    | DriverOpen
+    | DriverFailed
+    | RunStarted
+    | PreheatDone
+    | RunEnded
+    | GainsApplied
+    | Tripped
+    | ResetDone
+    | Refused
+    | Stats
+    | LoopError
+)
+EVENT_TYPES: tuple[type[_Stamp], ...] = (
+    LoopReady, DriverOpen, DriverFailed, RunStarted, PreheatDone, RunEnded,
+    GainsApplied, Tripped, ResetDone, Refused, Stats, LoopError,
+)  # fmt: skip

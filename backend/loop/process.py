@@ -19,7 +19,7 @@ import time
 import traceback
 from dataclasses import asdict, dataclass, field
 from multiprocessing.connection import Connection
-from typing import Any, Protocol
+from typing import Protocol, assert_never
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,8 +28,7 @@ from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import PreheatTimeout, RunProgram
-from smalab.backend.control.schedule import lay_windows
-from smalab.backend.headless import period_ticks
+from smalab.backend.control.schedule import lay_windows, period_ticks
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED, TelemetryRing
 from smalab.backend.loop.safety import SafetyLimits, SafetyMonitor
@@ -106,6 +105,7 @@ class Loop:
         self.paper_gains = PaperGains()
         self.model_gains = ModelGains()
         self._pending_gains: tuple[PaperGains, ModelGains] | None = None
+        self._pending_ids: list[int] = []  # the backend's accepted changes the pending gains carry
         self.run_id: int | None = None
         self.program: RunProgram | None = None
         self._run_tick0 = 0
@@ -118,53 +118,72 @@ class Loop:
         self.stalled_until = 0.0
 
     # -- events --------------------------------------------------------
-    def emit(self, kind: str, run_id: int | None = None, **data: Any) -> None:
-        self.events.put(m.Event(self.tick, self.tick * self.cfg.tick_s, time.time(), kind, run_id, data))
+    def stamp(self) -> tuple[int, float, float]:
+        """(tick, rig time s, wall s): the first fields of every event."""
+        return self.tick, self.tick * self.cfg.tick_s, time.time()
+
+    def emit(self, event: m.Event) -> None:
+        self.events.put(event)
 
     # -- commands ------------------------------------------------------
     def handle(self, cmd: m.Command) -> None:
-        if isinstance(cmd, m.EStop):
-            self.trip(f"emergency stop ({cmd.source})", estop=True)
-        elif isinstance(cmd, m.Reset):
-            self.reset()
-        elif isinstance(cmd, m.StartRun):
-            self.start_run(cmd)
-        elif isinstance(cmd, m.StopRun):
-            if self.run_id == cmd.run_id:
-                self.end_run("stopped", "stopped by the operator")
-        elif isinstance(cmd, m.SetGains):
-            self._pending_gains = (cmd.paper, cmd.model)
-            if self.program is None:
-                self._apply_gains()
-        elif isinstance(cmd, m.Stall):
-            if self.cfg.allow_test_commands:
-                time.sleep(cmd.ms / 1000.0)
-            else:
-                self.emit("refused", reason="test commands are disabled")
+        match cmd:
+            case m.EStop():
+                self.trip(f"emergency stop ({cmd.source})", estop=True)
+            case m.Trip():
+                self.trip(cmd.reason)
+            case m.Reset():
+                self.reset()
+            case m.StartRun():
+                self.start_run(cmd)
+            case m.StopRun():
+                if self.run_id == cmd.run_id:
+                    self.end_run("stopped", "stopped by the operator")
+            case m.SetGains():
+                self._pending_gains = (cmd.paper, cmd.model)
+                if cmd.request_id:
+                    self._pending_ids.append(cmd.request_id)
+                if self.program is None:
+                    self._apply_gains()
+            case m.Stall():
+                if self.cfg.allow_test_commands:
+                    time.sleep(cmd.ms / 1000.0)
+                else:
+                    self.emit(m.Refused(*self.stamp(), run_id=None, reason="test commands are disabled"))
+            case m.Shutdown():
+                pass  # loop_main stops after this tick
+            case _:
+                assert_never(cmd)
 
     def _apply_gains(self) -> None:
         if self._pending_gains is None:
             return
         self.paper_gains, self.model_gains = self._pending_gains
-        self._pending_gains = None
+        ids, self._pending_gains, self._pending_ids = tuple(self._pending_ids), None, []
         if self.program is not None:
             self.program.set_gains(self.paper_gains, self.model_gains)
         self.emit(
-            "gains_applied",
-            self.run_id,
-            paper=asdict(self.paper_gains),
-            model=asdict(self.model_gains),
+            m.GainsApplied(
+                *self.stamp(),
+                run_id=self.run_id,
+                paper=asdict(self.paper_gains),
+                model=asdict(self.model_gains),
+                request_ids=ids,
+            )
         )
 
     def start_run(self, cmd: m.StartRun) -> None:
+        refused = None
         if self.tripped is not None:
-            self.emit("refused", cmd.run_id, reason=f"tripped: {self.tripped}; reset first")
-            return
-        if self.run_id is not None:
-            self.emit("refused", cmd.run_id, reason=f"run {self.run_id} is running")
-            return
-        if len(cmd.refs) != self.n:
-            self.emit("refused", cmd.run_id, reason=f"{len(cmd.refs)} trajectories for {self.n} wires")
+            refused = f"tripped: {self.tripped}; reset first"
+        elif self.run_id is not None:
+            refused = f"run {self.run_id} is running"
+        elif len(cmd.refs) != self.n:
+            refused = f"{len(cmd.refs)} trajectories for {self.n} wires"
+        elif all(r is None for r in cmd.refs):
+            refused = "every wire is held off"
+        if refused is not None:
+            self.emit(m.Refused(*self.stamp(), run_id=cmd.run_id, reason=refused))
             return
         reset_rig = getattr(self.driver, "reset_rig", None)
         if cmd.seed is not None and callable(reset_rig):
@@ -172,19 +191,28 @@ class Loop:
             # A fresh simulated rig, not a jump of the same wire's temperature.
             self.safety = SafetyMonitor(self.cfg.limits, self.n, self.cfg.tick_s)
         self.paper_gains, self.model_gains = cmd.paper_gains, cmd.model_gains
-        self._pending_gains = None
+        if self._pending_gains is not None:  # a change sent before the run: carried into it
+            self.paper_gains, self.model_gains = self._pending_gains
         plant = (
             cmd.plant if cmd.plant is not None else PlantKnowledge.for_rig(self.cfg.rig, self.cfg.period_ms)
         )
-        self.program = RunProgram(cmd.refs, plant, cmd.options, cmd.paper_gains, cmd.model_gains)
+        self.program = RunProgram(
+            cmd.refs,
+            plant,
+            cmd.options,
+            cmd.paper_gains,
+            cmd.model_gains,
+            controllers=cmd.controllers,
+            wire_gains=cmd.wire_gains,
+        )
         self.run_id = cmd.run_id
         self._run_tick0 = self.tick
-        self.emit("run_started", cmd.run_id, seed=cmd.seed)
+        self.emit(m.RunStarted(*self.stamp(), run_id=cmd.run_id, seed=cmd.seed))
 
     def end_run(self, state: str, reason: str | None = None) -> None:
         if self.run_id is None:
             return
-        self.emit("run_ended", self.run_id, state=state, reason=reason)
+        self.emit(m.RunEnded(*self.stamp(), run_id=self.run_id, state=state, reason=reason))
         self.run_id = None
         self.program = None
         self._pattern[:] = False
@@ -196,22 +224,23 @@ class Loop:
         self.driver.write(self.outputs)
         if self.tripped is None:
             self.tripped = reason
-            self.emit("tripped", self.run_id, reason=reason, estop=estop)
+            self.emit(m.Tripped(*self.stamp(), run_id=self.run_id, reason=reason, estop=estop))
         self.end_run("tripped", reason)
 
     def reset(self) -> None:
         if self.tripped is None:
-            self.emit("reset", note="nothing to reset")
+            self.emit(m.ResetDone(*self.stamp(), note="nothing to reset"))
             return
         reading = self.driver.read()
         hot = [T for T in reading.T_C if T > self.cfg.limits.max_temperature_C]
         if hot:
-            self.emit("refused", reason=f"still above the limit ({max(hot):.1f} °C); wait for it to cool")
+            reason = f"still above the limit ({max(hot):.1f} °C); wait for it to cool"
+            self.emit(m.Refused(*self.stamp(), run_id=None, reason=reason))
             return
         self.driver.reset_watchdog()
         self.tripped = None
         self.safety = SafetyMonitor(self.cfg.limits, self.n, self.cfg.tick_s)
-        self.emit("reset")
+        self.emit(m.ResetDone(*self.stamp()))
 
     # -- the tick ------------------------------------------------------
     def step(self, commands: list[m.Command], lateness_us: float, wall_s: float) -> None:
@@ -238,12 +267,15 @@ class Loop:
                         self.end_run("complete")
                 if widths is not None and self.program is not None:
                     if was_preheating and not self.program.preheating:
-                        self.emit("preheat_done", self.run_id, start_s=self.program.start_s)
+                        assert self.run_id is not None
+                        start_s = self.program.start_s
+                        self.emit(m.PreheatDone(*self.stamp(), run_id=self.run_id, start_s=start_s))
                     self._widths = widths
                     self._pattern = lay_windows(widths, self.per, self.cfg.tick_s * 1000.0)
                     t = self.program.t_traj_s - self.program.period_s
                     self._T_ref = [
-                        r.reference_scalar(max(t, 0.0)) if len(r.T_C) else math.nan for r in self.program.refs
+                        r.reference_scalar(max(t, 0.0)) if r is not None and len(r.T_C) else math.nan
+                        for r in self.program.refs
                     ]
             if self.program is not None:
                 flags |= RUNNING | (PREHEATING if self.program.preheating else 0)
@@ -325,7 +357,14 @@ def loop_main(
     try:
         rt = _try_realtime() if cfg.realtime else {"sched_fifo": False, "mlock": False}
         loop.emit(
-            "loop_ready", None, rate_hz=cfg.rate_hz, sim_speed=cfg.sim_speed, tripped=cfg.start_tripped, **rt
+            m.LoopReady(
+                *loop.stamp(),
+                rate_hz=cfg.rate_hz,
+                sim_speed=cfg.sim_speed,
+                tripped=cfg.start_tripped,
+                sched_fifo=rt["sched_fifo"],
+                mlock=rt["mlock"],
+            )
         )
         time.sleep(0.05)  # let the event queue's feeder thread start before the clock does
         gc.collect()
@@ -333,10 +372,10 @@ def loop_main(
         try:
             driver.open()  # the board's watchdog runs from here: kick within watchdog_ms
         except Exception as exc:  # no board, wrong firmware, no permission: say so and stop
-            loop.emit("driver_failed", None, message=f"{type(exc).__name__}: {exc}")
+            loop.emit(m.DriverFailed(*loop.stamp(), message=f"{type(exc).__name__}: {exc}"))
             return
         loop.all_off()
-        loop.emit("driver_open", None, driver=driver.name)
+        loop.emit(m.DriverOpen(*loop.stamp(), driver=driver.name))
         ticks_per_wake = max(1, math.floor(cfg.sim_speed))
         wake_s = cfg.tick_s * ticks_per_wake / cfg.sim_speed
         spin_s = min(0.0003, wake_s / 4)
@@ -366,13 +405,14 @@ def loop_main(
                 break
             if time.monotonic() >= next_stats:
                 next_stats += cfg.stats_every_s
-                loop.emit("stats", None, **loop.lateness.snapshot())
+                snap = {k: float(v) for k, v in loop.lateness.snapshot().items()}
+                loop.emit(m.Stats(*loop.stamp(), lateness=snap))
     except (EOFError, BrokenPipeError):
         pass  # the backend went away: fall through to outputs off
     except Exception:
         loop.all_off()
         with contextlib.suppress(Exception):
-            loop.emit("loop_error", traceback=traceback.format_exc(limit=8))
+            loop.emit(m.LoopError(*loop.stamp(), traceback=traceback.format_exc(limit=8)))
     finally:
         loop.all_off()
         with contextlib.suppress(Exception):

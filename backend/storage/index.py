@@ -47,9 +47,9 @@ _ADDED_RUN_COLUMNS = {
     "purpose": "TEXT NOT NULL DEFAULT 'run'",
     "calibration_version": "INTEGER",
     "job": "TEXT",
+    "wires": "TEXT",  # the run's per-wire programs (JSON), each with its own copy of its trajectory
 }
 
-RUN_STATES = ("queued", "running", "complete", "stopped", "tripped", "incomplete")
 FINAL_STATES = ("complete", "stopped", "tripped", "incomplete")
 
 
@@ -83,6 +83,7 @@ class RunRow:
     purpose: str = "run"  # "run", or "calibration_thermal" for an identification job
     calibration_version: int | None = None  # the rig calibration its controller used (None: the rig file's)
     job: dict[str, Any] | None = None  # an identification job's plan, state and result
+    wires: list[dict[str, Any]] | None = None  # per-wire programs (None: trajectory_id on every wire)
 
 
 class Index:
@@ -150,14 +151,16 @@ class Index:
         path_for: Any,
         purpose: str = "run",
         job: dict[str, Any] | None = None,
+        wires: list[dict[str, Any]] | None = None,
     ) -> int:
         with self._lock:
             cur = self._db.execute(
                 "INSERT INTO runs (created_s, trajectory_id, controller, state, seed, preheat, duration_s,"
-                " gains, path, purpose, job) VALUES (?, ?, ?, 'queued', ?, ?, ?, ?, '', ?, ?)",
+                " gains, path, purpose, job, wires) VALUES (?, ?, ?, 'queued', ?, ?, ?, ?, '', ?, ?, ?)",
                 (
                     time.time(), trajectory_id, controller, seed, int(preheat), duration_s, json.dumps(gains),
                     purpose, json.dumps(job) if job is not None else None,
+                    json.dumps(wires) if wires is not None else None,
                 ),
             )  # fmt: skip
             rid = cur.lastrowid
@@ -178,14 +181,14 @@ class Index:
 
     _RUN_COLS = (
         "id, created_s, trajectory_id, controller, state, reason, seed, preheat, started_s, ended_s,"
-        " progress, duration_s, metrics, gains, path, purpose, calibration_version, job"
+        " progress, duration_s, metrics, gains, path, purpose, calibration_version, job, wires"
     )
 
     def _run(self, r: tuple[Any, ...]) -> RunRow:
         return RunRow(
             r[0], r[1], r[2], r[3], r[4], r[5], r[6], bool(r[7]), r[8], r[9], r[10], r[11],
             json.loads(r[12]) if r[12] else None, json.loads(r[13]), r[14], r[15], r[16],
-            json.loads(r[17]) if r[17] else None,
+            json.loads(r[17]) if r[17] else None, json.loads(r[18]) if r[18] else None,
         )  # fmt: skip
 
     def run(self, rid: int) -> RunRow | None:

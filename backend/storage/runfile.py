@@ -166,3 +166,10 @@ def repair(path: Path, final_attrs: dict[str, Any]) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def set_attrs(path: Path, attrs: dict[str, Any]) -> None:
+    """Add attributes to a finished (closed) run file, e.g. its figures."""
+    with h5py.File(path, "a") as f:
+        for key, value in attrs.items():
+            _put_attr(f, key, value)

@@ -178,7 +178,8 @@ def test_loop_step_reproduces_the_headless_run_exactly(rate_hz: float) -> None:
         np.testing.assert_array_equal(rows["switch"], headless.switch)
         np.testing.assert_allclose(rows["T_meas_C"], headless.T_meas_C, atol=1e-9)
         assert [e.kind for e in ev.items][-1] == "run_ended"
-        assert ev.items[-1].data["state"] == "complete"
+        last = ev.items[-1]
+        assert isinstance(last, m.RunEnded) and last.state == "complete"
     finally:
         ring.close()
 

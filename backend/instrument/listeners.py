@@ -1,0 +1,29 @@
+"""What the instrument hands its listeners (the WebSocket hub, the 3D view):
+every telemetry batch and every loop event, typed. A listener matches on the
+notification; `assert_never` makes a kind it forgets a type error."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smalab.backend.loop import messages as m
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """Every tick's ring row since the last batch (about 50 batches a second)."""
+
+    rows: NDArray[np.void]
+
+
+Notification = Telemetry | m.Event
+
+
+class Listener(Protocol):
+    def __call__(self, note: Notification, /) -> None:
+        """Called from the pump thread; must not block. An exception is logged, nothing lost."""
+        ...

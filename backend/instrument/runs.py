@@ -1,0 +1,218 @@
+"""The run queue: create runs, start the next when the rig is free, stop, wait,
+and at start-up mark what a killed server left unfinished."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from smalab.backend import __version__
+from smalab.backend.control.controllers import PlantKnowledge
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.control.program import ProgramOptions
+from smalab.backend.errors import Conflict, Invalid, NotFound
+from smalab.backend.instrument import programs as pg
+from smalab.backend.instrument.programs import WireProgram
+from smalab.backend.loop import messages as m
+from smalab.backend.storage import runfile
+from smalab.backend.storage.index import FINAL_STATES, Index, RunRow, TrajectoryRow
+from smalab.backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
+
+log = logging.getLogger("smalab")
+
+
+@dataclass(frozen=True)
+class Claimed:
+    """A run sent to the loop, waiting for its run_started: what its file will carry."""
+
+    run_id: int
+    path: Path
+    attrs: dict[str, Any]
+    duration_s: float
+
+
+class RunQueue:
+    def __init__(
+        self,
+        index: Index,
+        storage: Path,
+        n_wires: int,
+        limits: RigLimits,
+        max_width_ms: float,
+        default_seed: int,
+        sampled: Callable[[TrajectoryRow], Sampled],
+        send: Callable[[m.Command], None],
+        file_attrs: Callable[[], dict[str, Any]],
+        plant: Callable[[], tuple[PlantKnowledge, int | None]],
+    ) -> None:
+        self.index = index
+        self.storage = storage
+        self.n_wires = n_wires
+        self.limits = limits
+        self.max_width_ms = max_width_ms
+        self.default_seed = default_seed
+        self._sampled = sampled
+        self._send = send
+        self._file_attrs = file_attrs
+        self._plant = plant
+        self.claimed: Claimed | None = None  # sent to the loop, not yet started or refused
+
+    def path_for(self, rid: int) -> Path:
+        return self.storage / "runs" / f"run-{rid:06d}.h5"
+
+    def create(
+        self,
+        programs: Sequence[WireProgram],
+        paper: PaperGains,
+        model: ModelGains,
+        seed: int | None,
+        preheat: bool,
+        purpose: str = "run",
+        job: dict[str, Any] | None = None,
+    ) -> int:
+        """Check and queue a run (raises NotFound / Invalid, changing nothing)."""
+        stored, refs = pg.resolve(programs, self.n_wires, self.index.trajectory, self._sampled, self.limits)
+        first = next(p for p in stored if p["trajectory"] is not None)
+        duration = max(r.duration_s for r in refs if r is not None)
+        gains = {"paper": asdict(paper), "model": asdict(model)}
+        return self.index.add_run(
+            first["trajectory_id"] or 0, first["controller"], seed, preheat, duration, gains,
+            self.path_for, purpose, job, wires=stored,
+        )  # fmt: skip
+
+    def start_next(self, busy: bool) -> None:
+        """Start the oldest queued run unless the rig is busy, tripped or has a run claimed."""
+        if busy or self.claimed is not None:
+            return
+        queued = [r for r in self.index.runs() if r.state == "queued"]
+        if not queued:
+            return
+        run = queued[0]
+        try:
+            stored, refs = self._references(run)
+        except (Invalid, NotFound, TrajectoryError) as exc:
+            self.index.update_run(run.id, state="stopped", reason=f"it cannot run: {exc}")
+            return self.start_next(busy)
+        plant, version = self._plant()
+        options = ProgramOptions(preheat=run.preheat, max_width_ms=self.max_width_ms)
+        seed = run.seed if run.seed is not None else self.default_seed
+        self.index.update_run(run.id, state="running", started_s=time.time(), calibration_version=version)
+        first = next(p for p in stored if p["trajectory"] is not None)
+        attrs = {
+            **self._file_attrs(),
+            "run_id": run.id,
+            "version": __version__,
+            "controller": run.controller,
+            "seed": seed,
+            "preheat": int(run.preheat),
+            "created": time.time(),
+            "trajectory": first["trajectory"],  # the first programmed wire's (older readers)
+            "programs": stored,
+            "gains": run.gains,
+            "purpose": run.purpose,
+            "calibration_version": version if version is not None else 0,
+            "plant": asdict(plant),
+        }
+        self.claimed = Claimed(run.id, self.path_for(run.id), attrs, run.duration_s)
+        self._send(
+            m.StartRun(
+                run.id,
+                tuple(refs),
+                options,
+                PaperGains(**run.gains["paper"]),
+                ModelGains(**run.gains["model"]),
+                seed,
+                plant=plant,
+                controllers=pg.controllers(stored),
+                wire_gains=pg.wire_gains(stored),
+            )
+        )
+
+    def _references(self, run: RunRow) -> tuple[list[dict[str, Any]], list[Sampled | None]]:
+        """A queued run's programs and references: its own copies, sampled once for this run."""
+        stored = pg.stored_programs(run, self.n_wires)
+        refs: list[Sampled | None] = []
+        for p in stored:
+            if p["trajectory"] is not None:
+                refs.append(sample(parse_json(p["trajectory"]), self.limits))
+            elif p["trajectory_id"] is not None:  # a run queued before per-wire programs
+                row = self.index.trajectory(p["trajectory_id"])
+                if row is None:
+                    raise NotFound(f"its trajectory {p['trajectory_id']} was deleted")
+                p["trajectory"] = row.spec
+                refs.append(self._sampled(row))
+            else:
+                refs.append(None)
+        return stored, refs
+
+    def started(self, run_id: int) -> Claimed | None:
+        """The loop started this run: its claim, handed to the recorder."""
+        claim, self.claimed = self.claimed, None
+        if claim is None or claim.run_id != run_id:
+            log.error("run %s started, but run %s was claimed", run_id, claim.run_id if claim else None)
+            return None
+        return claim
+
+    def refused(self, run_id: int, reason: str) -> None:
+        self.index.update_run(run_id, state="stopped", reason=reason)
+        if self.claimed is not None and self.claimed.run_id == run_id:
+            self.claimed = None
+
+    def cancel_queued(self, why: str) -> None:
+        """A trip cancels the queue: nothing starts by itself after one."""
+        for run in self.index.runs():
+            if run.state == "queued":
+                self.index.update_run(run.id, state="stopped", reason=f"cancelled: {why}")
+
+    def stop(self, rid: int) -> RunRow:
+        run = self.index.run(rid)
+        if run is None:
+            raise NotFound(f"no run {rid}")
+        if run.state == "queued":
+            self.index.update_run(
+                rid, state="stopped", reason="stopped before it started", ended_s=time.time()
+            )
+        elif run.state == "running":
+            self._send(m.StopRun(rid))
+        else:
+            raise Conflict(f"run {rid} is already {run.state}")
+        out = self.index.run(rid)
+        assert out is not None
+        return out
+
+    def wait(self, rid: int, timeout_s: float) -> RunRow:
+        """Block until the run is in a final state (for scripts and tests)."""
+        end = time.monotonic() + timeout_s
+        while True:
+            run = self.index.run(rid)
+            if run is None:
+                raise NotFound(f"no run {rid}")
+            if run.state in FINAL_STATES or time.monotonic() > end:
+                return run
+            time.sleep(0.05)
+
+    def recover(self, metrics: Callable[[Path], list[dict[str, Any]] | None]) -> list[RunRow]:
+        """Runs a killed server left unfinished: incomplete, files repaired. Returns them."""
+        out = []
+        for run in self.index.unfinished():
+            path = Path(run.path)
+            figures = None
+            if run.state == "running" and path.exists():
+                try:
+                    runfile.repair(
+                        path, {"state": "incomplete", "reason": "the server stopped during the run"}
+                    )
+                    figures = metrics(path)
+                except Exception as exc:  # a file we cannot read is reported, not hidden
+                    log.error("run %s: file %s could not be repaired: %s", run.id, path, exc)
+            reason = (
+                "the server stopped during the run" if run.state == "running" else "the server stopped first"
+            )
+            self.index.update_run(run.id, state="incomplete", reason=reason, metrics=figures)
+            out.append(run)
+        return out

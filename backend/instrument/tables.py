@@ -1,0 +1,75 @@
+"""Run files read back as tables: the CSV export, the figures, the fits and replays."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smalab.backend.errors import NotFound
+from smalab.backend.instrument.programs import refs_from_attrs
+from smalab.backend.runtable import RunTable
+from smalab.backend.storage import runfile
+from smalab.backend.storage.index import RunRow
+from smalab.backend.trajectories import RigLimits, Sampled
+from smalab.sim.params import RigParams, WireParams
+
+
+def decode(value: Any) -> Any:
+    """An attribute stored as JSON text, decoded."""
+    return json.loads(value) if isinstance(value, str) else value
+
+
+class RunTables:
+    def __init__(self, rig: RigParams, model_wire: WireParams, limits: RigLimits, period_ticks: int) -> None:
+        self.rig = rig
+        self.model_wire = model_wire
+        self.limits = limits
+        self.per = period_ticks
+
+    def run_table(self, run: RunRow) -> RunTable:
+        """The run's per-tick table, from its file."""
+        path = Path(run.path)
+        if not path.exists():
+            raise NotFound(f"run {run.id} has no data yet")
+        return self.file_table(path)[0]
+
+    def file_table(
+        self, path: Path, start_s: float | None = None
+    ) -> tuple[RunTable, tuple[Sampled | None, ...]]:
+        """A run file as its table, with the references it carries (each wire's own copy)."""
+        attrs, cols, _ = runfile.read(path)
+        refs = refs_from_attrs(attrs, self.rig.n_wires, self.limits, decode)
+        start = start_s if start_s is not None else float(attrs.get("start_s", math.nan))
+        return self.table(cols, refs, start), refs
+
+    def table(
+        self, cols: dict[str, NDArray[Any]], refs: tuple[Sampled | None, ...], start_s: float
+    ) -> RunTable:
+        t_s = cols["t_s"]
+        if math.isnan(start_s):  # unfinished: fall back on the recorded clock
+            ok = cols["t_traj_s"] >= 0
+            start_s = float(t_s[ok][0] - cols["t_traj_s"][ok][0]) if ok.any() else 0.0
+        return RunTable.build(
+            t_s=t_s,
+            start_s=start_s,
+            refs=refs,
+            switch=cols["switch"].astype(np.bool_),
+            T_meas_C=cols["T_meas_C"],
+            T_true_C=cols["T_true_C"],
+            encoder_counts=cols["encoder_counts"],
+            period_ticks=self.per,
+            rig=self.rig,
+            model_wire=self.model_wire,
+        )
+
+    def metrics(self, path: Path, start_s: float | None = None) -> list[dict[str, Any]] | None:
+        """The run's figures per wire, from its file."""
+        table, refs = self.file_table(path, start_s)
+        if len(table.t_s) == 0:
+            return None
+        return [mt.to_dict() for mt in table.metrics(refs)]
