@@ -360,3 +360,13 @@ def repair(path: Path, final_attrs: dict[str, Any]) -> None:
     finally:
         tmp.unlink(missing_ok=True)
     path.with_name(path.name + ".reserve").unlink(missing_ok=True)  # a killed writer's
+
+
+def set_attrs(path: Path, attrs: dict[str, Any]) -> None:
+    """Add attributes to a finished (closed) run file, e.g. its figures."""
+    try:
+        with h5py.File(path, "a") as f:
+            for key, value in attrs.items():
+                _put_attr(f, key, value)
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise storage_error(path, "adding its figures", exc) from None
