@@ -239,9 +239,11 @@ class RunWriter:
     def close(self, final_attrs: dict[str, Any]) -> None:
         """Flush, close, and write the final attributes (state, reason, figures). After a storage
         fault the final attributes are still written if there is room, with the fault as
-        `storage_fault`. Raises the StorageError of a fault that happens here."""
+        `storage_fault`. Raises the StorageError of a fault that first happens here (not one
+        that flush has already raised)."""
         if self._closed and self.fault is None:
             return
+        reported = self.fault  # a fault flush already raised is not raised again
         raised: StorageError | None = None
         try:
             self.flush()
@@ -261,7 +263,10 @@ class RunWriter:
         try:
             self._set_attrs(attrs)
         except StorageError as exc:
-            raised = raised or exc
+            if reported is None:
+                raised = raised or exc
+            else:
+                log.error("%s (after %s)", exc, reported)
         if raised is not None:
             raise raised
 
