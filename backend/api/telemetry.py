@@ -8,10 +8,12 @@ sender task. A client's queue is bounded in size (`CLIENT_QUEUE` batches,
 `CLIENT_BYTES`) and in time: a batch older than `MAX_AGE_S` when its turn
 comes is skipped, so what a slow client gets is late by at most about that.
 Skipped batches are counted in the next batch's `dropped`. A client whose
-send has not gone through for `STUCK_S`, or that lost most of its batches
-over `SLOW_WINDOW_S`, is dropped: closed with code `SLOW_CLOSE_CODE` and a
-reason that says why (the panel reconnects by itself). Run and safety events
-are never skipped.
+send has not gone through for `STUCK_S` (it is not reading) is dropped:
+closed with code `SLOW_CLOSE_CODE` and a reason that says why (the panel
+reconnects by itself). A client that reads, however slowly, is not dropped
+for losing batches: when the server itself is starved of CPU every client
+loses them, and the age bound already keeps what each gets fresh. Run and
+safety events are never skipped.
 """
 
 from __future__ import annotations
@@ -41,8 +43,6 @@ CLIENT_QUEUE = 64  # batches: about 1.3 s of telemetry
 CLIENT_BYTES = 8 << 20  # queued text per client
 MAX_AGE_S = 1.0  # a batch older than this when its turn comes is skipped
 STUCK_S = 3.0  # a send that has not gone through for this long: the client is dropped
-SLOW_WINDOW_S = 10.0  # ... or one that lost over SLOW_LOST_FRACTION of its batches in this window
-SLOW_LOST_FRACTION = 0.5
 SLOW_CLOSE_CODE = 4008  # "too slow": an application close code (4000-4999)
 CLOSE_WAIT_S = 60.0  # how long the close may wait for a client that does not read (a suspended task)
 log = logging.getLogger("smalab")
@@ -264,9 +264,6 @@ class _Client:
         self.ready = asyncio.Event()
         self.dropped = 0  # skipped since the last batch it got
         self.sending_since: float | None = None
-        self.window_start = time.monotonic()
-        self.window_sent = 0
-        self.window_lost = 0
         self.kicked: str | None = None
         self.kick = asyncio.Event()
 
@@ -280,7 +277,7 @@ class _Client:
             _, old, _ = self.queue[i]
             del self.queue[i]
             self.bytes -= len(old)
-            self.lost(1)
+            self.dropped += 1
         self.ready.set()
 
     def take(self, now: float) -> str | None:
@@ -289,24 +286,15 @@ class _Client:
             t, text, skippable = self.queue.popleft()
             self.bytes -= len(text)
             if skippable and now - t > MAX_AGE_S:
-                self.lost(1)
+                self.dropped += 1
                 continue
             return text
         return None
-
-    def lost(self, n: int) -> None:
-        self.dropped += n
-        self.window_lost += n
 
     def too_slow(self, now: float) -> str | None:
         """Why this client should be dropped now, if it should."""
         if self.sending_since is not None and now - self.sending_since > STUCK_S:
             return f"too slow: nothing taken for {now - self.sending_since:.1f} s"
-        if now - self.window_start >= SLOW_WINDOW_S:
-            sent, lost = self.window_sent, self.window_lost
-            self.window_start, self.window_sent, self.window_lost = now, 0, 0
-            if lost > SLOW_LOST_FRACTION * (sent + lost) and lost > 0:
-                return f"too slow: lost {lost} of {sent + lost} batches in {SLOW_WINDOW_S:.0f} s"
         return None
 
 
@@ -397,7 +385,6 @@ class TelemetryHub:
                 client.sending_since = time.monotonic()
                 await client.ws.send_text(text)
                 client.sending_since = None
-                client.window_sent += 1
 
     async def _drain_incoming(self, ws: WebSocket) -> None:
         """The telemetry socket is one-way; reading notices the client leaving."""
