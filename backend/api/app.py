@@ -32,8 +32,10 @@ from smalab.backend.api.errors import ApiError, status_of
 from smalab.backend.api.telemetry import Sensing, StatusMessage, TelemetryHub
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
+from smalab.backend.control.program import WireGains
 from smalab.backend.errors import InstrumentError, Invalid, NotFound
-from smalab.backend.instrument import Instrument
+from smalab.backend.instrument import Instrument, WireProgram
+from smalab.backend.instrument.programs import stored_programs
 from smalab.backend.loop.messages import Stall
 from smalab.backend.settings import Settings
 from smalab.backend.storage import runfile
@@ -365,13 +367,20 @@ def create_app(settings: Settings) -> FastAPI:
 
     # -- runs ------------------------------------------------------------------
     def run_public(run: RunRow) -> s.RunPublic:
+        fields = {k: v for k, v in asdict(run).items() if k not in ("path", "job", "wires")}
+        fields["trajectory_id"] = run.trajectory_id or None  # 0: the run's own plan
         return s.RunPublic(
-            **{k: v for k, v in asdict(run).items() if k not in ("path", "job")},
+            **fields,
+            wires=[s.WirePublic(**p) for p in stored_programs(run, inst().rig.n_wires)],
             links=s.RunLinks(csv=f"/api/runs/{run.id}/data.csv", h5=f"/api/runs/{run.id}/data.h5"),
         )
 
-    def merged(update: s.GainsUpdate | None) -> tuple[PaperGains, ModelGains]:
-        paper, model = inst().paper_gains, inst().model_gains
+    def merged(
+        update: s.GainsUpdate | None,
+        paper_base: PaperGains | None = None,
+        model_base: ModelGains | None = None,
+    ) -> tuple[PaperGains, ModelGains]:
+        paper, model = paper_base or inst().paper_gains, model_base or inst().model_gains
         if update is not None:
             if update.paper is not None:
                 paper = replace(paper, **update.paper.model_dump(exclude_none=True))
@@ -389,7 +398,18 @@ def create_app(settings: Settings) -> FastAPI:
     def post_run(body: s.RunCreate) -> s.RunPublic:
         """Start a run (or queue it behind the one running)."""
         paper, model = merged(body.gains)
-        run = inst().create_run(body.trajectory_id, body.controller, paper, model, body.seed, body.preheat)
+        wires = None
+        if body.wires is not None:
+            wires = [
+                WireProgram(w.wire, w.trajectory_id, w.controller, WireGains(*merged(w.gains, paper, model)))
+                if w.gains is not None
+                else WireProgram(w.wire, w.trajectory_id, w.controller)
+                for w in body.wires
+            ]
+        i = inst()
+        run = i.create_run(
+            body.trajectory_id, body.controller, paper, model, body.seed, body.preheat, wires=wires
+        )
         return run_public(run)
 
     @app.get("/api/runs", response_model=s.RunsPublic, tags=["runs"])
@@ -473,9 +493,13 @@ def create_app(settings: Settings) -> FastAPI:
 
     # -- gains ---------------------------------------------------------------------
     def gains_public() -> s.GainsPublic:
+        paper, model = inst().gains.applied
         return s.GainsPublic(
             paper=s.PaperGainsPublic(**asdict(inst().paper_gains)),
             model=s.ModelGainsPublic(**asdict(inst().model_gains)),
+            applied=s.AppliedGainsPublic(
+                paper=s.PaperGainsPublic(**asdict(paper)), model=s.ModelGainsPublic(**asdict(model))
+            ),
         )
 
     @app.get("/api/gains", response_model=s.GainsPublic, tags=["gains"])
@@ -486,8 +510,10 @@ def create_app(settings: Settings) -> FastAPI:
     @app.patch("/api/gains", response_model=s.GainsPublic, tags=["gains"], dependencies=[Depends(may_change)])
     def patch_gains(body: s.GainsUpdate) -> s.GainsPublic:
         """Change gains live; they apply at the next PWM period and go in the run's file."""
-        paper, model = merged(body)
-        inst().set_gains(paper, model)
+        # The partial update is merged under the instrument's lock, never here.
+        paper = body.paper.model_dump(exclude_none=True) if body.paper is not None else None
+        model = body.model.model_dump(exclude_none=True) if body.model is not None else None
+        inst().update_gains(paper, model)
         return gains_public()
 
     # -- safety -------------------------------------------------------------------------

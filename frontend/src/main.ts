@@ -29,6 +29,7 @@ import { limitCurves, limitViolations } from "./logic/limits";
 import { type PolyForm, polynomialSpec } from "./logic/poly";
 import { type Columns, SeriesStore, emptyColumns } from "./logic/series";
 import { StressStore } from "./logic/stress";
+import { type Controller, type WireChoice, metricPerWire, programsText, runBody } from "./logic/wires";
 import { Plots } from "./plots";
 import { TelemetrySocket, socketUrl } from "./telemetry";
 
@@ -261,6 +262,44 @@ async function refreshTrajectories(): Promise<void> {
     ...list.data.map((t) => new Option(`#${t.id} ${t.name ?? t.kind} (${t.duration_s} s)`, String(t.id))),
   );
   if (state.selected) sel.value = String(state.selected.id);
+  showWirePrograms();
+}
+
+/** The Run form's program for each wire after the first (a one-wire rig has none). */
+function showWirePrograms(): void {
+  const n = state.rig?.n_wires ?? 1;
+  const kept = wireChoices();
+  $("wire-programs").replaceChildren(
+    ...Array.from({ length: n - 1 }, (_, k) => {
+      const w = k + 1;
+      const traj = document.createElement("select");
+      traj.id = `wire-traj-${w}`;
+      traj.setAttribute("aria-label", `wire ${w} trajectory`);
+      traj.append(new Option("as wire 0", "same"), new Option("held off", "off"));
+      traj.append(...state.trajectories.map((t) => new Option(`#${t.id} ${t.name ?? t.kind}`, String(t.id))));
+      const ctl = document.createElement("select");
+      ctl.id = `wire-ctl-${w}`;
+      ctl.setAttribute("aria-label", `wire ${w} controller`);
+      ctl.append(new Option("paper", "paper"), new Option("model", "model"));
+      const was = kept[k];
+      traj.value = was === undefined ? "same" : String(was.trajectory);
+      ctl.value = was?.controller ?? select("controller").value;
+      const row = document.createElement("p");
+      row.append(document.createTextNode(`${state.rig?.wire_names[w] ?? `wire ${w}`}: `), traj, ctl);
+      return row;
+    }),
+  );
+}
+
+function wireChoices(): WireChoice[] {
+  const out: WireChoice[] = [];
+  for (let w = 1; ; w++) {
+    const traj = document.getElementById(`wire-traj-${w}`) as HTMLSelectElement | null;
+    const ctl = document.getElementById(`wire-ctl-${w}`) as HTMLSelectElement | null;
+    if (!traj || !ctl) return out;
+    const v = traj.value;
+    out.push({ trajectory: v === "same" || v === "off" ? v : Number(v), controller: ctl.value as Controller });
+  }
 }
 
 async function upload(file: File): Promise<void> {
@@ -353,14 +392,13 @@ async function refreshRuns(): Promise<void> {
   $("runs").replaceChildren(
     ...runs.map((r) => {
       const tr = document.createElement("tr");
-      const m = r.metrics?.[0] ?? {};
       const cells = [
         String(r.id),
         r.state,
-        r.purpose === "calibration_thermal" ? "open loop (thermal calibration)" : r.controller,
+        r.purpose === "calibration_thermal" ? "open loop (thermal calibration)" : programsText(r),
         r.calibration_version === null ? "rig file" : `version ${r.calibration_version}`,
-        fmt(m["rms_temperature_error_C"], 3),
-        fmt(m["rms_strain_error"], 3),
+        metricPerWire(r, "rms_temperature_error_C", 3),
+        metricPerWire(r, "rms_strain_error", 3),
         r.reason ?? "",
       ];
       for (const c of cells) {
@@ -721,11 +759,9 @@ function wire(): void {
   $("start").onclick = () => {
     if (!state.selected) return showError("choose or upload a trajectory first");
     void act(() =>
-      api.startRun({
-        trajectory_id: state.selected!.id,
-        controller: select("controller").value as "paper" | "model",
-        preheat: input("preheat").checked,
-      }),
+      api.startRun(
+        runBody(state.selected!.id, select("controller").value as Controller, wireChoices(), input("preheat").checked),
+      ),
     ).then(() => {
       state.viewing = null;
       void pollHealth();

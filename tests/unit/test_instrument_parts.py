@@ -59,9 +59,7 @@ def test_a_two_wire_run_has_each_wires_program_file_columns_and_figures(inst: In
     seen = Collector()
     inst.subscribe(_raises)  # subscribed first: it must cost the others nothing
     inst.subscribe(seen)
-    run = inst.create_run(
-        None, wires=[WireProgram(0, a.id, "paper"), WireProgram(1, b.id, "model")], seed=1
-    )
+    run = inst.create_run(None, wires=[WireProgram(0, a.id, "paper"), WireProgram(1, b.id, "model")], seed=1)
     done = inst.wait_run(run.id, WAIT_S)
     assert done.state == "complete", done.reason
     assert done.wires is not None and [p["controller"] for p in done.wires] == ["paper", "model"]
@@ -100,7 +98,9 @@ def test_a_wire_held_off_has_no_reference_and_the_calibration_run_is_ordinary(in
     before = len(inst.index.trajectories())
     job = inst.start_thermal_calibration([20.0], idle_s=2.0, hold_s=10.0, cool_s=10.0)
     assert len(inst.index.trajectories()) == before  # the plan is the run's own, not a user trajectory
-    assert job.wires is not None and job.wires[0]["kind"] == "open_loop" and job.wires[1]["controller"] == "off"
+    assert (
+        job.wires is not None and job.wires[0]["kind"] == "open_loop" and job.wires[1]["controller"] == "off"
+    )
     inst.stop_run(job.id)
     assert inst.wait_run(job.id, WAIT_S).state == "stopped"
 
@@ -145,7 +145,9 @@ def test_a_storage_error_ends_the_run_tripped_with_outputs_off(
     inst.reset()
 
 
-def test_a_run_is_refused_when_storage_is_nearly_full(inst: Instrument, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_run_is_refused_when_storage_is_nearly_full(
+    inst: Instrument, monkeypatch: pytest.MonkeyPatch
+) -> None:
     a = inst.add_trajectory(STEPS)[0]
     monkeypatch.setattr(recorder_mod, "free_bytes", lambda path: 10_000_000)
     with pytest.raises(Conflict, match=r"10\.0 MB free"):

@@ -471,6 +471,11 @@ export interface paths {
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /** AppliedGainsPublic */
+        AppliedGainsPublic: {
+            model: components["schemas"]["ModelGainsPublic"];
+            paper: components["schemas"]["PaperGainsPublic"];
+        };
         /** CalibrationActivate */
         CalibrationActivate: {
             /**
@@ -553,8 +558,13 @@ export interface components {
              */
             run_id: number;
         };
-        /** GainsPublic */
+        /**
+         * GainsPublic
+         * @description paper, model: the gains requested (every accepted change merged in); applied:
+         *     what the loop last reported in force (they differ until the next PWM period).
+         */
         GainsPublic: {
+            applied: components["schemas"]["AppliedGainsPublic"];
             model: components["schemas"]["ModelGainsPublic"];
             paper: components["schemas"]["PaperGainsPublic"];
         };
@@ -853,10 +863,25 @@ export interface components {
         };
         /**
          * RunCreate
+         * @description Either trajectory_id (and controller) for every wire, or one program per wire in `wires`.
          * @example {
          *       "controller": "paper",
          *       "seed": 0,
          *       "trajectory_id": 1
+         *     }
+         * @example {
+         *       "wires": [
+         *         {
+         *           "controller": "model",
+         *           "trajectory_id": 3,
+         *           "wire": 0
+         *         },
+         *         {
+         *           "controller": "paper",
+         *           "trajectory_id": 4,
+         *           "wire": 1
+         *         }
+         *       ]
          *     }
          */
         RunCreate: {
@@ -879,8 +904,13 @@ export interface components {
              * @description sim: start from a rig at rest with it
              */
             seed?: number | null;
-            /** Trajectory Id */
-            trajectory_id: number;
+            /**
+             * Trajectory Id
+             * @description the shorthand: on every wire
+             */
+            trajectory_id?: number | null;
+            /** Wires */
+            wires?: components["schemas"]["WireProgramCreate"][] | null;
         };
         /** RunLinks */
         RunLinks: {
@@ -942,8 +972,16 @@ export interface components {
              * @enum {string}
              */
             state: "queued" | "running" | "complete" | "stopped" | "tripped" | "incomplete";
-            /** Trajectory Id */
-            trajectory_id: number;
+            /**
+             * Trajectory Id
+             * @description the first programmed wire's (null: a plan)
+             */
+            trajectory_id: number | null;
+            /**
+             * Wires
+             * @description each wire's program
+             */
+            wires: components["schemas"]["WirePublic"][];
         };
         /** RunsPublic */
         RunsPublic: {
@@ -1075,6 +1113,63 @@ export interface components {
              * @description the centre of the tube's last ring, as drawn
              */
             drawn_tip_mm: number[];
+        };
+        /**
+         * WireProgramCreate
+         * @description One wire's program: a trajectory (null: held off), its controller, its gains.
+         */
+        WireProgramCreate: {
+            /**
+             * Controller
+             * @default paper
+             * @enum {string}
+             */
+            controller: "paper" | "model";
+            /** @description this wire's, over the run's */
+            gains?: components["schemas"]["GainsUpdate"] | null;
+            /**
+             * Trajectory Id
+             * @description null: the wire is held off
+             */
+            trajectory_id?: number | null;
+            /** Wire */
+            wire: number;
+        };
+        /** WirePublic */
+        WirePublic: {
+            /**
+             * Controller
+             * @description paper, model, or off (held off)
+             */
+            controller: string;
+            /** Duration S */
+            duration_s: number;
+            /**
+             * Gains
+             * @description this wire's own start gains (null: the run's)
+             */
+            gains: {
+                [key: string]: unknown;
+            } | null;
+            /**
+             * Kind
+             * @description the trajectory's kind; off when held off
+             */
+            kind: string | null;
+            /**
+             * Trajectory
+             * @description the run's own copy of its trajectory
+             */
+            trajectory: {
+                [key: string]: unknown;
+            } | null;
+            /**
+             * Trajectory Id
+             * @description null: held off, or the run's own plan
+             */
+            trajectory_id: number | null;
+            /** Wire */
+            wire: number;
         };
     };
     responses: never;
