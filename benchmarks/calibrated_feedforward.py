@@ -39,6 +39,7 @@ from smalab.backend.calibration.experiment import feedforward_line, operating_ra
 from smalab.backend.control.controllers import ControllerName, PlantKnowledge
 from smalab.backend.control.feedforward import Eq13
 from smalab.backend.headless import RunResult, RunSetup, run
+from smalab.backend.sim_identification import fit_plan_on_sim
 from smalab.backend.trajectories import Sampled, Trajectory, parse_json, sample
 from smalab.sim.params import RigParams, ThermalParams, WireParams
 
@@ -68,7 +69,7 @@ def identify(rig: RigParams, seed: int, hold_s: float = 60.0, cool_s: float = 15
     plan = tf.default_plan(
         rig.current_A, PERIOD_MS, tick_ms=rig.tick_s * 1e3, ambient_C=DEFAULT.ambient_C, max_temp_C=75.0
     )
-    segs = tf.fit_plan_on_sim(rig, plan, 100 * seed, period_ms=PERIOD_MS, hold_s=hold_s, cool_s=cool_s)
+    segs = fit_plan_on_sim(rig, plan, 100 * seed, period_ms=PERIOD_MS, hold_s=hold_s, cool_s=cool_s)
     # R is the rig's nameplate value (it only scales a1; Eqs. 11/12 use the product a1 R).
     return tf.fit_thermal(segs, DEFAULT.thermal.R_ohm, rig.current_A, configured_ambient_C=DEFAULT.ambient_C)
 

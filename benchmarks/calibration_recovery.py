@@ -23,6 +23,7 @@ from benchmarks.machine import describe
 from smalab.backend.calibration import constitutive_fit as cf
 from smalab.backend.calibration import force
 from smalab.backend.calibration import thermal_fit as tf
+from smalab.backend.sim_identification import fit_plan_on_sim
 from smalab.sim.params import LoadParams, RigParams, ThermalParams, WireParams
 
 Rows = dict[str, list[tuple[float, float]]]  # name -> [(error, sd)] per seed
@@ -43,7 +44,7 @@ def thermal_rows(rig: RigParams, seeds: int, hold_s: float) -> tuple[Rows, dict[
     rows: Rows = {k: [] for k in truth}
     plan = tf.default_plan(rig.current_A, 200.0, ambient_C=rig.ambient_C, prior=th)
     for seed in range(seeds):
-        segs = tf.fit_plan_on_sim(rig, plan, 1000 * seed, idle_s=5.0, hold_s=hold_s, cool_s=40.0)
+        segs = fit_plan_on_sim(rig, plan, 1000 * seed, idle_s=5.0, hold_s=hold_s, cool_s=40.0)
         fit = tf.fit_thermal(segs, th.R_ohm, rig.current_A)
         a1 = fit.a1
         got = {

@@ -15,6 +15,7 @@ import pytest
 from smalab.backend.calibration import constitutive_fit as cf
 from smalab.backend.calibration import force
 from smalab.backend.calibration import thermal_fit as tf
+from smalab.backend.sim_identification import fit_plan_on_sim
 from smalab.sim import thermal
 from smalab.sim.params import LoadParams, RigParams, ThermalParams, WireParams
 
@@ -24,7 +25,7 @@ RIG = RigParams()
 def run_plan(
     rig: RigParams, plan: list[tf.PlanSegment], seed: int, hold_s: float = 60.0, cool_s: float = 15.0
 ) -> list[tf.SegmentFit]:
-    return tf.fit_plan_on_sim(rig, plan, seed * 100, hold_s=hold_s, cool_s=cool_s)
+    return fit_plan_on_sim(rig, plan, seed * 100, hold_s=hold_s, cool_s=cool_s)
 
 
 def test_plan_spans_x_and_stays_below_80C() -> None:
