@@ -1,2 +1,4 @@
-"""Drivers for the rig: one small interface (`driver.Driver`), the simulated
-driver (`sim_driver`), and later the real DAQs; chosen by one setting."""
+"""Drivers for the rig behind one small interface (`driver.Driver`), chosen by the
+rig setting: the simulated rig (`sim_driver`), the serial DAQ board (`serial_driver`,
+its wire format in `protocol`, and a board emulator in `emulator` for tests), and
+the Sensoray 626 card (`s626_driver`)."""
