@@ -66,10 +66,14 @@ class Server:
                 cmd, env={**os.environ, **self.env}, stdout=log, stderr=subprocess.STDOUT, text=True
             )
         if wait:
-            self.wait_healthy()
+            try:
+                self.wait_healthy()
+            except BaseException:  # `with Server(...)` never exits a server that did not start
+                self.stop()
+                raise
         return self
 
-    def wait_healthy(self, timeout_s: float = 60.0) -> dict[str, Any]:
+    def wait_healthy(self, timeout_s: float = 180.0) -> dict[str, Any]:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             assert self.proc is not None

@@ -14,7 +14,7 @@ import threading
 import time
 from dataclasses import dataclass
 
-from fastapi import Request
+from starlette.requests import HTTPConnection
 
 from smalab.backend.api.errors import ApiError
 from smalab.backend.settings import Settings
@@ -35,7 +35,7 @@ class Access:
         self._lease: Lease | None = None
         self._lock = threading.Lock()
 
-    def check_token(self, request: Request) -> None:
+    def check_token(self, request: HTTPConnection) -> None:
         """Refuse a change without the bearer token when not on loopback."""
         if self.settings.loopback:
             return
@@ -50,7 +50,7 @@ class Access:
                 self._lease = None
             return self._lease
 
-    def check_lease(self, request: Request) -> None:
+    def check_lease(self, request: HTTPConnection) -> None:
         lease = self.lease()
         if lease is None:
             return

@@ -1,11 +1,18 @@
 """The API's errors: the domain errors of `smalab.backend.errors` mapped to their HTTP
 status in one place, and the refusals that belong to HTTP itself (a missing token, a
-body too large, the wrong media type, the operator lease)."""
+body too large, the wrong media type, the operator lease). `install` puts one handler
+per kind on the app; every error answers {"detail": "..."} in words."""
 
 from __future__ import annotations
 
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
 from smalab.backend.errors import Conflict, InstrumentError, Invalid, NotFound, Unavailable
 from smalab.backend.storage.errors import CorruptRunFile, StorageError, StorageFull
+from smalab.backend.trajectories import TrajectoryError
 
 STATUS: dict[type[Exception], int] = {
     NotFound: 404,
@@ -15,6 +22,7 @@ STATUS: dict[type[Exception], int] = {
     CorruptRunFile: 422,
     StorageFull: 507,
     StorageError: 409,
+    TrajectoryError: 422,
 }
 
 
@@ -32,3 +40,41 @@ class ApiError(Exception):
     def __init__(self, status: int, message: str) -> None:
         super().__init__(message)
         self.status = status
+
+
+def validation_detail(exc: RequestValidationError) -> str:
+    """A request's validation errors in one line: `field.path: message; ...`."""
+    parts = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err.get("loc", ()) if p != "body") or "request"
+        parts.append(f"{loc}: {err.get('msg', 'invalid')}")
+    return "; ".join(parts)
+
+
+async def _domain_error(_: Request, exc: Exception) -> JSONResponse:
+    return JSONResponse({"detail": str(exc)}, status_code=status_of(exc))
+
+
+async def _api_error(_: Request, exc: Exception) -> JSONResponse:
+    status = exc.status if isinstance(exc, ApiError) else 500
+    return JSONResponse({"detail": str(exc)}, status_code=status)
+
+
+async def _validation_error(_: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    errors = [{k: v for k, v in e.items() if k in ("loc", "msg", "type")} for e in exc.errors()]
+    return JSONResponse({"detail": validation_detail(exc), "errors": errors}, status_code=422)
+
+
+async def _http_error(_: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, StarletteHTTPException)
+    return JSONResponse({"detail": str(exc.detail)}, status_code=exc.status_code)
+
+
+def install(app: FastAPI) -> None:
+    """Every error kind's handler on `app`."""
+    for kind in (InstrumentError, StorageError, TrajectoryError):
+        app.add_exception_handler(kind, _domain_error)
+    app.add_exception_handler(ApiError, _api_error)
+    app.add_exception_handler(RequestValidationError, _validation_error)
+    app.add_exception_handler(StarletteHTTPException, _http_error)

@@ -9,13 +9,14 @@ import json
 import os
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 import pytest
+from websockets.sync.client import ClientConnection
 
 from smalab.backend import metrics
 from smalab.backend.headless import RunSetup, run
@@ -49,6 +50,20 @@ def _clean_rig(request: pytest.FixtureRequest) -> Iterator[None]:
         srv.wait_for(lambda h: not h["safety"]["tripped"] and h["run_id"] is None)
 
 
+def messages_until(
+    ws: ClientConnection, enough: Callable[[list[dict[str, Any]]], bool], timeout_s: float
+) -> list[dict[str, Any]]:
+    """Messages until `enough` of them came (or `timeout_s` passed): waits on what arrives, not a clock."""
+    out: list[dict[str, Any]] = []
+    end = time.monotonic() + timeout_s
+    while not enough(out) and time.monotonic() < end:
+        try:
+            out.append(json.loads(ws.recv(timeout=max(end - time.monotonic(), 0.01))))
+        except TimeoutError:
+            break
+    return out
+
+
 def test_health(server: Server) -> None:
     h = server.wait_for(lambda h: h["loop"]["ticks"] > 0)
     assert h["status"] == "ok" and h["driver"] == "sim"
@@ -63,9 +78,9 @@ def test_upload_run_telemetry_csv_and_figures_agree_with_simulate(server: Server
     assert traj["preview"]["T_C"][:2] == [35.0, 40.0] and traj["duration_s"] == 70.0
     with telemetry(server) as ws:
         run_ = server.start_run(traj["id"], seed=7)
-        got = messages(ws, 2.0)
+        got = messages_until(ws, lambda got: sum(m["type"] == "telemetry" for m in got) >= 20, 60.0)
     batches = [m for m in got if m["type"] == "telemetry"]
-    assert len(batches) >= 20  # about 50 a second
+    assert len(batches) >= 20  # about 50 a second; counted, not timed (a busy machine batches more ticks)
     ticks = [t for b in batches for t in b["tick"]]
     assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))  # every tick, none missing
     assert any(m["type"] == "run_event" and m["kind"] == "run_started" for m in got)

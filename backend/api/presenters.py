@@ -1,0 +1,143 @@
+"""The `*Public` models of `schemas.py` built from the instrument's own records.
+
+Each function takes what it presents (a row, a record, the instrument) and
+returns the response model; the routers only choose which.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, replace
+
+import numpy as np
+
+from smalab.backend.api import schemas as s
+from smalab.backend.api.state import Lab
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.errors import NotFound
+from smalab.backend.instrument import Instrument
+from smalab.backend.storage.index import RunRow, TrajectoryRow
+from smalab.backend.trajectories import QUASI_STATIC_HEATING_RATE, QUASI_STATIC_STRAIN_RATE, Sampled
+
+PREVIEW_POINTS = 2000
+
+
+# -- health and rig ----------------------------------------------------------------
+def health_public(lab: Lab) -> s.HealthPublic:
+    h = lab.instrument.health()
+    lease = lab.access.lease()
+    h["lease"] = None
+    h["viser_url"] = lab.view.url
+    if lease is not None:
+        h["lease"] = {"holder": lease.holder, "expires_in_s": max(lease.expires - time.monotonic(), 0.0)}
+    return s.HealthPublic(**h)
+
+
+def rig_public(inst: Instrument, period_ms: float) -> s.RigPublic:
+    spec = inst.spec
+    return s.RigPublic(
+        name=spec.name,
+        driver=spec.driver,
+        source=spec.source,
+        device=spec.device,
+        dry_run=spec.serial is not None and not spec.serial.armed,
+        wire_names=[w.name or f"wire {k}" for k, w in enumerate(spec.file.wires)],
+        n_wires=inst.rig.n_wires,
+        ambient_C=inst.limits.ambient_C,
+        max_temperature_C=inst.limits.max_temperature_C,
+        a2_per_s=inst.limits.a2_per_s,
+        period_ms=period_ms,
+        tick_s=inst.rig.tick_s,
+        quasi_static_C_per_s=QUASI_STATIC_HEATING_RATE,
+        quasi_static_strain_per_s=QUASI_STATIC_STRAIN_RATE,
+        eps_L=inst.model_wire.eps_L,
+        wire_length_mm=inst.model_wire.length_cm * 10,
+        wire_diameter_mm=inst.model_wire.d_cm * 10,
+        arc_radius_mm=inst.model_wire.r0_cm * 10,
+    )
+
+
+# -- trajectories ------------------------------------------------------------------
+def trajectory_public(row: TrajectoryRow, sampled: Sampled) -> s.TrajectoryPublic:
+    """A stored trajectory with its preview: at most PREVIEW_POINTS samples, plus the hold to its end."""
+    step = max(1, len(sampled.t_s) // PREVIEW_POINTS)
+    t = sampled.t_s[::step]
+    T = sampled.T_C[::step] if len(sampled.T_C) else np.zeros(0)
+    if len(sampled.T_C):  # the hold to the end, so a plot shows the last sample's span
+        t = np.append(t, sampled.duration_s)
+        T = np.append(T, sampled.T_C[-1])
+    strain = None
+    if sampled.strain is not None:
+        strain = np.append(sampled.strain[::step], sampled.strain[-1]).tolist()
+    return s.TrajectoryPublic(
+        id=row.id,
+        created_s=row.created_s,
+        name=row.name,
+        kind=row.kind,
+        duration_s=row.duration_s,
+        spec=row.spec,
+        preview=s.Preview(t_s=t.tolist(), T_C=T.tolist(), strain=strain),
+        warnings=list(sampled.warnings),
+    )
+
+
+# -- runs ------------------------------------------------------------------------------
+def run_public(run: RunRow) -> s.RunPublic:
+    return s.RunPublic(
+        **{k: v for k, v in asdict(run).items() if k not in ("path", "job")},
+        links=s.RunLinks(csv=f"/api/runs/{run.id}/data.csv", h5=f"/api/runs/{run.id}/data.h5"),
+    )
+
+
+# -- gains -----------------------------------------------------------------------------
+def merged_gains(inst: Instrument, update: s.GainsUpdate | None) -> tuple[PaperGains, ModelGains]:
+    """The gains in force with an update's fields over them."""
+    paper, model = inst.paper_gains, inst.model_gains
+    if update is not None:
+        if update.paper is not None:
+            paper = replace(paper, **update.paper.model_dump(exclude_none=True))
+        if update.model is not None:
+            model = replace(model, **update.model.model_dump(exclude_none=True))
+    return paper, model
+
+
+def gains_public(inst: Instrument) -> s.GainsPublic:
+    return s.GainsPublic(
+        paper=s.PaperGainsPublic(**asdict(inst.paper_gains)),
+        model=s.ModelGainsPublic(**asdict(inst.model_gains)),
+    )
+
+
+# -- calibration ------------------------------------------------------------------------
+def job_public(run: RunRow) -> s.CalibrationJobPublic:
+    job = run.job or {}
+    state = job.get("state", "queued")
+    if state == "queued" and run.state == "running":
+        state = "running"
+    return s.CalibrationJobPublic(
+        run_id=run.id,
+        state=state,
+        progress=run.progress,
+        duration_s=run.duration_s,
+        version=job.get("version"),
+        error=job.get("error"),
+        segments=job.get("segments", []),
+    )
+
+
+def calibration_public(inst: Instrument, version: int | None) -> s.CalibrationPublic:
+    record = inst.calibrations.get(version) if version is not None else None
+    if version is not None and record is None:
+        raise NotFound(f"no calibration version {version}")
+    rec = record or {}
+    figures = {n: f"/api/calibration/versions/{version}/{n}" for n in rec.get("figures", [])}
+    return s.CalibrationPublic(
+        version=version,
+        active=version == inst.calibration_version,
+        created_s=rec.get("created_s"),
+        parent_version=rec.get("parent_version"),
+        thermal=rec.get("thermal"),
+        constitutive=rec.get("constitutive"),
+        figures=figures,
+    )

@@ -1,0 +1,1 @@
+"""One router per resource; `smalab.backend.api.app` includes them all."""

@@ -1,0 +1,25 @@
+"""The gains in force, and changing them live."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends
+
+from smalab.backend.api import schemas as s
+from smalab.backend.api.deps import InstrumentDep, may_change
+from smalab.backend.api.presenters import gains_public, merged_gains
+
+router = APIRouter(tags=["gains"])
+
+
+@router.get("/api/gains", response_model=s.GainsPublic)
+def get_gains(inst: InstrumentDep) -> s.GainsPublic:
+    """The gains in force (the paper's preset by default)."""
+    return gains_public(inst)
+
+
+@router.patch("/api/gains", response_model=s.GainsPublic, dependencies=[Depends(may_change)])
+def patch_gains(body: s.GainsUpdate, inst: InstrumentDep) -> s.GainsPublic:
+    """Change gains live; they apply at the next PWM period and go in the run's file."""
+    paper, model = merged_gains(inst, body)
+    inst.set_gains(paper, model)
+    return gains_public(inst)

@@ -1,0 +1,63 @@
+"""Trajectories: upload (JSON or a JSON/CSV file), preview without storing, list, read, delete."""
+
+from __future__ import annotations
+
+import asyncio
+
+from fastapi import APIRouter, Depends, Request, Response
+
+from smalab.backend.api import schemas as s
+from smalab.backend.api.deps import InstrumentDep, LabDep, may_change, trajectory_row
+from smalab.backend.api.presenters import trajectory_public
+from smalab.backend.api.routers.params import TrajId
+from smalab.backend.api.uploads import UPLOAD_BODY, spec_from
+from smalab.backend.errors import NotFound
+from smalab.backend.storage.index import TrajectoryRow
+
+router = APIRouter(tags=["trajectories"])
+
+
+@router.post(
+    "/api/trajectories",
+    response_model=s.TrajectoryPublic,
+    status_code=201,
+    dependencies=[Depends(may_change)],
+    openapi_extra=UPLOAD_BODY,
+)
+async def post_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPublic:
+    """Upload a trajectory: its JSON as the body, or a JSON or CSV file as the
+    multipart field `file` (CSV header `t_s,T_C` or `t_s,strain`)."""
+    spec = await spec_from(request, lab.settings.max_upload_bytes)
+    row, sampled = await asyncio.to_thread(lab.instrument.add_trajectory, spec)
+    return trajectory_public(row, sampled)
+
+
+@router.post("/api/trajectories/preview", response_model=s.TrajectoryPreview, openapi_extra=UPLOAD_BODY)
+async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPreview:
+    """Validate and sample a trajectory without storing it (the panel's editor)."""
+    spec = await spec_from(request, lab.settings.max_upload_bytes)
+    traj, sampled = await asyncio.to_thread(lab.instrument.check_trajectory, spec)
+    pub = trajectory_public(
+        TrajectoryRow(0, 0.0, traj.name, traj.kind, sampled.duration_s, traj.model_dump(exclude_none=True)),
+        sampled,
+    )
+    return s.TrajectoryPreview(**pub.model_dump(exclude={"id", "created_s"}))
+
+
+@router.get("/api/trajectories", response_model=s.TrajectoriesPublic)
+def list_trajectories(inst: InstrumentDep) -> s.TrajectoriesPublic:
+    data = [trajectory_public(r, inst.sampled(r)) for r in inst.index.trajectories()]
+    return s.TrajectoriesPublic(data=data, count=len(data))
+
+
+@router.get("/api/trajectories/{tid}", response_model=s.TrajectoryPublic)
+def get_trajectory(inst: InstrumentDep, tid: int = TrajId) -> s.TrajectoryPublic:
+    row = trajectory_row(inst, tid)
+    return trajectory_public(row, inst.sampled(row))
+
+
+@router.delete("/api/trajectories/{tid}", status_code=204, dependencies=[Depends(may_change)])
+def delete_trajectory(inst: InstrumentDep, tid: int = TrajId) -> Response:
+    if not inst.index.delete_trajectory(tid):
+        raise NotFound(f"no trajectory {tid}")
+    return Response(status_code=204)
