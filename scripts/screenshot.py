@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from tests.conftest import ARGS, CHROMIUM  # noqa: E402
+
 from tests.server import Server  # noqa: E402
 
 
