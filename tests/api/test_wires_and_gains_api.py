@@ -32,7 +32,7 @@ def _events(server: Server, rid: int) -> list[dict[str, object]]:
 
 
 def test_a_two_wire_run_with_its_own_program_per_wire(server: Server) -> None:
-    a = server.upload({"kind": "steps", "steps": [{"T_C": 35, "hold_s": 20}]})
+    a = server.upload({"kind": "steps", "steps": [{"T_C": 35, "hold_s": 60}]})
     b = server.upload({"kind": "table", "t_s": [0, 10, 24], "values": [30, 30, 38]})
     body = {"wires": [{"wire": 0, "trajectory_id": a["id"], "controller": "paper"},
                       {"wire": 1, "trajectory_id": b["id"], "controller": "model"}], "seed": 1}  # fmt: skip

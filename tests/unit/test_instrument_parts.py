@@ -20,7 +20,7 @@ from smalab.backend.settings import Settings
 from smalab.backend.storage import runfile
 from smalab.backend.storage.errors import StorageError
 
-STEPS = {"kind": "steps", "steps": [{"T_C": 35, "hold_s": 20}]}
+STEPS = {"kind": "steps", "steps": [{"T_C": 35, "hold_s": 60}]}
 RAMP = {"kind": "table", "t_s": [0, 10, 24], "values": [30, 30, 38], "sample_s": 2}
 WAIT_S = 240.0  # generous: a busy machine slows the loop's wall clock, not the figures
 
