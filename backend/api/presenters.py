@@ -15,9 +15,8 @@ from smalab.backend.api import schemas as s
 from smalab.backend.api.state import Lab
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
-from smalab.backend.control.program import WireGains
 from smalab.backend.errors import NotFound
-from smalab.backend.instrument import Instrument, WireProgram
+from smalab.backend.instrument import Instrument
 from smalab.backend.instrument.programs import stored_programs
 from smalab.backend.storage.index import RunRow, TrajectoryRow
 from smalab.backend.trajectories import QUASI_STATIC_HEATING_RATE, QUASI_STATIC_STRAIN_RATE, Sampled
@@ -95,30 +94,15 @@ def run_public(run: RunRow, n_wires: int) -> s.RunPublic:
     )
 
 
-def wire_programs(inst: Instrument, body: s.RunCreate) -> list[WireProgram] | None:
-    """The per-wire programs of a run request (None: the shorthand, one trajectory on every wire)."""
-    if body.wires is None:
-        return None
-    paper, model = merged_gains(inst, body.gains)
-    return [
-        WireProgram(
-            w.wire, w.trajectory_id, w.controller, WireGains(*merged_gains(inst, w.gains, paper, model))
-        )
-        if w.gains is not None
-        else WireProgram(w.wire, w.trajectory_id, w.controller)
-        for w in body.wires
-    ]
-
-
 # -- gains -----------------------------------------------------------------------------
 def merged_gains(
     inst: Instrument,
     update: s.GainsUpdate | None,
-    paper_base: PaperGains | None = None,
-    model_base: ModelGains | None = None,
+    base: tuple[PaperGains, ModelGains] | None = None,
 ) -> tuple[PaperGains, ModelGains]:
-    """The gains in force (or the bases given) with an update's fields over them."""
-    paper, model = paper_base or inst.paper_gains, model_base or inst.model_gains
+    """The requested gains (or `base`) with an update's fields over them (a run's own gains;
+    a live change is merged by the instrument, under its lock)."""
+    paper, model = base or (inst.paper_gains, inst.model_gains)
     if update is not None:
         if update.paper is not None:
             paper = replace(paper, **update.paper.model_dump(exclude_none=True))

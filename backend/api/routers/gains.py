@@ -1,4 +1,4 @@
-"""The gains in force, and changing them live."""
+"""The gains requested and applied, and changing them live (merged by the instrument)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def get_gains(inst: InstrumentDep) -> s.GainsPublic:
 @router.patch("/api/gains", response_model=s.GainsPublic, dependencies=[Depends(may_change)])
 def patch_gains(body: s.GainsUpdate, inst: InstrumentDep) -> s.GainsPublic:
     """Change gains live; they apply at the next PWM period and go in the run's file."""
-    # The partial update is merged under the instrument's lock, never here.
+    # The partial update goes to the instrument, which merges it under its lock.
     paper = body.paper.model_dump(exclude_none=True) if body.paper is not None else None
     model = body.model.model_dump(exclude_none=True) if body.model is not None else None
     inst.update_gains(paper, model)

@@ -10,9 +10,11 @@ from fastapi.responses import FileResponse
 
 from smalab.backend.api import schemas as s
 from smalab.backend.api.deps import InstrumentDep, may_change, run_row
-from smalab.backend.api.presenters import merged_gains, run_public, wire_programs
+from smalab.backend.api.presenters import merged_gains, run_public
 from smalab.backend.api.routers.params import RunId
+from smalab.backend.control.program import WireGains
 from smalab.backend.errors import NotFound
+from smalab.backend.instrument import WireProgram
 from smalab.backend.storage import runfile
 
 router = APIRouter(tags=["runs"])
@@ -22,7 +24,13 @@ router = APIRouter(tags=["runs"])
 def post_run(body: s.RunCreate, inst: InstrumentDep) -> s.RunPublic:
     """Start a run (or queue it behind the one running)."""
     paper, model = merged_gains(inst, body.gains)
-    wires = wire_programs(inst, body)
+    wires = None
+    if body.wires is not None:  # one program per wire; a wire's own gains over the run's
+        wires = [
+            WireProgram(w.wire, w.trajectory_id, w.controller,
+                        WireGains(*merged_gains(inst, w.gains, (paper, model))) if w.gains else None)
+            for w in body.wires
+        ]  # fmt: skip
     run = inst.create_run(
         body.trajectory_id, body.controller, paper, model, body.seed, body.preheat, wires=wires
     )
