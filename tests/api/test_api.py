@@ -64,10 +64,13 @@ def test_upload_run_telemetry_csv_and_figures_agree_with_simulate(server: Server
     with telemetry(server) as ws:
         run_ = server.start_run(traj["id"], seed=7)
         got = messages(ws, 2.0)
+        while sum(m["type"] == "telemetry" for m in got) < 20:  # about 50 a second; a busy machine waits
+            got += messages(ws, 2.0)
     batches = [m for m in got if m["type"] == "telemetry"]
-    assert len(batches) >= 20  # about 50 a second
-    ticks = [t for b in batches for t in b["tick"]]
-    assert ticks == list(range(ticks[0], ticks[0] + len(ticks)))  # every tick, none missing
+    # Every tick, none missing, except where the hub skipped batches older than its
+    # age bound (a starved server) and said how many in `dropped`.
+    for a, b in zip(batches, batches[1:], strict=False):
+        assert b["tick"][0] == a["tick"][-1] + 1 or b["dropped"] > 0, (a["tick"][-1], b["tick"][0])
     assert any(m["type"] == "run_event" and m["kind"] == "run_started" for m in got)
     assert any(any(b["running"]) for b in batches)
 

@@ -56,14 +56,27 @@ def test_sockets_that_never_read_are_dropped_and_do_not_delay_the_readers(tmp_pa
                 # waited on someone else's backlog (before: seconds, growing).
                 p95 = sorted(got)[int(0.95 * len(got))]
                 assert p95 < MAX_AGE_S + 1.0, p95
-            # Each silent socket, once it reads what was buffered, finds the close
-            # the server sent it when it took nothing for STUCK_S.
-            for s in silent:
-                close = s.read_close(timeout_s=60.0)
-                assert close is not None, "the stream ended without a close frame"
-                code, reason = close
-                assert code == SLOW_CLOSE_CODE, close
-                assert reason.startswith("too slow"), reason
+            # Each silent socket was dropped by the hub once it took nothing for
+            # STUCK_S (the server's log says why). Reading on, it finds the hub's
+            # close and reason behind what was buffered, unless it read nothing
+            # for so long that uvicorn's keepalive (20 s + 20 s) closed it first.
+            closes: list[tuple[int, str] | None] = [None] * SILENT
+            threads = [
+                threading.Thread(target=lambda i=i: closes.__setitem__(i, silent[i].read_close(90.0)))
+                for i in range(SILENT)
+            ]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join(120)
+            log = server.log.read_text(errors="replace")
+            drops = [ln for ln in log.splitlines() if "telemetry client" in ln and " dropped: too slow" in ln]
+            assert len(drops) >= SILENT, log[-2000:]
+            assert all(c is not None for c in closes), closes  # closed by the server, none left open
+            allowed = ((SLOW_CLOSE_CODE, True), (1011, False))
+            for code, reason in (c for c in closes if c is not None):
+                assert (code, reason.startswith("too slow")) in allowed, reason
+            assert sum(c is not None and c[0] == SLOW_CLOSE_CODE for c in closes) >= 1, closes
             assert STUCK_S < WATCH_S
             assert server.http.get("/api/health").json()["status"] == "ok"
         finally:
