@@ -100,7 +100,11 @@ class Server:
         self.proc.wait(10)
 
     def __enter__(self) -> Server:
-        return self.start()
+        try:
+            return self.start()
+        except BaseException:  # a server that did not become healthy is stopped, not leaked
+            self.stop()
+            raise
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
