@@ -79,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     srv.add_argument("--host", default=None, help="address to bind (default 127.0.0.1)")
     srv.add_argument("--port", type=int, default=None, help="API and panel port (default 8000)")
     srv.add_argument(
+        "--view-port", type=int, default=None, help="the 3D view's port (default 8080; SMALAB_VISER_PORT)"
+    )
+    srv.add_argument(
         "--rig",
         default=None,
         metavar="sim|serial|FILE.toml",
@@ -170,6 +173,7 @@ def serve(args: argparse.Namespace) -> int:
     overrides = {
         "host": args.host,
         "port": args.port,
+        "viser_port": args.view_port,
         "rig": args.rig,
         "device": args.device,
         "sim_speed": args.sim_speed,

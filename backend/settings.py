@@ -41,6 +41,14 @@ class Settings(BaseSettings):
     auth_token: str | None = Field(None, min_length=16)
     lease_s: float = Field(30.0, ge=1.0, le=3600.0)
     max_upload_bytes: int = Field(32 * 1024 * 1024, ge=1024)
+    # Host names (besides loopback, localhost and the bound address) the server is served as,
+    # comma-separated; "*" allows any (docs/security.md: DNS rebinding).
+    allowed_hosts: str = ""
+    max_upload_rows: int = Field(200_000, ge=10, description="data rows of an uploaded CSV")
+    max_trajectory_bytes: int = Field(4 * 1024 * 1024, ge=1024, description="a stored trajectory's JSON")
+    max_trajectory_s: float = Field(86_400.0, gt=0, description="a trajectory's total duration, s")
+    preview_per_s: float = Field(5.0, gt=0, description="POST /api/trajectories/preview: requests per second")
+    preview_burst: int = Field(20, ge=1, description="... and the burst allowed above that rate")
     allow_test_commands: bool = False
     panel_dir: Path | None = None  # the built panel; default: frontend/dist beside the package
 
@@ -127,6 +135,10 @@ class Settings(BaseSettings):
         except ValidationError as exc:
             raise RigFileError(f"{path}: " + "; ".join(e["msg"] for e in exc.errors())) from None
         return spec, resolved
+
+    @property
+    def allowed_host_names(self) -> list[str]:
+        return [h.strip() for h in self.allowed_hosts.split(",") if h.strip()]
 
     @property
     def loopback(self) -> bool:

@@ -175,6 +175,27 @@ def parse_json(data: object) -> Trajectory:
         raise TrajectoryError(describe_validation_error(exc)) from None
 
 
+def total_duration_s(traj: Trajectory) -> float:
+    """How long `traj` runs, s, from its spec alone (no sampling); inf where the sum overflows."""
+    if isinstance(traj, StepsTrajectory):
+        return float(sum(step.hold_s for step in traj.steps))
+    if isinstance(traj, OpenLoopTrajectory):
+        return float(sum(seg.duration_s for seg in traj.schedule()))
+    if isinstance(traj, TableTrajectory):
+        return float(max(traj.t_s))
+    return float(traj.duration_s)
+
+
+def check_duration(traj: Trajectory, max_s: float) -> float:
+    """Refuse a trajectory whose total duration is not finite or over `max_s` (TrajectoryError)."""
+    total = total_duration_s(traj)
+    if not math.isfinite(total):
+        raise TrajectoryError("the trajectory's total duration is not a finite number of seconds")
+    if total > max_s:
+        raise TrajectoryError(f"the trajectory lasts {total:.6g} s; the limit is {max_s:g} s")
+    return total
+
+
 def describe_validation_error(exc: ValidationError) -> str:
     """pydantic's errors as one readable line."""
     parts = []

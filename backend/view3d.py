@@ -86,6 +86,11 @@ class WireShape:
     T_C: float
 
 
+def _no_share_url(*_: object, **__: object) -> None:
+    """Refuses viser's share-URL request (a client message) by doing nothing."""
+    return None
+
+
 class WireView:
     def __init__(self, rig: RigParams, wire: WireParams, host: str, port: int) -> None:
         self.rig = rig
@@ -111,6 +116,9 @@ class WireView:
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner
             self.server = viser.ViserServer(host=self.host, port=self.port_asked, verbose=False)
         self.port = int(self.server.get_port())
+        # No share URL: viser would tunnel the live scene through an outside host on any client's
+        # request. Its handler looks the method up on the server at call time, so this disables it.
+        self.server.request_share_url = _no_share_url
         self.server.gui.configure_theme(
             control_layout="collapsible", control_width="small", show_logo=False, show_share_button=False
         )

@@ -38,12 +38,14 @@ class Server:
         self.storage = storage
         self.port = port or free_port()
         self.host = host
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.ws_url = f"ws://127.0.0.1:{self.port}/ws/telemetry"
+        reach = "127.0.0.1" if host in ("0.0.0.0", "::") else host  # bound to all: reach it on loopback
+        self.url = f"http://{reach}:{self.port}"
+        self.ws_url = f"ws://{reach}:{self.port}/ws/telemetry"
         self.speed = speed
         self.env = {"SMALAB_ALLOW_TEST_COMMANDS": "true", "SMALAB_VISER_PORT": str(free_port()), **env}
         self.proc: subprocess.Popen[str] | None = None
-        self.http = httpx.Client(base_url=self.url, timeout=30.0)
+        # X-SMA-Lab: the same-origin proof a change needs (docs/security.md), as the panel sends it
+        self.http = httpx.Client(base_url=self.url, timeout=30.0, headers={"X-SMA-Lab": "tests"})
 
     def start(self, wait: bool = True) -> Server:
         cmd = [

@@ -1,5 +1,5 @@
-"""Who may change things: a bearer token when bound beyond loopback, and
-an operator lease so that one client at a time holds control.
+"""Who may change things: a bearer token when the server has one (always when bound
+beyond loopback), and an operator lease so that one client at a time holds control.
 
 While nobody holds the lease, any client may change things; once a client
 takes it, only the holder may, until it lapses (lease_s without renewal)
@@ -36,13 +36,20 @@ class Access:
         self._lock = threading.Lock()
 
     def check_token(self, request: HTTPConnection) -> None:
-        """Refuse a change without the bearer token when not on loopback."""
-        if self.settings.loopback:
+        """Refuse a change without the bearer token on a server that has one (one bound
+        beyond loopback always has; a loopback server may). The scheme is case-insensitive."""
+        if self.settings.auth_token is None:
             return
-        expected = self.settings.auth_token or ""
-        got = request.headers.get("authorization", "")
-        if not (got.startswith("Bearer ") and hmac.compare_digest(got[7:], expected)):
+        if not self.token_ok(request.headers.get("authorization", "")):
             raise ApiError(401, "this server needs 'Authorization: Bearer <token>' for changes")
+
+    def token_ok(self, authorization: str) -> bool:
+        """`authorization` is `Bearer <the token>` (any case of `Bearer`)."""
+        expected = self.settings.auth_token
+        if expected is None:
+            return True
+        scheme, _, got = authorization.strip().partition(" ")
+        return scheme.lower() == "bearer" and hmac.compare_digest(got.strip().encode(), expected.encode())
 
     def lease(self) -> Lease | None:
         with self._lock:

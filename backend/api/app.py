@@ -10,6 +10,7 @@ with the app.
 from __future__ import annotations
 
 import asyncio
+import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -23,6 +24,8 @@ from smalab.backend import __version__
 from smalab.backend.api import errors
 from smalab.backend.api import schemas as s
 from smalab.backend.api.access import Access
+from smalab.backend.api.guard import HostPolicy, SameOriginGuard
+from smalab.backend.api.ratelimit import TokenBucket
 from smalab.backend.api.routers import (
     calibration,
     gains,
@@ -45,13 +48,15 @@ PANEL_DIR = Path(__file__).resolve().parents[2] / "frontend" / "dist"  # built b
 ERRORS: dict[int | str, dict[str, Any]] = {
     code: {"model": s.Message, "description": text}
     for code, text in (
-        (401, "needs the bearer token (server bound beyond loopback)"),
+        (401, "needs the bearer token (a server with a token: always when bound beyond loopback)"),
+        (403, "not from the panel's own origin, or a change without a same-origin proof (docs/security.md)"),
         (404, "no such thing"),
         (409, "conflicts with the rig's state"),
         (413, "upload too large"),
         (415, "unsupported media type"),
         (422, "invalid input, explained in words"),
         (423, "another client holds control"),
+        (429, "too many requests: try again shortly"),
     )
 }
 
@@ -74,7 +79,8 @@ def create_app(settings: Settings) -> FastAPI:
         wire_view = WireView(inst.rig, inst.model_wire, settings.host, settings.viser_port)
         await asyncio.to_thread(wire_view.start)
         inst.subscribe(wire_view.listener)
-        app.state.lab = Lab(settings, inst, hub, Access(settings), wire_view)
+        limit = TokenBucket(settings.preview_per_s, settings.preview_burst, time.monotonic)
+        app.state.lab = Lab(settings, inst, hub, Access(settings), wire_view, limit)
         try:
             yield
         finally:
@@ -108,6 +114,8 @@ def create_app(settings: Settings) -> FastAPI:
                 )
         return await call_next(request)
 
+    # Outermost: a request from another web page is refused before anything reads it.
+    app.add_middleware(SameOriginGuard, policy=HostPolicy(settings.host, settings.allowed_host_names))
     for module in (health, trajectories, runs, view, gains, safety, calibration, telemetry_ws):
         app.include_router(module.router)
     if settings.allow_test_commands:

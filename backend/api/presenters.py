@@ -82,6 +82,12 @@ def trajectory_public(row: TrajectoryRow, sampled: Sampled) -> s.TrajectoryPubli
     )
 
 
+def trajectory_summary(row: TrajectoryRow) -> s.TrajectorySummary:
+    return s.TrajectorySummary(
+        id=row.id, created_s=row.created_s, name=row.name, kind=row.kind, duration_s=row.duration_s
+    )
+
+
 # -- runs ------------------------------------------------------------------------------
 def run_public(run: RunRow) -> s.RunPublic:
     return s.RunPublic(

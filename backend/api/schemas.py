@@ -125,8 +125,18 @@ class RigPublic(BaseModel):
     arc_radius_mm: float
 
 
+class TrajectorySummary(BaseModel):
+    """A stored trajectory without its spec and preview (those: GET /api/trajectories/{id})."""
+
+    id: int
+    created_s: float
+    name: str | None
+    kind: str
+    duration_s: float
+
+
 class TrajectoriesPublic(BaseModel):
-    data: list[TrajectoryPublic]
+    data: list[TrajectorySummary]
     count: int
 
 
@@ -220,6 +230,11 @@ class HealthPublic(BaseModel):
     lease: LeasePublic | None
     viser_url: str | None = None
     latest: dict[str, Any]
+
+
+class SessionPublic(BaseModel):
+    token_required: bool = Field(description="changes need 'Authorization: Bearer <token>' here")
+    signed_in: bool = Field(description="this request carried the right token (or none is needed)")
 
 
 class LeaseCreate(_In):

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from smalab.backend.api.access import Access
+from smalab.backend.api.ratelimit import TokenBucket
 from smalab.backend.api.telemetry import TelemetryHub
 from smalab.backend.instrument import Instrument
 from smalab.backend.settings import Settings
@@ -25,3 +26,4 @@ class Lab:
     hub: TelemetryHub
     access: Access
     view: WireView
+    preview_limit: TokenBucket

@@ -1,10 +1,12 @@
 /** The REST API, typed by the generated OpenAPI types (src/generated/openapi.ts). */
 import type { components } from "./generated/openapi";
+import { authHeaders } from "./signin";
 
 type S = components["schemas"];
 export type Health = S["HealthPublic"];
 export type Rig = S["RigPublic"];
 export type Trajectory = S["TrajectoryPublic"];
+export type TrajectorySummary = S["TrajectorySummary"];
 export type TrajectoryPreview = S["TrajectoryPreview"];
 export type Run = S["RunPublic"];
 export type RunCreate = S["RunCreate"];
@@ -36,7 +38,8 @@ export function lease(): string | null {
 }
 
 async function call<T>(method: string, path: string, body?: unknown, form?: FormData): Promise<T> {
-  const headers: Record<string, string> = {};
+  // X-SMA-Lab: the same-origin proof every change needs (docs/security.md); the token when signed in.
+  const headers: Record<string, string> = { "X-SMA-Lab": "panel", ...authHeaders() };
   if (leaseToken) headers["X-Lease"] = leaseToken;
   let payload: BodyInit | undefined;
   if (form) payload = form;
@@ -70,6 +73,8 @@ export const api = {
   health: () => call<Health>("GET", "/api/health"),
   rig: () => call<Rig>("GET", "/api/rig"),
   trajectories: () => call<S["TrajectoriesPublic"]>("GET", "/api/trajectories"),
+  trajectory: (id: number) => call<Trajectory>("GET", `/api/trajectories/${id}`),
+  session: () => call<S["SessionPublic"]>("GET", "/api/session"),
   createTrajectory: (spec: unknown) => call<Trajectory>("POST", "/api/trajectories", spec),
   uploadTrajectory: (file: File) => {
     const form = new FormData();

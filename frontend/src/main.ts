@@ -12,6 +12,7 @@ import {
   type Rig,
   type Run,
   type Trajectory,
+  type TrajectorySummary,
 } from "./api";
 import type { TelemetryMessage, WsMessage } from "./generated/ws";
 import {
@@ -30,6 +31,7 @@ import { type PolyForm, polynomialSpec } from "./logic/poly";
 import { type Columns, SeriesStore, emptyColumns } from "./logic/series";
 import { StressStore } from "./logic/stress";
 import { Plots } from "./plots";
+import { mountSignIn, socketProtocols } from "./signin";
 import { TelemetrySocket, socketUrl } from "./telemetry";
 
 const PRESETS_KEY = "smalab.presets";
@@ -46,7 +48,7 @@ const select = (id: string) => $(id) as HTMLSelectElement;
 const state = {
   rig: null as Rig | null,
   health: null as Health | null,
-  trajectories: [] as Trajectory[],
+  trajectories: [] as TrajectorySummary[],
   selected: null as Trajectory | null,
   liveRun: null as number | null,
   runTick0: null as number | null,
@@ -765,7 +767,7 @@ function wire(): void {
   });
   select("trajectories").addEventListener("change", () => {
     const t = state.trajectories.find((x) => String(x.id) === select("trajectories").value);
-    if (t) select_(t);
+    if (t) void act(() => api.trajectory(t.id)).then((full) => full && select_(full));
   });
   input("show3d").checked = localStorage.getItem(SHOW3D_KEY) !== "off";
   input("show3d").addEventListener("change", () => {
@@ -823,7 +825,9 @@ async function main(): Promise<void> {
   showPresets();
   wire();
   ($("start") as HTMLButtonElement).disabled = true;
-  new TelemetrySocket(socketUrl("/ws/telemetry"), onMessage, setOnline).start();
+  const socket = new TelemetrySocket(socketUrl("/ws/telemetry"), onMessage, setOnline, socketProtocols);
+  socket.start();
+  void mountSignIn($("signin"), api.session, () => socket.restart())();
   requestAnimationFrame(redraw);
   await pollHealth();
   try {

@@ -14,11 +14,17 @@ export class TelemetrySocket {
     private readonly url: string,
     private readonly onMessage: Handler,
     private readonly onState: StateHandler,
+    private readonly protocols: () => string[] = () => [],
   ) {}
 
   start(): void {
     this.closed = false;
     this.open();
+  }
+
+  /** Reconnect now (e.g. with a new token). */
+  restart(): void {
+    this.ws?.close();
   }
 
   stop(): void {
@@ -27,7 +33,7 @@ export class TelemetrySocket {
   }
 
   private open(): void {
-    const ws = new WebSocket(this.url);
+    const ws = new WebSocket(this.url, this.protocols());
     this.ws = ws;
     ws.onopen = () => {
       this.attempt = 0;

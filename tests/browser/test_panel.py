@@ -127,16 +127,20 @@ def test_the_3d_view_loads_and_its_wire_bends_during_a_run(page: Page, server: S
     src = page.locator("#view3d").get_attribute("src")
     assert src and src.startswith("http://127.0.0.1:")
     traj = server.upload({"kind": "steps", "steps": [{"T_C": 55, "hold_s": 60}]})
-    server.start_run(traj["id"])
-    deadline = time.monotonic() + 20
+    run_id = server.start_run(traj["id"])["id"]
+    # Wait on the run's own state, not a wall-clock margin: on a busy machine the simulated
+    # heating takes longer in wall time, but the wire must bend before the run ends.
+    deadline = time.monotonic() + 600  # a hang guard only
     bent = None
-    while time.monotonic() < deadline:
+    while bent is None and time.monotonic() < deadline:
+        running = server.http.get(f"/api/runs/{run_id}").json()["state"] in ("queued", "running")
         v = server.http.get("/api/view").json()
         if v["wires"] and v["wires"][0]["curvature_model_per_mm"] > 0.02:  # straight is ~0
             bent = v
+        elif not running:
             break
         time.sleep(0.2)
-    assert bent is not None, "the wire never bent"
+    assert bent is not None, "the wire never bent during the run"
     tip = bent["wires"][0]["drawn_tip_mm"]
     assert tip[1] > 1.0  # the drawn tube's tip has left the straight line (y = 0)
     ARTIFACTS.mkdir(exist_ok=True)

@@ -30,6 +30,16 @@ def reset(lab: LabDep) -> s.SafetyAction:
     return s.SafetyAction(detail="reset sent", safety=health_public(lab).safety)
 
 
+@router.get("/api/session", response_model=s.SessionPublic, tags=["control"])
+def get_session(request: Request, lab: LabDep) -> s.SessionPublic:
+    """Whether this server needs the token for changes, and whether this request carried it
+    (the panel's sign-in checks a token here before keeping it)."""
+    required = lab.settings.auth_token is not None
+    return s.SessionPublic(
+        token_required=required, signed_in=lab.access.token_ok(request.headers.get("authorization", ""))
+    )
+
+
 @router.post("/api/lease", response_model=s.LeaseGranted, tags=["control"])
 def take_lease(body: s.LeaseCreate, request: Request, lab: LabDep) -> s.LeaseGranted:
     """Take (or renew, with your X-Lease header) the operator lease."""

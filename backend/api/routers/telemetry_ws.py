@@ -9,13 +9,23 @@ from smalab.backend.api.presenters import health_public
 from smalab.backend.api.telemetry import StatusMessage
 
 router = APIRouter()
+PROTOCOL = "smalab"
+BEARER = "bearer."  # the panel's token rides as a subprotocol `bearer.<token>`, never in the URL
 
 
 @router.websocket("/ws/telemetry")
 async def ws_telemetry(ws: WebSocket) -> None:
     """Typed messages (docs/api.md): status on connect, then telemetry batches
-    about 50 times a second carrying every tick, run events, safety events."""
+    about 50 times a second carrying every tick, run events, safety events.
+
+    Watching needs no token (as every GET); a client that offers one (subprotocols
+    `smalab`, `bearer.<token>`) is refused when it is wrong, so a sign-in shows at once."""
     state = lab(ws)
-    await ws.accept()
+    offered = ws.scope.get("subprotocols", [])
+    token = next((p[len(BEARER) :] for p in offered if p.startswith(BEARER)), None)
+    if token is not None and not state.access.token_ok(f"Bearer {token}"):
+        await ws.close(code=1008, reason="wrong token")
+        return
+    await ws.accept(subprotocol=PROTOCOL if PROTOCOL in offered else None)
     hello = StatusMessage(health=health_public(state).model_dump(mode="json"))
     await state.hub.serve(ws, hello)

@@ -3,18 +3,32 @@
 from __future__ import annotations
 
 import asyncio
+from typing import Any
 
 from fastapi import APIRouter, Depends, Request, Response
 
 from smalab.backend.api import schemas as s
 from smalab.backend.api.deps import InstrumentDep, LabDep, may_change, trajectory_row
-from smalab.backend.api.presenters import trajectory_public
+from smalab.backend.api.errors import ApiError
+from smalab.backend.api.presenters import trajectory_public, trajectory_summary
 from smalab.backend.api.routers.params import TrajId
-from smalab.backend.api.uploads import UPLOAD_BODY, spec_from
+from smalab.backend.api.state import Lab
+from smalab.backend.api.uploads import UPLOAD_BODY, UploadLimits, spec_from
 from smalab.backend.errors import NotFound
 from smalab.backend.storage.index import TrajectoryRow
+from smalab.backend.trajectories import check_duration, parse_json
 
 router = APIRouter(tags=["trajectories"])
+
+
+def upload_limits(lab: Lab) -> UploadLimits:
+    st = lab.settings
+    return UploadLimits(st.max_upload_bytes, st.max_upload_rows, st.max_trajectory_bytes)
+
+
+def checked(lab: Lab, spec: dict[str, Any]) -> None:
+    """Refuse a trajectory whose total duration is not finite or over settings.max_trajectory_s."""
+    check_duration(parse_json(spec), lab.settings.max_trajectory_s)
 
 
 @router.post(
@@ -27,7 +41,8 @@ router = APIRouter(tags=["trajectories"])
 async def post_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPublic:
     """Upload a trajectory: its JSON as the body, or a JSON or CSV file as the
     multipart field `file` (CSV header `t_s,T_C` or `t_s,strain`)."""
-    spec = await spec_from(request, lab.settings.max_upload_bytes)
+    spec = await spec_from(request, upload_limits(lab))
+    await asyncio.to_thread(checked, lab, spec)
     row, sampled = await asyncio.to_thread(lab.instrument.add_trajectory, spec)
     return trajectory_public(row, sampled)
 
@@ -35,7 +50,11 @@ async def post_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPublic:
 @router.post("/api/trajectories/preview", response_model=s.TrajectoryPreview, openapi_extra=UPLOAD_BODY)
 async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPreview:
     """Validate and sample a trajectory without storing it (the panel's editor)."""
-    spec = await spec_from(request, lab.settings.max_upload_bytes)
+    wait_s = lab.preview_limit.take(request.client.host if request.client else "")
+    if wait_s > 0:
+        raise ApiError(429, f"too many previews: try again in {wait_s:.1f} s")
+    spec = await spec_from(request, upload_limits(lab))
+    await asyncio.to_thread(checked, lab, spec)
     traj, sampled = await asyncio.to_thread(lab.instrument.check_trajectory, spec)
     pub = trajectory_public(
         TrajectoryRow(0, 0.0, traj.name, traj.kind, sampled.duration_s, traj.model_dump(exclude_none=True)),
@@ -46,7 +65,8 @@ async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPrevi
 
 @router.get("/api/trajectories", response_model=s.TrajectoriesPublic)
 def list_trajectories(inst: InstrumentDep) -> s.TrajectoriesPublic:
-    data = [trajectory_public(r, inst.sampled(r)) for r in inst.index.trajectories()]
+    """The stored trajectories, summarised (each one's spec and preview: GET /api/trajectories/{id})."""
+    data = [trajectory_summary(r) for r in inst.index.trajectories()]
     return s.TrajectoriesPublic(data=data, count=len(data))
 
 

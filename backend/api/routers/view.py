@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from smalab.backend.api import schemas as s
 from smalab.backend.api.deps import LabDep, run_row
@@ -12,8 +12,10 @@ router = APIRouter()
 
 
 @router.post("/api/runs/{rid}/replay", response_model=s.ViewPublic, status_code=202, tags=["runs", "view"])
-def replay_run(body: s.ReplayRequest, lab: LabDep, rid: int = RunId) -> s.ViewPublic:
-    """Play a stored run into the 3D view (watching only: changes nothing on the rig)."""
+def replay_run(body: s.ReplayRequest, request: Request, lab: LabDep, rid: int = RunId) -> s.ViewPublic:
+    """Play a stored run into the 3D view (changes nothing on the rig, but what every watcher
+    sees: needs the token on a server with one)."""
+    lab.access.check_token(request)
     table = lab.instrument.run_table(run_row(lab.instrument, rid))
     lab.view.replay(rid, table, body.speed)
     return s.ViewPublic(**lab.view.snapshot())

@@ -361,7 +361,8 @@ export interface paths {
         put?: never;
         /**
          * Replay Run
-         * @description Play a stored run into the 3D view (watching only: changes nothing on the rig).
+         * @description Play a stored run into the 3D view (changes nothing on the rig, but what every watcher
+         *     sees: needs the token on a server with one).
          */
         post: operations["replay_run_api_runs__rid__replay_post"];
         delete?: never;
@@ -387,6 +388,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/session": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Session
+         * @description Whether this server needs the token for changes, and whether this request carried it
+         *     (the panel's sign-in checks a token here before keeping it).
+         */
+        get: operations["get_session_api_session_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/trajectories": {
         parameters: {
             query?: never;
@@ -394,7 +416,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** List Trajectories */
+        /**
+         * List Trajectories
+         * @description The stored trajectories, summarised (each one's spec and preview: GET /api/trajectories/{id}).
+         */
         get: operations["list_trajectories_api_trajectories_get"];
         put?: never;
         /**
@@ -969,6 +994,19 @@ export interface components {
             /** Tripped */
             tripped: boolean;
         };
+        /** SessionPublic */
+        SessionPublic: {
+            /**
+             * Signed In
+             * @description this request carried the right token (or none is needed)
+             */
+            signed_in: boolean;
+            /**
+             * Token Required
+             * @description changes need 'Authorization: Bearer <token>' here
+             */
+            token_required: boolean;
+        };
         /**
          * ThermalCalibrationCreate
          * @description An open-loop identification plan (the paper's section 3.1, Fig. 11).
@@ -1013,7 +1051,7 @@ export interface components {
             /** Count */
             count: number;
             /** Data */
-            data: components["schemas"]["TrajectoryPublic"][];
+            data: components["schemas"]["TrajectorySummary"][];
         };
         /** TrajectoryPreview */
         TrajectoryPreview: {
@@ -1050,6 +1088,22 @@ export interface components {
             };
             /** Warnings */
             warnings: string[];
+        };
+        /**
+         * TrajectorySummary
+         * @description A stored trajectory without its spec and preview (those: GET /api/trajectories/{id}).
+         */
+        TrajectorySummary: {
+            /** Created S */
+            created_s: number;
+            /** Duration S */
+            duration_s: number;
+            /** Id */
+            id: number;
+            /** Kind */
+            kind: string;
+            /** Name */
+            name: string | null;
         };
         /** ViewPublic */
         ViewPublic: {
@@ -1103,8 +1157,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1159,6 +1222,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1190,8 +1262,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1246,6 +1327,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1277,8 +1367,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1333,6 +1432,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1363,8 +1471,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationJobPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1419,6 +1536,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1449,8 +1575,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationJobPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1505,6 +1640,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1536,8 +1680,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationJobPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1592,6 +1745,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1619,8 +1781,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationsPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1675,6 +1846,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1704,8 +1884,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1760,6 +1949,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1790,8 +1988,17 @@ export interface operations {
                     "image/png": unknown;
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1846,6 +2053,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1873,8 +2089,17 @@ export interface operations {
                     "application/json": components["schemas"]["SafetyAction"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1929,6 +2154,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1956,8 +2190,17 @@ export interface operations {
                     "application/json": components["schemas"]["GainsPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2012,6 +2255,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2043,8 +2295,17 @@ export interface operations {
                     "application/json": components["schemas"]["GainsPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2099,6 +2360,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2126,8 +2396,17 @@ export interface operations {
                     "application/json": components["schemas"]["HealthPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2182,6 +2461,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2213,8 +2501,17 @@ export interface operations {
                     "application/json": components["schemas"]["LeaseGranted"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2269,6 +2566,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2294,8 +2600,17 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2350,6 +2665,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2377,8 +2701,17 @@ export interface operations {
                     "application/json": components["schemas"]["SafetyAction"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2433,6 +2766,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2460,8 +2802,17 @@ export interface operations {
                     "application/json": components["schemas"]["RigPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2516,6 +2867,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2543,8 +2903,17 @@ export interface operations {
                     "application/json": components["schemas"]["RunsPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2599,6 +2968,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2630,8 +3008,17 @@ export interface operations {
                     "application/json": components["schemas"]["RunPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2686,6 +3073,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2716,8 +3112,17 @@ export interface operations {
                     "application/json": components["schemas"]["RunPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2772,6 +3177,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2802,8 +3216,17 @@ export interface operations {
                     "text/csv": unknown;
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2858,6 +3281,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2888,8 +3320,17 @@ export interface operations {
                     "application/x-hdf5": unknown;
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2944,6 +3385,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2978,8 +3428,17 @@ export interface operations {
                     "application/json": components["schemas"]["ViewPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3034,6 +3493,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3064,8 +3532,17 @@ export interface operations {
                     "application/json": components["schemas"]["RunPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3120,6 +3597,116 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    get_session_api_session_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["SessionPublic"];
+                };
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3147,8 +3734,17 @@ export interface operations {
                     "application/json": components["schemas"]["TrajectoriesPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3203,6 +3799,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3238,8 +3843,17 @@ export interface operations {
                     "application/json": components["schemas"]["TrajectoryPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3294,6 +3908,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3329,8 +3952,17 @@ export interface operations {
                     "application/json": components["schemas"]["TrajectoryPreview"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3385,6 +4017,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3415,8 +4056,17 @@ export interface operations {
                     "application/json": components["schemas"]["TrajectoryPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3471,6 +4121,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3499,8 +4158,17 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3555,6 +4223,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3582,8 +4259,17 @@ export interface operations {
                     "application/json": components["schemas"]["ViewPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3638,6 +4324,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
