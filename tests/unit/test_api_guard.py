@@ -133,6 +133,7 @@ def _multipart(name: str, data: bytes) -> tuple[bytes, str]:
     return body, f"multipart/form-data; boundary={b}"
 
 
+@pytest.mark.filterwarnings("ignore:`control_layout` is deprecated:DeprecationWarning")  # view3d's viser call
 def test_routers_in_process(tmp_path: Path) -> None:
     """The whole app with the sim driver, in this process (its loop in a child process)."""
     settings = Settings(storage_dir=tmp_path, sim_speed=20.0, viser_port=0)
