@@ -361,7 +361,8 @@ export interface paths {
         put?: never;
         /**
          * Replay Run
-         * @description Play a stored run into the 3D view (watching only: changes nothing on the rig).
+         * @description Play a stored run into the 3D view (changes nothing on the rig, but what every watcher
+         *     sees: needs the token on a server with one).
          */
         post: operations["replay_run_api_runs__rid__replay_post"];
         delete?: never;
@@ -387,6 +388,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/session": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Session
+         * @description Whether this server needs the token for changes, and whether this request carried it
+         *     (the panel's sign-in checks a token here before keeping it).
+         */
+        get: operations["get_session_api_session_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/trajectories": {
         parameters: {
             query?: never;
@@ -394,7 +416,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** List Trajectories */
+        /**
+         * List Trajectories
+         * @description The stored trajectories, summarised (each one's spec and preview: GET /api/trajectories/{id}).
+         */
         get: operations["list_trajectories_api_trajectories_get"];
         put?: never;
         /**
@@ -1021,6 +1046,19 @@ export interface components {
             /** Tripped */
             tripped: boolean;
         };
+        /** SessionPublic */
+        SessionPublic: {
+            /**
+             * Signed In
+             * @description this request carried the right token (or none is needed)
+             */
+            signed_in: boolean;
+            /**
+             * Token Required
+             * @description changes need 'Authorization: Bearer <token>' here
+             */
+            token_required: boolean;
+        };
         /** SimClockHealth */
         SimClockHealth: {
             /**
@@ -1093,7 +1131,7 @@ export interface components {
             /** Count */
             count: number;
             /** Data */
-            data: components["schemas"]["TrajectoryPublic"][];
+            data: components["schemas"]["TrajectorySummary"][];
         };
         /** TrajectoryPreview */
         TrajectoryPreview: {
@@ -1130,6 +1168,22 @@ export interface components {
             };
             /** Warnings */
             warnings: string[];
+        };
+        /**
+         * TrajectorySummary
+         * @description A stored trajectory without its spec and preview (those: GET /api/trajectories/{id}).
+         */
+        TrajectorySummary: {
+            /** Created S */
+            created_s: number;
+            /** Duration S */
+            duration_s: number;
+            /** Id */
+            id: number;
+            /** Kind */
+            kind: string;
+            /** Name */
+            name: string | null;
         };
         /** ViewPublic */
         ViewPublic: {
@@ -1240,8 +1294,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1296,6 +1359,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1327,8 +1399,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1383,6 +1464,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1414,8 +1504,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1470,6 +1569,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1500,8 +1608,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationJobPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1556,6 +1673,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1586,8 +1712,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationJobPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1642,6 +1777,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1673,8 +1817,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationJobPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1729,6 +1882,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1756,8 +1918,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationsPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1812,6 +1983,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1841,8 +2021,17 @@ export interface operations {
                     "application/json": components["schemas"]["CalibrationPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1897,6 +2086,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1927,8 +2125,17 @@ export interface operations {
                     "image/png": unknown;
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -1983,6 +2190,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2010,8 +2226,17 @@ export interface operations {
                     "application/json": components["schemas"]["SafetyAction"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2066,6 +2291,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2093,8 +2327,17 @@ export interface operations {
                     "application/json": components["schemas"]["GainsPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2149,6 +2392,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2180,8 +2432,17 @@ export interface operations {
                     "application/json": components["schemas"]["GainsPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2236,6 +2497,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2263,8 +2533,17 @@ export interface operations {
                     "application/json": components["schemas"]["HealthPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2319,6 +2598,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2350,8 +2638,17 @@ export interface operations {
                     "application/json": components["schemas"]["LeaseGranted"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2406,6 +2703,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2431,8 +2737,17 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2487,6 +2802,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2514,8 +2838,17 @@ export interface operations {
                     "application/json": components["schemas"]["SafetyAction"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2570,6 +2903,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2597,8 +2939,17 @@ export interface operations {
                     "application/json": components["schemas"]["RigPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2653,6 +3004,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2680,8 +3040,17 @@ export interface operations {
                     "application/json": components["schemas"]["RunsPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2736,6 +3105,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2767,8 +3145,17 @@ export interface operations {
                     "application/json": components["schemas"]["RunPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2823,6 +3210,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2853,8 +3249,17 @@ export interface operations {
                     "application/json": components["schemas"]["RunPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2909,6 +3314,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2939,8 +3353,17 @@ export interface operations {
                     "text/csv": unknown;
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2995,6 +3418,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3025,8 +3457,17 @@ export interface operations {
                     "application/x-hdf5": unknown;
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3081,6 +3522,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3115,8 +3565,17 @@ export interface operations {
                     "application/json": components["schemas"]["ViewPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3171,6 +3630,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3201,8 +3669,17 @@ export interface operations {
                     "application/json": components["schemas"]["RunPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3257,6 +3734,116 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    get_session_api_session_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["SessionPublic"];
+                };
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3284,8 +3871,17 @@ export interface operations {
                     "application/json": components["schemas"]["TrajectoriesPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3340,6 +3936,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3375,8 +3980,17 @@ export interface operations {
                     "application/json": components["schemas"]["TrajectoryPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3431,6 +4045,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3466,8 +4089,17 @@ export interface operations {
                     "application/json": components["schemas"]["TrajectoryPreview"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3522,6 +4154,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3552,8 +4193,17 @@ export interface operations {
                     "application/json": components["schemas"]["TrajectoryPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3608,6 +4258,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3636,8 +4295,17 @@ export interface operations {
                 };
                 content?: never;
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3692,6 +4360,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3719,8 +4396,17 @@ export interface operations {
                     "application/json": components["schemas"]["ViewPublic"];
                 };
             };
-            /** @description needs the bearer token (server bound beyond loopback) */
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3775,6 +4461,15 @@ export interface operations {
             };
             /** @description another client holds control */
             423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
                 headers: {
                     [name: string]: unknown;
                 };
