@@ -1,22 +1,37 @@
-# Host build of the firmware's portable core and its GoogleTest suite.
-# (The board itself is built by PlatformIO: see platformio.ini.)
+# The firmware's CMake build, two ways:
+#   host (default): core/ and plant/ with their GoogleTest suite (run-tests);
+#   cross, with -DCMAKE_TOOLCHAIN_FILE=cmake/arm-none-eabi.cmake: the image for
+#   QEMU's mps2-an500 (qemu/, run by run-qemu), the same core/ sources.
+# The Arduino boards (RP2040, Teensy 4.1) are built by PlatformIO: platformio.ini.
 cmake_minimum_required(VERSION 3.16)
-project(sma_firmware_core CXX)
+project(sma_firmware C CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 
 set(WARNINGS -Wall -Wextra -Werror -pedantic)
+set(CORE_SOURCES core/protocol.cpp core/tx_queue.cpp core/board.cpp core/rtd.cpp)
+set(PLANT_SOURCES plant/plant.cpp)
 
-add_library(core STATIC
-    core/protocol.cpp
-    core/tx_queue.cpp
-    core/board.cpp
-    core/rtd.cpp
-)
+if(CMAKE_CROSSCOMPILING)
+    include(qemu/board.cmake)
+    return()
+endif()
+
+add_library(core STATIC ${CORE_SOURCES})
 target_include_directories(core PUBLIC core)
 target_compile_options(core PRIVATE ${WARNINGS})
+
+add_library(plant STATIC ${PLANT_SOURCES})
+target_include_directories(plant PUBLIC plant)
+target_link_libraries(plant PUBLIC core)
+target_compile_options(plant PRIVATE ${WARNINGS})
+
+# Prints the plant's temperatures for an open-loop pulse (tests/hardware/test_firmware_plant.py).
+add_executable(plant_pulse plant/pulse_main.cpp)
+target_link_libraries(plant_pulse PRIVATE plant)
+target_compile_options(plant_pulse PRIVATE ${WARNINGS})
 
 find_package(GTest REQUIRED)
 enable_testing()
@@ -25,8 +40,9 @@ add_executable(core_tests
     test/test_protocol.cpp
     test/test_board.cpp
     test/test_rtd.cpp
+    test/test_plant.cpp
 )
-target_link_libraries(core_tests PRIVATE core GTest::gtest_main)
+target_link_libraries(core_tests PRIVATE core plant GTest::gtest_main)
 target_compile_options(core_tests PRIVATE ${WARNINGS})
 target_compile_definitions(core_tests PRIVATE VECTORS_FILE="${CMAKE_CURRENT_SOURCE_DIR}/test/vectors.txt")
 

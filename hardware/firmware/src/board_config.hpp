@@ -29,8 +29,12 @@ constexpr uint8_t PIN_RTD_CS[N_CHANNELS] = {10, 9, 8, 7, 6, 5, 4, 3};
 constexpr uint8_t PIN_OUTPUT[N_CHANNELS] = {14, 15, 16, 17, 18, 19, 20, 21};
 constexpr int8_t PIN_ENC_A[N_CHANNELS] = {22, 24, 26, 28, 30, 32, 34, 36};
 constexpr int8_t PIN_ENC_B[N_CHANNELS] = {23, 25, 27, 29, 31, 33, 35, 37};
+#elif defined(SMA_BOARD_QEMU_MPS2)
+// QEMU's mps2-an500 (qemu/): no pins. The rig in the loop (plant/) stands in for
+// the MAX31865s and the outputs; the number of wires is a start-up option.
+constexpr uint8_t N_CHANNELS = 8;
 #else
-#error "board_config.hpp: no pin table for this board (RP2040 or Teensy 4.x)"
+#error "board_config.hpp: no pin table for this board (RP2040, Teensy 4.x or QEMU's mps2-an500)"
 #endif
 
 constexpr bool OUTPUT_ACTIVE_HIGH = true;  // MOSFET / SSR on when the pin is high
