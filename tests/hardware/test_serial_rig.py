@@ -1,7 +1,12 @@
-"""End to end with no board attached: the board emulator on a pseudo-terminal,
-`smalab serve --rig serial --device /dev/pts/N`, real HTTP. A run completes;
-a board that vanishes or freezes mid-run turns the outputs off with a clear
-fault and the run's data kept; a link that corrupts frames still runs."""
+"""End to end with no board attached, on two boards: the board emulator
+(Python) and the board's firmware itself, cross-compiled for QEMU's
+mps2-an500 (Cortex-M7) with the rig in the loop (hardware/firmware/run-qemu).
+Each on a pseudo-terminal, `smalab serve --rig serial --device /dev/pts/N`,
+real HTTP. A run completes and tracks its steps; a board that vanishes or
+freezes mid-run turns the outputs off with a clear fault and the run's data
+kept; a link that corrupts frames still runs; a host that goes silent trips
+the board's watchdog; a hot plant trips the board's own over-temperature
+limit; corrupted frames to the board are dropped and counted."""
 
 from __future__ import annotations
 
@@ -13,33 +18,74 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from pathlib import Path
 
+import pytest
+
+from smalab.hardware import protocol as p
+from tests.hardware.boards import BACKENDS, Board, HostLink, board, build_firmware
 from tests.server import Server
 
 
-@contextmanager
-def emulator(*args: str) -> Iterator[tuple[subprocess.Popen[str], str]]:
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "smalab.hardware.emulator", *args], stdout=subprocess.PIPE, text=True
+@pytest.fixture(scope="session")
+def firmware_elf() -> Path:
+    """The QEMU image, built once per session (and reused across sessions while its sources stay)."""
+    return build_firmware()
+
+
+@pytest.fixture(params=BACKENDS)
+def backend(request: pytest.FixtureRequest) -> str:
+    if request.param == "qemu":
+        request.getfixturevalue("firmware_elf")
+    return str(request.param)
+
+
+# The firmware in QEMU shares two cores with everything else here, and on a
+# loaded machine QEMU can go tens of ms without taking the host's bytes: runs
+# driven by the instrument give that board more slack (ms). The board's own
+# 50 ms watchdog is tested with a host link of the test's own, on the
+# firmware's clock (test_host_silence_trips_the_boards_watchdog_within_50_ms).
+STARTUP_TIMEOUT_S = 180.0
+QEMU_SLACK = {"watchdog_ms": 250, "comms_timeout_ms": 500}
+
+
+def rig_file(storage: Path, device: str, backend: str, board_trip_C: float = 95.0) -> Path:
+    limits = f"watchdog_ms = {QEMU_SLACK['watchdog_ms']}\n" if backend == "qemu" else ""
+    comms = f"comms_timeout_ms = {QEMU_SLACK['comms_timeout_ms']}\n" if backend == "qemu" else ""
+    path = storage / f"{backend}-board.toml"
+    path.write_text(
+        f'driver = "serial"\n[limits]\n{limits}'
+        f'[serial]\ndevice = "{device}"\nboard_trip_C = {board_trip_C}\n{comms}'
     )
+    return path
+
+
+@contextmanager
+def started(server: Server) -> Iterator[Server]:
+    """The server up, with time for a slow start: on a loaded 2-core machine
+    importing the backend alone has taken half a minute."""
     try:
-        assert proc.stdout is not None
-        line = proc.stdout.readline()
-        assert line.startswith("device /dev/"), line
-        yield proc, line.split()[1]
+        server.start(wait=False)
+        server.wait_healthy(timeout_s=STARTUP_TIMEOUT_S)
+        yield server
     finally:
-        if proc.poll() is None:
-            os.kill(proc.pid, signal.SIGCONT)
-            proc.terminate()
-            proc.wait(10)
-        if proc.stdout is not None:
-            proc.stdout.close()
+        server.stop()
 
 
-def serial_server(storage: Path, device: str) -> Server:
-    return Server(storage, speed=None, args=("--rig", "serial", "--device", device))
+def serial_server(storage: Path, b: Board) -> AbstractContextManager[Server]:
+    if b.backend == "emulator":  # every setting at its default, as a user would start it
+        return started(Server(storage, speed=None, args=("--rig", "serial", "--device", b.device)))
+    rig = rig_file(storage, b.device, b.backend)
+    return started(Server(storage, speed=None, args=("--rig", str(rig))))
+
+
+def assert_the_link_kept_up(b: Board) -> None:
+    """QEMU: the firmware's own counts say no byte was lost either way."""
+    if b.backend != "qemu":
+        return
+    stats = b.last_stats()
+    assert stats["rx_overflows"] == 0 and stats["tx_dropped"] == 0, stats
 
 
 def rows(server: Server, rid: int) -> list[dict[str, str]]:
@@ -48,25 +94,33 @@ def rows(server: Server, rid: int) -> list[dict[str, str]]:
     return list(csv.DictReader(io.StringIO(r.text)))
 
 
-def test_a_run_on_the_emulated_board_completes(tmp_path: Path) -> None:
-    with emulator("--channels", "1") as (_, dev), serial_server(tmp_path, dev) as server:
+def test_a_run_on_the_board_completes_and_tracks_its_steps(tmp_path: Path, backend: str) -> None:
+    with board(backend, tmp_path, "--channels", "1") as b, serial_server(tmp_path, b) as server:
         h = server.http.get("/api/health").json()
-        assert h["driver"] == "serial" and h["status"] == "ok" and not h["safety"]["tripped"]
+        assert h["driver"] == "serial" and h["status"] == "ok" and not h["safety"]["tripped"], h
         rig = server.http.get("/api/rig").json()
-        assert (rig["driver"], rig["device"], rig["dry_run"]) == ("serial", dev, False)
-        traj = server.upload({"kind": "steps", "steps": [{"T_C": 35, "hold_s": 4}]})
+        assert (rig["driver"], rig["device"], rig["dry_run"]) == ("serial", b.device, False)
+        steps = [{"T_C": 30, "hold_s": 8}, {"T_C": 33, "hold_s": 6}]
+        traj = server.upload({"kind": "steps", "steps": steps})
         run = server.start_run(traj["id"], controller="model")
-        done = server.wait_run(run["id"], timeout_s=30)
+        done = server.wait_run(run["id"], timeout_s=60)
         assert done["state"] == "complete", done
         table = rows(server, run["id"])
-        assert len(table) >= 1900  # 4 s at 500 Hz, every tick kept
-        T = [float(r["T_meas_C"]) for r in table]
-        assert max(T) > 28.0  # the emulated wire heated through the board's outputs
+        assert len(table) >= 0.95 * 14 * 500  # 14 s at 500 Hz, every tick kept
         assert all(r["T_true_C"] in ("", "nan") for r in table)  # no truth on hardware
+        # It tracks each step: over the last 2 s of each hold, the mean error is
+        # small (°C). Both boards run the paper's plant; the controller is the host's.
+        for T_ref, t_end in ((30.0, 8.0), (33.0, 14.0)):
+            last = [r for r in table if t_end - 2.0 <= float(r["t_traj_s"]) < t_end]
+            assert len(last) > 500, (T_ref, len(last))
+            mean_err = sum(abs(float(r["T_meas_C"]) - T_ref) for r in last) / len(last)
+            assert mean_err < 0.5, (T_ref, mean_err)
+        assert_the_link_kept_up(b)
 
 
-def test_a_board_that_vanishes_mid_run_trips_and_keeps_the_data(tmp_path: Path) -> None:
-    with emulator("--channels", "1") as (proc, dev), serial_server(tmp_path, dev) as server:
+def test_a_board_that_vanishes_mid_run_trips_and_keeps_the_data(tmp_path: Path, backend: str) -> None:
+    with board(backend, tmp_path, "--channels", "1") as b, serial_server(tmp_path, b) as server:
+        proc = b.proc  # QEMU itself for the firmware: run-qemu execs it
         traj = server.upload({"kind": "steps", "steps": [{"T_C": 40, "hold_s": 60}]})
         run = server.start_run(traj["id"])
         time.sleep(3.0)
@@ -89,8 +143,9 @@ def test_a_board_that_vanishes_mid_run_trips_and_keeps_the_data(tmp_path: Path) 
         assert "lost contact" in h["safety"]["reason"]
 
 
-def test_a_frozen_board_times_out_and_a_reset_recovers(tmp_path: Path) -> None:
-    with emulator("--channels", "1") as (proc, dev), serial_server(tmp_path, dev) as server:
+def test_a_frozen_board_times_out_and_a_reset_recovers(tmp_path: Path, backend: str) -> None:
+    with board(backend, tmp_path, "--channels", "1") as b, serial_server(tmp_path, b) as server:
+        proc = b.proc
         traj = server.upload({"kind": "steps", "steps": [{"T_C": 40, "hold_s": 60}]})
         run = server.start_run(traj["id"])
         time.sleep(2.0)
@@ -106,9 +161,9 @@ def test_a_frozen_board_times_out_and_a_reset_recovers(tmp_path: Path) -> None:
         assert not server.http.get("/api/health").json()["safety"]["tripped"]
 
 
-def test_a_link_that_corrupts_frames_still_runs(tmp_path: Path) -> None:
-    corrupting = emulator("--channels", "1", "--corrupt-every", "5")
-    with corrupting as (_, dev), serial_server(tmp_path, dev) as server:
+def test_a_link_that_corrupts_frames_still_runs(tmp_path: Path, backend: str) -> None:
+    corrupting = board(backend, tmp_path, "--channels", "1", "--corrupt-every", "5")
+    with corrupting as b, serial_server(tmp_path, b) as server:
         traj = server.upload({"kind": "steps", "steps": [{"T_C": 28, "hold_s": 3}]})
         run = server.start_run(traj["id"])
         done = server.wait_run(run["id"], timeout_s=30)
@@ -134,3 +189,72 @@ def test_serve_without_a_board_fails_in_words(tmp_path: Path) -> None:
     )
     assert r.returncode != 0
     assert "/dev/does-not-exist" in r.stderr + r.stdout
+
+
+def test_a_hot_plant_trips_the_boards_own_over_temperature_limit(tmp_path: Path, backend: str) -> None:
+    """The board's trip set below the loop's limit: the board, not the loop, stops the heating."""
+    with board(backend, tmp_path, "--channels", "1") as b:
+        rig = rig_file(tmp_path, b.device, backend, board_trip_C=27.0)  # the loop's limit stays 90 °C
+        with started(Server(tmp_path, speed=None, args=("--rig", str(rig)))) as server:
+            traj = server.upload({"kind": "steps", "steps": [{"T_C": 35, "hold_s": 30}]})
+            run = server.start_run(traj["id"], controller="model")
+            done = server.wait_run(run["id"], timeout_s=60)
+            assert done["state"] == "tripped", done
+            assert "the board's own over-temperature trip" in done["reason"], done["reason"]
+            table = rows(server, run["id"])
+            T = [float(r["T_meas_C"]) for r in table]
+            assert 26.0 < max(T) < 30.0, max(T)  # stopped near the board's 27 °C, not the loop's 90 °C
+            h = server.wait_for(lambda h: not any(h["latest"]["switch"]), timeout_s=10)
+            assert h["safety"]["tripped"]
+    if backend == "qemu":
+        latched = [e for e in b.outputs_events() if e.state & p.BoardState.OVERTEMP_TRIPPED]
+        assert latched and latched[0].mask == 0, b.outputs_events()[-5:]
+
+
+def test_host_silence_trips_the_boards_watchdog_within_50_ms(tmp_path: Path, backend: str) -> None:
+    with board(backend, tmp_path, "--channels", "1") as b:
+        link = HostLink(b.device)
+        try:
+            link.arm(watchdog_ms=50)
+            assert link.drive(True, 10.0, until=lambda s: s.outputs_mask == 1), "the output never came on"
+            link.drive(True, 0.3)  # on, and fed, for a while
+            tripped = link.listen(5.0, until=lambda s: bool(s.state & p.BoardState.WATCHDOG_TRIPPED))
+            assert tripped is not None, "the board's watchdog did not trip"
+            assert tripped.outputs_mask == 0
+        finally:
+            link.close()
+    if backend == "qemu":
+        # On the firmware's own clock: off exactly watchdog_ms after the last bytes
+        # came (its clock steps 2 ms at a time: one step more if that pass came late).
+        events = b.outputs_events()
+        trips = [
+            e
+            for prev, e in zip(events, events[1:], strict=False)
+            if prev.mask == 1 and e.state & p.BoardState.WATCHDOG_TRIPPED  # on until then
+        ]
+        assert len(trips) == 1, events[-8:]
+        trip = trips[0]
+        assert trip.mask == 0
+        assert 50 <= trip.ms - trip.rx_ms <= 52, trip
+
+
+def test_corrupted_frames_to_the_board_are_dropped_and_counted(tmp_path: Path, backend: str) -> None:
+    with board(backend, tmp_path, "--channels", "1") as b:
+        link = HostLink(b.device)
+        try:
+            link.arm()
+            assert link.drive(False, 10.0, until=lambda s: s.outputs_mask == 0 and s.rx_errors == 0)
+            errors_before = link.samples[-1].rx_errors
+            # OUTPUTS "on" with a bad CRC, ten times, between good "off" frames.
+            for _ in range(10):
+                link.send(p.MsgType.OUTPUTS, p.outputs_payload([True]), corrupt=True)
+                link.send(p.MsgType.OUTPUTS, p.outputs_payload([False]))
+                time.sleep(0.002)
+            counted = link.drive(False, 10.0, until=lambda s: s.rx_errors >= errors_before + 10)
+            assert counted, [s.rx_errors for s in link.samples[-5:]]
+            assert all(s.outputs_mask == 0 for s in link.samples), "a corrupted frame was obeyed"
+            assert not link.samples[-1].state & p.BoardState.WATCHDOG_TRIPPED  # the good frames fed it
+        finally:
+            link.close()
+    if backend == "qemu":
+        assert all(e.mask == 0 for e in b.outputs_events())

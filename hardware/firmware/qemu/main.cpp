@@ -22,8 +22,12 @@ using mps2::reg;
 
 namespace {
 
-constexpr uint32_t TICK_HZ = 1000;  // SysTick: the firmware's ms clock, as millis() on the Arduino boards
-constexpr uint32_t COUNTS_PER_TICK = mps2::SYSCLK_HZ / TICK_HZ;  // 25000 SysTick counts of 40 ns
+// SysTick at the loop's rate, 500 Hz: the host's tick, and the plant's. It is
+// the firmware's ms clock (millis() on the Arduino boards) in steps of 2 ms;
+// bytes from the host also wake the loop, so OUTPUTS still applies on arrival.
+constexpr uint32_t TICK_HZ = 500;
+constexpr uint32_t MS_PER_TICK = 1000 / TICK_HZ;                 // 2 ms
+constexpr uint32_t COUNTS_PER_TICK = mps2::SYSCLK_HZ / TICK_HZ;  // 50000 SysTick counts of 40 ns
 constexpr uint32_t NS_PER_COUNT = 1000000000u / mps2::SYSCLK_HZ;  // 40 ns
 constexpr uint32_t PLANT_TICK_MS = 2;   // the plant steps at the host loop's 500 Hz (sim's tick_s)
 constexpr uint32_t STATS_EVERY_MS = 1000;
@@ -38,7 +42,7 @@ alignas(sma::plant::Plant) uint8_t plant_storage[sizeof(sma::plant::Plant)];
 sma::Board* board = nullptr;
 sma::plant::Plant* plant = nullptr;  // the MAX31865s and the SSRs
 
-volatile uint32_t ms_now = 0;  // SysTick count since power-on
+volatile uint32_t ticks_now = 0;  // SysTick interrupts since power-on
 uint32_t next_conversion_ms = 0;
 uint32_t plant_ms = 0;          // the plant has been stepped up to this time
 uint8_t switches = 0;           // what the "SSRs" are doing now
@@ -49,13 +53,22 @@ uint32_t tx_frame_len = 0;
 
 // -- time ---------------------------------------------------------------------
 
-// Emulated time in SysTick counts (40 ns): ms × 25000 + the counts into this ms.
+uint32_t ms_now() { return ticks_now * MS_PER_TICK; }
+
+// Emulated time in SysTick counts (40 ns): ticks × 50000 + the counts into this tick.
+// Monotonic only under -icount (run-qemu --measure): otherwise a SysTick QEMU
+// could not deliver in time is lost while the counter still wraps.
 uint64_t now_counts() {
     for (;;) {
-        const uint32_t ms = ms_now;
+        const uint32_t t = ticks_now;
         const uint32_t cvr = reg(mps2::SYST_CVR);
-        if (ms_now == ms) return static_cast<uint64_t>(ms) * COUNTS_PER_TICK + (COUNTS_PER_TICK - 1u - cvr);
+        if (ticks_now == t) return static_cast<uint64_t>(t) * COUNTS_PER_TICK + (COUNTS_PER_TICK - 1u - cvr);
     }
+}
+
+uint32_t elapsed_counts(uint64_t start) {
+    const uint64_t end = now_counts();
+    return end > start ? static_cast<uint32_t>(end - start) : 0u;
 }
 
 // -- the plant in place of the converters and the switches ------------------
@@ -80,7 +93,7 @@ void step_plant(uint32_t now) {
         plant->step(switches);
         plant_ms += PLANT_TICK_MS;
     }
-    plant_counts += static_cast<uint32_t>(now_counts() - start);
+    plant_counts += elapsed_counts(start);
 }
 
 // -- the host link -------------------------------------------------------------
@@ -223,10 +236,10 @@ bool dwt_counts() {
 // -- the loop ----------------------------------------------------------------------
 
 void loop_pass() {
-    if (options.loadtest_ms != 0) loadtest_host(ms_now);  // the host's work, not timed
+    if (options.loadtest_ms != 0) loadtest_host(ms_now());  // the host's work, not timed
     const uint64_t start = now_counts();
     plant_counts = 0;
-    const uint32_t now = ms_now;
+    const uint32_t now = ms_now();
     pump_serial_in(now);  // OUTPUTS applies the moment it arrives
     board->tick(now);
     write_outputs();
@@ -240,7 +253,7 @@ void loop_pass() {
         write_outputs();
     }
     pump_serial_out();
-    const uint32_t took = static_cast<uint32_t>(now_counts() - start);
+    const uint32_t took = elapsed_counts(start);
     ++stats.passes;
     if (took > stats.worst_counts) {
         stats.worst_counts = took;
@@ -267,7 +280,7 @@ void loop_pass() {
 
 }  // namespace
 
-extern "C" void SysTick_Handler() { ms_now = ms_now + 1; }
+extern "C" void SysTick_Handler() { ticks_now = ticks_now + 1; }
 extern "C" void UART0_RX_Handler() { host_uart.on_rx_irq(); }
 
 extern "C" void firmware_main() {
@@ -308,25 +321,25 @@ extern "C" void firmware_main() {
         .end();
     trace.pump();
 
-    // SysTick from the core clock, one interrupt per ms.
+    // SysTick from the core clock, one interrupt per 2 ms.
     reg(mps2::SYST_RVR) = COUNTS_PER_TICK - 1u;
     reg(mps2::SYST_CVR) = 0;
     reg(mps2::SYST_CSR) = mps2::SYST_CSR_ENABLE | mps2::SYST_CSR_TICKINT | mps2::SYST_CSR_CLKSOURCE_CPU;
     mps2::enable_irq(mps2::UART0_RX_IRQ);
 
-    const uint32_t now = ms_now;
+    const uint32_t now = ms_now();
     board = new (board_storage) sma::Board(info, now);  // the watchdog runs from here
     next_conversion_ms = now + cfg::CONVERSION_PERIOD_MS;
     plant_ms = now;
 
-    uint32_t last_pass_ms = now - 1u;
+    uint32_t last_pass_tick = ticks_now - 1u;
     for (;;) {
-        // Sleep until the next ms or host bytes; interrupts masked around the
+        // Sleep until the next tick or host bytes; interrupts masked around the
         // check so that one arriving between the check and WFI still wakes it.
         asm volatile("cpsid i" ::: "memory");
-        if (ms_now == last_pass_ms && !host_uart.rx_pending()) asm volatile("wfi");
+        if (ticks_now == last_pass_tick && !host_uart.rx_pending()) asm volatile("wfi");
         asm volatile("cpsie i" ::: "memory");
-        last_pass_ms = ms_now;
+        last_pass_tick = ticks_now;
         loop_pass();
     }
 }
