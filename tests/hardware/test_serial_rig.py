@@ -47,6 +47,9 @@ def backend(request: pytest.FixtureRequest) -> str:
 # 50 ms watchdog is tested with a host link of the test's own, on the
 # firmware's clock (test_host_silence_trips_the_boards_watchdog_within_50_ms).
 STARTUP_TIMEOUT_S = 180.0
+# Each test starts a board and a server and runs for tens of seconds; on a
+# loaded machine that outlasts the suite's 120 s default.
+pytestmark = pytest.mark.timeout(480)
 QEMU_SLACK = {"watchdog_ms": 250, "comms_timeout_ms": 500}
 
 
