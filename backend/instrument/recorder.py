@@ -97,7 +97,9 @@ class Recorder:
         fault = self.space_problem()
         if fault is None:
             try:
-                writer = runfile.RunWriter(path, self.n_wires, attrs, tick0, self.tick_s)
+                writer = runfile.RunWriter(
+                    path, self.n_wires, attrs, tick0, self.tick_s, min_free_mb=self.min_free_mb
+                )
             except (StorageError, OSError) as exc:
                 fault = f"the run file could not be created: {exc}"
         start_s = None if attrs.get("preheat") else 0.0

@@ -21,6 +21,8 @@ def test_schemathesis_finds_no_server_error(tmp_path: Path) -> None:
                 "--max-examples", "40",
                 "--generation-deterministic",
                 "--request-timeout", "20",
+                # the panel's same-origin proof, so that changes reach their handlers
+                "--header", "X-SMA-Lab: fuzz",
             ],
             capture_output=True,
             text=True,

@@ -4,6 +4,7 @@ upload decoding, and the routers through Starlette's TestClient with the sim dri
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
@@ -36,7 +37,10 @@ def in_process(app: FastAPI, check: Check, lifespan: bool = False) -> None:
             else:
                 await check(c)
 
-    asyncio.run(go())
+    # In a thread of its own: the browser tests' session-wide Playwright keeps an event
+    # loop running in this one.
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        pool.submit(asyncio.run, go()).result()
 
 
 def guarded(bound: str = "127.0.0.1", allowed: tuple[str, ...] = ()) -> FastAPI:

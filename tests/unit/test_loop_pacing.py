@@ -66,7 +66,10 @@ def test_the_sim_drivers_watchdog_runs_on_the_simulated_clock() -> None:
 
 
 def ev(kind: str, i: int, size: int = 0) -> m.Event:
-    return m.Event(i, i * 0.002, 0.0, kind, 1, {"pad": "x" * size})
+    """A stats event padded to about `size` bytes pickled, or a run's end."""
+    if kind == "run_ended":
+        return m.RunEnded(i, i * 0.002, 0.0, run_id=1, state="complete", reason=None)
+    return m.Stats(i, i * 0.002, 0.0, lateness={f"pad{k}": float(k) for k in range(size // 20)})
 
 
 def test_the_channel_never_blocks_and_keeps_a_runs_events_when_nobody_reads() -> None:
@@ -118,9 +121,10 @@ def test_the_loop_process_slows_the_sim_clock_on_a_stall_and_reports_it() -> Non
     try:
         wait_for(lambda e: e.kind == "driver_open")
         parent.send(m.Stall(120.0))
-        stats = wait_for(lambda e: e.kind == "stats" and e.data["sim_slowed_s"] >= 0.1)
-        assert stats.data["max"] >= 100_000  # the stall is in the lateness, µs
-        assert stats.data["events_dropped"] == 0
+        stats = wait_for(lambda e: isinstance(e, m.Stats) and e.sim_slowed_s >= 0.1)
+        assert isinstance(stats, m.Stats)
+        assert stats.lateness["max"] >= 100_000  # the stall is in the lateness, µs
+        assert stats.events_dropped == 0
         assert not [e for e in got if e.kind == "tripped"]
         parent.send(m.Shutdown())
         proc.join(30)
