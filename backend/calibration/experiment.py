@@ -187,6 +187,14 @@ def fit_constitutive_run(
     heating = rate > -0.02  # °C/s: holds and rises, not the cool-down
     if heating.sum() < 50 or np.ptp(T_true[heating]) < 10.0:
         raise ValueError("the run does not heat the wire through its transformation (span < 10 °C)")
+    recovered = float(np.ptp(eps[heating]))
+    if recovered < 0.25 * prior.eps_L:
+        # No transformation to fit: the laws would return the prior as if it were fitted.
+        raise ValueError(
+            f"the wire recovered a strain of only {recovered:.2g} while heating (less than a quarter of "
+            f"eps_L = {prior.eps_L:g}; hottest reading {float(np.max(T_true)):.1f} °C, A_s {prior.A_s_C:g} °C): "
+            "it did not go through its transformation"
+        )
     data = [HeatingData(T_C=T_true[heating], strain=eps[heating], load=load)]
     return compare_laws(data, prior)
 

@@ -217,3 +217,14 @@ def test_a_close_comparison_of_the_laws_is_not_called_decisive() -> None:
     assert cmp.delta_aic < 10 and "(weak)" in cmp.summary
     # With the raw sample count the same data would have read as decisive.
     assert cmp.delta_aic * fit.n_samples / fit.n_effective > 10
+
+
+def test_a_run_that_never_transformed_is_refused_not_fitted() -> None:
+    # Heated from 22 to 36 °C, below A_s: the strain never moved (one encoder count of noise).
+    from smalab.backend.calibration.experiment import fit_constitutive_run
+
+    t = np.arange(0.0, 120.0, 0.002)
+    T = 22.0 + 14.0 * t / t[-1]
+    eps = np.full_like(t, WireParams().eps_L) + np.where(np.arange(t.size) % 7 == 0, 1e-4, 0.0)
+    with pytest.raises(ValueError, match="did not go through its transformation"):
+        fit_constitutive_run(t, T, eps, LoadParams(sigma_MPa=0.0), 0.3, WireParams())
