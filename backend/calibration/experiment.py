@@ -192,8 +192,8 @@ def fit_constitutive_run(
         # No transformation to fit: the laws would return the prior as if it were fitted.
         raise ValueError(
             f"the wire recovered a strain of only {recovered:.2g} while heating (less than a quarter of "
-            f"eps_L = {prior.eps_L:g}; hottest reading {float(np.max(T_true)):.1f} °C, A_s {prior.A_s_C:g} °C): "
-            "it did not go through its transformation"
+            f"eps_L = {prior.eps_L:g}; hottest reading {float(np.max(T_true)):.1f} °C, "
+            f"A_s {prior.A_s_C:g} °C): it did not go through its transformation"
         )
     data = [HeatingData(T_C=T_true[heating], strain=eps[heating], load=load)]
     return compare_laws(data, prior)
