@@ -26,12 +26,11 @@ from numpy.typing import NDArray
 from smalab.backend.storage import runfile
 from smalab.backend.storage.errors import StorageError
 from smalab.backend.storage.index import Index
-from smalab.backend.storage.space import free_bytes
+from smalab.backend.storage.space import shortage
 
 log = logging.getLogger("smalab")
 
 FLUSH_S = 0.5  # the run file is flushed at least this often
-MB = 1_000_000
 
 Metrics = Callable[[Path, float | None], list[dict[str, Any]] | None]
 Finished = Callable[[int, str, str | None], None]  # (run id, state, reason), on the finisher thread
@@ -81,15 +80,9 @@ class Recorder:
     def space_problem(self) -> str | None:
         """Why a run may not record now (free space under the margin), or None."""
         try:
-            free = free_bytes(self.storage)
+            return shortage(self.storage, self.min_free_mb)
         except OSError as exc:
             return f"storage {self.storage} cannot be checked: {exc}"
-        if free < self.min_free_mb * MB:
-            return (
-                f"storage nearly full: {free / MB:.1f} MB free on {self.storage}, "
-                f"under the {self.min_free_mb:g} MB margin"
-            )
-        return None
 
     # -- a run's life ---------------------------------------------------------
     def start(self, run_id: int, path: Path, attrs: dict[str, Any], tick0: int, duration_s: float) -> None:

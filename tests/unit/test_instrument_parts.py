@@ -14,10 +14,10 @@ import pytest
 
 from smalab.backend.errors import Conflict, Invalid
 from smalab.backend.instrument import Instrument, Notification, Telemetry, WireProgram
-from smalab.backend.instrument import recorder as recorder_mod
 from smalab.backend.loop import messages as m
 from smalab.backend.settings import Settings
 from smalab.backend.storage import runfile
+from smalab.backend.storage import space as space_mod
 from smalab.backend.storage.errors import StorageError
 
 STEPS = {"kind": "steps", "steps": [{"T_C": 35, "hold_s": 60}]}
@@ -149,7 +149,7 @@ def test_a_run_is_refused_when_storage_is_nearly_full(
     inst: Instrument, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     a = inst.add_trajectory(STEPS)[0]
-    monkeypatch.setattr(recorder_mod, "free_bytes", lambda path: 10_000_000)
+    monkeypatch.setattr(space_mod, "free_bytes", lambda path: 10_000_000)
     with pytest.raises(Conflict, match=r"10\.0 MB free"):
         inst.create_run(a.id)
     assert inst.index.runs() == [] and not math.isnan(inst.max_width_ms)
