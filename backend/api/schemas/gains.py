@@ -1,0 +1,71 @@
+"""The controllers' gains: requested, applied, and the change a PATCH /api/gains sends."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from smalab.backend.api.schemas.base import _In
+
+
+class PaperGainsPublic(BaseModel):
+    kp: float = Field(description="Kp, ms/°C")
+    kd: float = Field(description="KD, ms per °C/ms")
+    ki_coeff: float = Field(description="KI = ki_coeff * T_d")
+    kt: float = Field(description="KT, ms/°C² and ms/°C³")
+    band_ms: float = Field(description="rule 3: width at most dt_h + band_ms")
+    boost_C: float = Field(description="rule 4: feed-forward only while e > boost_C")
+    overshoot_factor: float = Field(description="rule 5: width = factor * dt_h while e < 0")
+    integral_enable_C: float = Field(description="rule 1: integral on within this of the first value")
+
+
+class PaperGainsUpdate(_In):
+    kp: float | None = Field(None, ge=0, le=1000)
+    kd: float | None = Field(None, ge=0, le=1e6)
+    ki_coeff: float | None = Field(None, ge=0, le=0.01)
+    kt: float | None = Field(None, ge=0, le=1e5)
+    band_ms: float | None = Field(None, ge=0, le=200)
+    boost_C: float | None = Field(None, ge=0, le=20)
+    overshoot_factor: float | None = Field(None, ge=0, le=1)
+    integral_enable_C: float | None = Field(None, ge=0, le=10)
+
+
+class ModelGainsPublic(BaseModel):
+    lead_s: float
+    ki_per_s: float
+    integral_max_C: float
+    integral_enable_C: float
+    max_rate_C_per_s: float
+    observer_gain: float
+
+
+class ModelGainsUpdate(_In):
+    lead_s: float | None = Field(None, ge=0, le=5)
+    ki_per_s: float | None = Field(None, ge=0, le=10)
+    integral_max_C: float | None = Field(None, ge=0, le=10)
+    integral_enable_C: float | None = Field(None, ge=0, le=10)
+    max_rate_C_per_s: float | None = Field(None, ge=0, le=10)
+    observer_gain: float | None = Field(None, ge=0, le=1)
+
+
+class AppliedGainsPublic(BaseModel):
+    paper: PaperGainsPublic
+    model: ModelGainsPublic
+
+
+class GainsPublic(BaseModel):
+    """paper, model: the gains requested (every accepted change merged in); applied:
+    what the loop last reported in force (they differ until the next PWM period)."""
+
+    paper: PaperGainsPublic
+    model: ModelGainsPublic
+    applied: AppliedGainsPublic
+
+
+class GainsUpdate(_In):
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={"examples": [{"paper": {"kp": 60}}, {"model": {"lead_s": 0.25}}]},
+    )
+    paper: PaperGainsUpdate | None = None
+    model: ModelGainsUpdate | None = None

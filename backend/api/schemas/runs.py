@@ -1,0 +1,90 @@
+"""Runs: the body that creates one (one program per wire, or the shorthand) and the run record."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from smalab.backend.api.schemas.base import MAX_ID, _In
+from smalab.backend.api.schemas.gains import GainsUpdate
+
+
+class WireProgramCreate(_In):
+    """One wire's program: a trajectory (null: held off), its controller, its gains."""
+
+    wire: int = Field(ge=0, le=63)
+    trajectory_id: int | None = Field(None, ge=1, le=MAX_ID, description="null: the wire is held off")
+    controller: Literal["paper", "model"] = "paper"
+    gains: GainsUpdate | None = Field(None, description="this wire's, over the run's")
+
+
+class RunCreate(_In):
+    """Either trajectory_id (and controller) for every wire, or one program per wire in `wires`."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={
+            "examples": [
+                {"trajectory_id": 1, "controller": "paper", "seed": 0},
+                {"wires": [{"wire": 0, "trajectory_id": 3, "controller": "model"},
+                           {"wire": 1, "trajectory_id": 4, "controller": "paper"}]},
+            ]
+        },
+    )  # fmt: skip
+    trajectory_id: int | None = Field(None, ge=1, le=MAX_ID, description="the shorthand: on every wire")
+    wires: list[WireProgramCreate] | None = Field(None, min_length=1, max_length=64)
+    controller: Literal["paper", "model"] = "paper"
+    gains: GainsUpdate | None = Field(None, description="for this run only; the rest as in force")
+    seed: int | None = Field(None, ge=0, le=2**32 - 1, description="sim: start from a rig at rest with it")
+    preheat: bool = Field(False, description="hold the first value until reached (+10 s), then start")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> RunCreate:
+        if (self.trajectory_id is None) == (self.wires is None):
+            raise ValueError("give either trajectory_id (every wire) or wires (one program per wire)")
+        return self
+
+
+class WirePublic(BaseModel):
+    wire: int
+    trajectory_id: int | None = Field(description="null: held off, or the run's own plan")
+    controller: str = Field(description="paper, model, or off (held off)")
+    kind: str | None = Field(description="the trajectory's kind; off when held off")
+    duration_s: float
+    trajectory: dict[str, Any] | None = Field(description="the run's own copy of its trajectory")
+    gains: dict[str, Any] | None = Field(description="this wire's own start gains (null: the run's)")
+
+
+class RunLinks(BaseModel):
+    csv: str
+    h5: str
+
+
+class RunPublic(BaseModel):
+    id: int
+    created_s: float
+    trajectory_id: int | None = Field(description="the first programmed wire's (null: a plan)")
+    controller: str
+    state: Literal["queued", "running", "complete", "stopped", "tripped", "incomplete"]
+    reason: str | None
+    seed: int | None
+    preheat: bool
+    started_s: float | None
+    ended_s: float | None
+    progress: float = Field(description="fraction of the trajectory done, 0-1")
+    duration_s: float
+    metrics: list[dict[str, Any]] | None = Field(description="per wire, as `smalab simulate --json`")
+    gains: dict[str, Any]
+    purpose: Literal["run", "calibration_thermal"] = Field(description="a run, or a calibration job's run")
+    calibration_version: int | None = Field(
+        description="the rig calibration its controller's feed-forward used (null: the rig file's values)"
+    )
+    wires: list[WirePublic] = Field(description="each wire's program")
+    links: RunLinks
+
+
+class RunsPublic(BaseModel):
+    data: list[RunPublic]
+    count: int
