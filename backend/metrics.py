@@ -5,8 +5,11 @@ steps: RMS steady-state error, pooled over each step's interval from the
   next command (section 3.2, Fig. 13).
 others: RMS tracking error of the measured temperature against the sampled
   reference, from the moment the measured temperature first reaches the
-  reference until the end (the run starts at ambient, below the profile's
-  first value).
+  reference's first value until the end. The run starts at ambient, below
+  that value, and heats toward it; a wire that already starts at or above it
+  (a warm room, a preheat that overshot) counts from the start.
+A step's set-point is read at its last tick, not its first: the first tick's
+time is a float sum that can land a hair before the boundary.
 strain: RMS of model-predicted minus encoder-measured strain (Figs. 16, 18),
   over the same interval as the temperature figure.
 """
@@ -89,12 +92,14 @@ def compute(
             if b <= a:
                 continue
             start_value = float(T_meas[a - 1]) if a > 0 else float(T_meas[0])
-            hit = first_reach(T_meas[a:b], float(T_ref[a]), start_value)
+            hit = first_reach(T_meas[a:b], float(T_ref[b - 1]), start_value)
             if hit is not None:
                 mask[a + hit : b] = True
                 reached += 1
     else:
-        hit = first_reach(T_meas, float(T_ref[0]), float(T_meas[0]))
+        # Reached from below: the start value is taken as at most the target.
+        target = float(T_ref[0]) if n else math.nan
+        hit = first_reach(T_meas, target, min(float(T_meas[0]), target)) if n else None
         if hit is not None:
             mask[hit:] = True
     temp_err: float | None = None

@@ -83,7 +83,9 @@ class RunTable:
             T_ref_C = np.full((n, W), np.nan)
             for w, r in enumerate(refs):
                 if r is not None and len(r.T_C):
-                    T_ref_C[:, w] = r.reference_at(np.maximum(t_traj, 0.0))
+                    # + 1e-9 s: a tick's time is a float sum that can land a hair
+                    # before a sample's start; it belongs to that sample.
+                    T_ref_C[:, w] = r.reference_at(np.maximum(t_traj, 0.0) + 1e-9)
         if width_ms is None:
             full = (n // period_ticks) * period_ticks
             per_period = switch[:full].reshape(-1, period_ticks, W).sum(axis=1) * dt * 1000.0

@@ -18,6 +18,9 @@ from smalab.backend.trajectories import Sampled
 from smalab.sim.params import RigParams, ThermalParams
 
 ControllerName = Literal["paper", "model"]
+# A period's start time is a float sum that can land a hair before a sample's
+# start (250 s as 249.99999999999997); it belongs to that sample.
+SAMPLE_TOLERANCE_S = 1e-9
 CONTROLLERS: tuple[ControllerName, ...] = ("paper", "model")
 
 
@@ -67,7 +70,7 @@ class PaperController:
         self._terms: PaperTerms | None = None
 
     def decide(self, t_s: float, T_meas_C: float) -> float:
-        T_d = self.ref.reference_scalar(t_s)
+        T_d = self.ref.reference_scalar(t_s + SAMPLE_TOLERANCE_S)
         self.state, terms = paper_step(
             self.state,
             self.gains,
@@ -102,8 +105,8 @@ class ModelController:
             self.state,
             self.gains,
             T_meas_C=T_meas_C,
-            T_d_now_C=self.ref.reference_scalar(t_s),
-            T_d_ahead_C=self.ref.reference_scalar(t_s + P_s + self.gains.lead_s),
+            T_d_now_C=self.ref.reference_scalar(t_s + SAMPLE_TOLERANCE_S),
+            T_d_ahead_C=self.ref.reference_scalar(t_s + P_s + self.gains.lead_s + SAMPLE_TOLERANCE_S),
             ambient_C=self.plant.ambient_C,
             current_A=self.plant.current_A,
             period_ms=self.plant.period_ms,
