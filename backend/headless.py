@@ -16,7 +16,9 @@ from numpy.typing import NDArray
 
 from smalab.backend import metrics
 from smalab.backend.control.controllers import ControllerName, PlantKnowledge
-from smalab.backend.control.program import PreheatTimeout, ProgramOptions, RunProgram
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.control.program import PreheatTimeout, ProgramOptions, RunProgram, WireGains
 from smalab.backend.control.schedule import lay_windows, period_ticks
 from smalab.backend.runtable import RunTable
 from smalab.backend.trajectories import RigLimits, Sampled
@@ -69,10 +71,17 @@ def as_the_loop_reads(end_of_tick: NDArray[T], initial: NDArray[T], rig: RigPara
 
 
 def run(
-    refs: Sequence[Sampled | None], setup: RunSetup, controllers: Sequence[ControllerName] = ()
+    refs: Sequence[Sampled | None],
+    setup: RunSetup,
+    controllers: Sequence[ControllerName] = (),
+    *,
+    paper_gains: PaperGains | None = None,
+    model_gains: ModelGains | None = None,
+    wire_gains: Sequence[WireGains | None] = (),
 ) -> RunResult:
     """Run one sampled trajectory per wire (None: held off) on a fresh simulated rig,
-    each wire with its own controller (empty: setup.controller for every wire).
+    each wire with its own controller (empty: setup.controller for every wire)
+    and gains (None: the controllers' defaults; wire_gains, one per wire, first).
 
     With setup.preheat, the trajectories' clock stands at 0 (each wire held at
     its first value) until every wire's reading has reached its first value
@@ -85,7 +94,15 @@ def run(
     dt = rig_params.tick_s
     per = period_ticks(setup.period_ms, dt)
     options = ProgramOptions(setup.controller, setup.preheat, setup.settle_s, setup.preheat_max_s)
-    program = RunProgram(refs, setup.plant_knowledge(), options, controllers=controllers)
+    program = RunProgram(
+        refs,
+        setup.plant_knowledge(),
+        options,
+        paper_gains=paper_gains,
+        model_gains=model_gains,
+        controllers=controllers,
+        wire_gains=wire_gains,
+    )
     blocks: list[tuple[NDArray[np.bool_], Block]] = []
     try:
         while (widths := program.next_period(rig.reading_C)) is not None:

@@ -12,7 +12,8 @@ white noise and quantises, converting at `conversion_hz` and holding between.
 The true wire's strain (under the load) is what the encoder sees (Eq. 1, 2).
 
 `advance` takes the noise as an input so that it stays pure; `SimRig` is the
-thin owner of the state and the seeded generator.
+thin owner of the state and the seeded generator, which draws one normal per
+RTD conversion and wire (not per tick: a tenth of the draws at 50 Hz).
 """
 
 from __future__ import annotations
@@ -187,7 +188,11 @@ class SimRig:
         sw = np.asarray(switch, dtype=np.bool_)
         if sw.ndim != 2 or sw.shape[1] != self.params.n_wires:
             raise ValueError(f"switch must be shape (n, {self.params.n_wires}), got {sw.shape}")
-        noise = self._rng.standard_normal(sw.shape)
+        # One normal per conversion and wire (the only ticks whose noise is read),
+        # tick-major: the batch simulator (sim.batch) draws the same stream.
+        converted = (self.state.tick + 1 + np.arange(sw.shape[0])) % conversion_ticks(self.params) == 0
+        noise = np.zeros(sw.shape)
+        noise[converted] = self._rng.standard_normal((int(np.count_nonzero(converted)), sw.shape[1]))
         self.state, block = advance(self.state, self.params, sw, noise)
         return block
 

@@ -45,15 +45,16 @@ def power_for_rise(rise_C: ArrayLike, th: ThermalParams, x_max_A2: float) -> Arr
     return np.asarray(0.5 * (lo + hi))
 
 
-@lru_cache(maxsize=16)
-def _rise_table(th: ThermalParams, x_max_A2: float) -> tuple[Array, Array]:
+@lru_cache(maxsize=256)
+def rise_table(th: ThermalParams, x_max_A2: float) -> tuple[Array, Array]:
+    """(x, steady rise) on 4097 points of [0, x_max]: what power_for_rise_fast interpolates."""
     x = np.linspace(0.0, x_max_A2, 4097)
     return x, steady_rise(x, th)
 
 
 def power_for_rise_fast(rise_C: float, th: ThermalParams, x_max_A2: float) -> float:
     """power_for_rise for one value, by interpolating a table (error < 1e-4 A^2)."""
-    x, rise = _rise_table(th, x_max_A2)
+    x, rise = rise_table(th, x_max_A2)
     return float(np.interp(rise_C, rise, x))
 
 
