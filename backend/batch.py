@@ -55,8 +55,8 @@ F_PERIOD_S, F_SETTLE_LEFT, F_START_S, F_DURATION_S, F_PREHEAT_MAX_S = range(5)
 F_SLOTS = 5
 # Wire ints.
 WI_CONTROLLER, WI_KIND, WI_REF_LEN, WI_REACHED, WI_ON_IN_WINDOW, WI_SEGMENT, WI_HIT = range(7)
-WI_SEEN, WI_REACHED_STEPS, WI_REF_IDX = 7, 8, 9
-WI_SLOTS = 10
+WI_SEEN, WI_REACHED_STEPS, WI_REF_IDX, WI_ON_TICKS = 7, 8, 9, 10
+WI_SLOTS = 11
 # Wire floats.
 WF_T, WF_LAGGED, WF_READING, WF_DURATION_S = range(4)
 WF_HELD_MEAS, WF_HELD_TRUE, WF_HELD_STRAIN_MODEL, WF_HELD_STRAIN_MEAS = range(4, 8)
@@ -279,6 +279,8 @@ def _run_member(
                 wi[b, w, WI_ON_IN_WINDOW] = count
                 ring[b, w, pos] = 1 if on else 0
                 u = heat[b, count] if on else 0.0
+                if on:
+                    wi[b, w, WI_ON_TICKS] += 1
                 y[w] = beta * u + alpha * y[w]
                 T = y[w] + amb
                 wf[b, w, WF_T] = T
@@ -382,6 +384,7 @@ class Member:
 @dataclass(frozen=True)
 class MemberResult:
     metrics: tuple[metrics.Metrics, ...]  # per wire, as headless.run's
+    energy_J: tuple[float, ...]  # per wire: I^2 R over the ticks switched on, preheat included, J
     error: str | None  # why the run stopped short (a preheat that timed out); metrics empty then
     table: RunTable | None  # per tick, only when asked for
     ticks: int
@@ -576,10 +579,15 @@ class _Batch:
         dt = m.setup.rig.tick_s
         if self.mi[b, I_STATUS] == STATUS_PREHEAT_TIMEOUT:
             error = f"preheat did not reach the first value within {m.setup.preheat_max_s:g} s"
-            return MemberResult((), error, None, ticks, ticks * dt)
+            return MemberResult((), (), error, None, ticks, ticks * dt)
+        rig = m.setup.rig
+        energy = tuple(
+            float(self.wi[b, w, WI_ON_TICKS]) * rig.current_A**2 * rig.thermal.R_ohm * dt
+            for w in range(rig.n_wires)
+        )
         table = self._table(b) if self.tables else None
         if table is not None:
-            return MemberResult(table.metrics(m.refs), None, table, ticks, ticks * dt)
+            return MemberResult(table.metrics(m.refs), energy, None, table, ticks, ticks * dt)
         out: list[metrics.Metrics] = []
         for w, r in enumerate(m.refs):
             wf, wi = self.wf[b, w], self.wi[b, w]
@@ -603,7 +611,7 @@ class _Batch:
                     steps_total=len(r.t_s) if r.kind == "steps" else None,
                 )
             )
-        return MemberResult(tuple(out), None, None, ticks, ticks * dt)
+        return MemberResult(tuple(out), energy, None, None, ticks, ticks * dt)
 
     def _table(self, b: int) -> RunTable:
         m = self.members[b]

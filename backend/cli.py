@@ -114,6 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--storage", type=Path, default=Path("data"), help="run storage folder (default ./data)")
     rep.add_argument("--rebuild", action="store_true", help="rebuild the index even if it reads as sound")
+    from smalab.backend.tuning_cli import add_parsers
+
+    add_parsers(sub)  # tune, sweep
     return parser
 
 
@@ -315,6 +318,13 @@ def main(argv: list[str] | None = None) -> int:
             return serve(args)
         if args.command == "repair":
             return repair(args)
+        if args.command in ("tune", "sweep"):
+            from smalab.backend import tuning_cli
+
+            try:
+                return tuning_cli.main(args)
+            except ValueError as exc:
+                raise CliError(str(exc)) from None
         raise CliError(f"unknown command {args.command}")
     except (CliError, TrajectoryError) as exc:
         print(f"smalab: error: {exc}", file=sys.stderr)

@@ -94,6 +94,9 @@ def test_a_batch_of_one_is_the_headless_run(
     _assert_metrics_equal(h, with_table)
     _assert_metrics_equal(h, without)
     assert without.ticks == len(h.table.t_s)
+    rig = setup.rig
+    on_ticks = int(np.count_nonzero(h.table.switch[:, 0]))
+    assert without.energy_J[0] == pytest.approx(on_ticks * rig.current_A**2 * rig.thermal.R_ohm * rig.tick_s)
 
 
 def test_several_wires_with_their_own_controllers_gains_and_a_held_off_one() -> None:
