@@ -287,7 +287,7 @@ def tune(
     ev = _Evaluator(req, runner, req.trajectories)
     dims = len(space)
     popsize = max(1, min(15, req.budget // dims))  # scipy's population is popsize x dims
-    generations = max(0, req.budget // (popsize * dims) - 1)
+    generations = max(0, math.ceil(req.budget / (popsize * dims)) - 1)  # at least the budget
     x0 = np.clip(vector_from_gains(req.controller, base), [b[0] for b in bounds], [b[1] for b in bounds])
     state = {"evals": 0, "best": math.inf, "stopped": False}
     curve: list[tuple[int, float]] = []

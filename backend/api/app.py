@@ -35,6 +35,7 @@ from smalab.backend.api.routers import (
     telemetry_ws,
     testing,
     trajectories,
+    tune,
     view,
 )
 from smalab.backend.api.state import Lab
@@ -118,6 +119,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.add_middleware(SameOriginGuard, policy=HostPolicy(settings.host, settings.allowed_host_names))
     for module in (health, trajectories, runs, view, gains, safety, calibration, telemetry_ws):
         app.include_router(module.router)
+    app.include_router(tune.router)
     if settings.allow_test_commands:
         app.include_router(testing.router)
     mount_panel(app, settings.panel_dir or PANEL_DIR)

@@ -1,0 +1,84 @@
+"""Autotuning through a real server: POST /api/tune is a job with progress whose result
+is a gains preset with provenance; bad requests are refused with a 4xx and change nothing."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from tests.server import Server
+
+ROOT = Path(__file__).resolve().parents[2]
+POLY6 = json.loads((ROOT / "examples" / "poly6_heating.json").read_text())
+STEPS = json.loads((ROOT / "examples" / "steps_paper.json").read_text())
+
+
+def wait_tune(server: Server, jid: int, timeout_s: float = 240.0) -> tuple[dict[str, Any], list[float]]:
+    end = time.monotonic() + timeout_s
+    seen: list[float] = []
+    while time.monotonic() < end:
+        job = server.http.get(f"/api/tune/jobs/{jid}").json()
+        seen.append(job["progress"])
+        if job["state"] not in ("queued", "running"):
+            return dict(job), seen
+        time.sleep(0.25)
+    raise TimeoutError(f"tuning job {jid} did not finish")
+
+
+def test_a_tuning_job_reports_progress_and_saves_a_preset(tmp_path: Path) -> None:
+    with Server(tmp_path / "data") as server:
+        tid = server.upload(POLY6)["id"]
+        before = server.http.get("/api/gains").json()
+        r = server.http.post(
+            "/api/tune",
+            json={"trajectory_ids": [tid], "holdout": [STEPS], "budget": 16, "robust": 2, "seed": 1},
+        )
+        assert r.status_code == 202, r.text
+        job = r.json()
+        assert job["state"] in ("queued", "running") and job["budget"] == 16
+        # One at a time.
+        again = server.http.post("/api/tune", json={"trajectory_ids": [tid], "budget": 16})
+        assert again.status_code == 409, again.text
+        job, seen = wait_tune(server, job["id"])
+        assert job["state"] == "done", job
+        assert job["progress"] == 1.0 and job["evaluations"] >= 16 and job["eta_s"] == 0.0
+        assert seen == sorted(seen)
+        bests = [b for _, b in job["best_so_far"]]
+        assert bests and bests == sorted(bests, reverse=True)
+        res = job["result"]
+        assert res["objective_found"] <= res["objective_current"] + 1e-12
+        assert res["found"]["worst_C"] >= res["found"]["median_C"] > 0
+        assert res["holdout_found"] is not None and res["current_gains"]["kp"] == before["paper"]["kp"]
+        prov = res["provenance"]
+        assert prov["budget"] == 16 and prov["robust"] == 2 and prov["seed"] == 1
+        assert prov["calibration_version"] is None and "default" in prov["uncertainty"]
+        presets = server.http.get("/api/tune/presets").json()
+        assert [p["name"] for p in presets] == [job["preset"]]
+        preset = server.http.get(f"/api/tune/presets/{job['preset']}").json()
+        assert preset["gains"] == res["gains"] and preset["provenance"]["objective"] == "rms"
+        # Nothing applied by the search itself: the gains in force are unchanged.
+        assert server.http.get("/api/gains").json() == before
+        # Apply the preset live through the gains endpoint.
+        search = {k: preset["gains"][k] for k in ("kp", "kd", "ki_coeff", "kt")}
+        r = server.http.patch("/api/gains", json={"paper": search})
+        assert r.status_code == 200, r.text
+
+
+def test_bad_tuning_requests_are_refused_and_start_nothing(tmp_path: Path) -> None:
+    with Server(tmp_path / "data") as server:
+        for body, code in (
+            ({}, 422),
+            ({"trajectories": [POLY6], "budget": 0}, 422),
+            ({"trajectories": [POLY6], "objective": "fast"}, 422),
+            ({"trajectory_ids": [999]}, 404),
+            ({"trajectories": [{"kind": "open_loop", "width_ms": 50, "duration_s": 10}]}, 422),
+            ({"trajectories": [dict(POLY6, coefficients=[300.0])]}, 422),
+        ):
+            r = server.http.post("/api/tune", json=body)
+            assert r.status_code == code, (body, r.text)
+            assert "detail" in r.json()
+        assert server.http.get("/api/tune/jobs/1").status_code == 404
+        assert server.http.get("/api/tune/presets").json() == []
+        assert server.http.get("/api/tune/presets/nope").status_code == 404
