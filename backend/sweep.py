@@ -199,6 +199,7 @@ def load_study(path: Path) -> Study:
         raise StudyError(f"{path}: the study is {n} runs; the limit is {MAX_RUNS}")
     runs: list[Run] = []
     members: list[Member] = []
+    # plant_draws K: the rig as given (draw 0), then K - 1 drawn around it.
     rigs = draw_rigs(base.rig, Uncertainty(), f.plant_draws, f.draw_seed) if f.plant_draws else [base.rig]
     for period in f.period_ms:
         knowledge = replace(base.plant_knowledge(), period_ms=period)

@@ -2,9 +2,10 @@
 
 The search is scipy's `differential_evolution` (vectorized: one generation is
 one batch), over the gains in `SPACES`, on the trajectories given, against K
-plant draws: rigs whose truth (room, a2, RTD lag, Eq. 12's coefficients) is
-drawn from the active calibration's uncertainty while the controller keeps
-the calibration's values (it believes the fit). The objective is the mean over
+plant draws: the nominal rig, then K - 1 rigs whose truth (room, a2, RTD lag,
+Eq. 12's coefficients) is drawn from the active calibration's uncertainty,
+while the controller keeps the calibration's values (it believes the fit).
+The objective is the mean over
 trajectories and draws of
 
     rms          the paper's RMS temperature error (°C);
@@ -88,10 +89,11 @@ class Uncertainty:
 
 
 def draw_rigs(rig: RigParams, unc: Uncertainty, k: int, seed: int) -> list[RigParams]:
-    """K rigs whose truth is drawn around `rig` (draw 0 too: none is privileged)."""
+    """K rigs: `rig` itself (the calibration's values), then K - 1 whose truth is drawn
+    around it. With K = 1 the search is not robust: it tunes for the nominal rig."""
     rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(k):
+    out = [rig] if k >= 1 else []
+    for _ in range(k - 1):
         th = rig.thermal
         changes: dict[str, float] = {}
         for name in ("a1_c1", "a1_k1_per_A2", "a1_c2", "a1_k2_per_A2"):

@@ -1,6 +1,7 @@
 """The paper's figures on the simulated rig, and the rig's own checks (SPEC.md).
 
     python -m benchmarks.paper_figures [--seeds 5]
+    python -m benchmarks.paper_figures --plots DIR [--tuned PRESET.json]
 
 Prints, for the paper's controller and the `model` controller, the RMS
 temperature error for the step sequence and the 6th/7th-order polynomials
@@ -120,11 +121,93 @@ def stretched_and_mismatched() -> None:
         print(f"{name}, true wire 0.5 °C above the model (seed 0): RMS strain error {m.rms_strain_error:.3g}")
 
 
+def plots(folder: Path, tuned: Path | None, seed: int = 0) -> list[Path]:
+    """The paper's figures regenerated (seed 0): per trajectory, the temperature against the
+    reference and the strain (model vs encoder), for the paper's controller, the tuned paper
+    controller (a `smalab tune --save` preset, if given) and the `model` controller; the
+    paper's RMS figure and ours in each title. matplotlib's object API, no pyplot."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from smalab.backend.control.paper import PaperGains
+
+    folder.mkdir(parents=True, exist_ok=True)
+    runs: list[tuple[str, str, PaperGains | None]] = [("paper", "paper's controller", None)]
+    if tuned is not None:
+        preset = json.loads(tuned.read_text())
+        runs.append(("paper", "tuned paper controller", PaperGains(**preset["gains"])))
+    runs.append(("model", "model controller", None))
+    written = []
+    for name, _label, paper_T, paper_eps, preheat in CASES:
+        traj = parse_json(json.loads((EXAMPLES / name).read_text()))
+        results = []
+        for controller, run_label, gains in runs:
+            setup = RunSetup(controller=controller, seed=seed, preheat=preheat)  # type: ignore[arg-type]
+            res = run([sample(traj, setup.limits())], setup, paper_gains=gains)
+            results.append((run_label, res))
+        stem = name.removesuffix(".json")
+        for quantity in ("temperature", "strain"):
+            fig = Figure(figsize=(9.0, 4.8))
+            FigureCanvasAgg(fig)
+            ax = fig.add_subplot(1, 1, 1)
+            parts = []
+            for i, (run_label, res) in enumerate(results):
+                t, m = res.table, res.metrics[0]
+                on = t.t_traj_s >= 0
+                x = t.t_traj_s[on]
+                if quantity == "temperature":
+                    if i == 0:
+                        ax.plot(x, t.T_ref_C[on, 0], color="black", lw=1.0, label="reference")
+                    ax.plot(x, t.T_meas_C[on, 0], lw=0.8, label=f"{run_label}, measured")
+                    parts.append(f"{run_label} {m.rms_temperature_error_C:.4f} °C")
+                else:
+                    if i == 0:
+                        ax.plot(
+                            x,
+                            t.strain_measured[on, 0],
+                            color="black",
+                            lw=1.0,
+                            label="encoder (dashed: later runs')",
+                        )
+                    ax.plot(x, t.strain_model[on, 0], lw=0.8, label=f"{run_label}, model")
+                    if i > 0:  # each run's own encoder, thin and dashed
+                        ax.plot(x, t.strain_measured[on, 0], lw=0.5, ls="--", color=f"C{i}")
+                    parts.append(f"{run_label} {m.rms_strain_error:.3g}")
+            paper = (
+                f"paper {paper_T} °C"
+                if quantity == "temperature"
+                else (f"paper {paper_eps:.3g}" if paper_eps else "paper: none")
+            )
+            ax.set_title(
+                f"{traj.name or stem}: RMS {quantity} error, {paper}\nours (seed {seed}): "
+                + ", ".join(parts),
+                fontsize=8,
+            )
+            ax.set_xlabel("trajectory time, s")
+            ax.set_ylabel("temperature, °C" if quantity == "temperature" else "strain (to recover)")
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            path = folder / f"{stem}_{quantity}.png"
+            fig.savefig(path, dpi=110)
+            written.append(path)
+    return written
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument(
+        "--plots", type=Path, default=None, metavar="DIR", help="write the figures here (only)"
+    )
+    parser.add_argument(
+        "--tuned", type=Path, default=None, metavar="PRESET.json", help="a tuned paper preset"
+    )
     args = parser.parse_args()
     print(f"machine: {describe()}")
+    if args.plots is not None:
+        for path in plots(args.plots, args.tuned):
+            print(f"wrote {path}")
+        return
     plant_checks()
     figures(args.seeds)
     stretched_and_mismatched()

@@ -45,11 +45,12 @@ def test_the_found_gains_are_no_worse_than_the_current_on_the_same_draws() -> No
 def test_plant_draws_follow_the_uncertainty() -> None:
     rig = RunSetup().rig
     unc = Uncertainty(ambient_sd_C=1.0, a2_sd_per_s=0.005, lag_sd_s=0.0, a1_rel_sd=0.0)
-    rigs = draw_rigs(rig, unc, 200, seed=1)
-    ambients = [r.ambient_C for r in rigs]
+    rigs = draw_rigs(rig, unc, 201, seed=1)
+    assert rigs[0] == rig  # draw 0 is the nominal rig: K = 1 tunes for it
+    ambients = [r.ambient_C for r in rigs[1:]]
     assert abs(sum(ambients) / 200 - rig.ambient_C) < 0.3
     assert all(r.rtd.lag_s == rig.rtd.lag_s and r.thermal.a1_c1 == rig.thermal.a1_c1 for r in rigs)
-    assert len({r.thermal.a2_per_s for r in rigs}) == 200
+    assert len({r.thermal.a2_per_s for r in rigs}) == 201
     cal = Uncertainty.from_calibration(
         {
             "ambient_sd_C": 0.01,
