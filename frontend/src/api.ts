@@ -18,6 +18,8 @@ export type Calibration = S["CalibrationPublic"];
 export type Calibrations = S["CalibrationsPublic"];
 export type CalibrationJob = S["CalibrationJobPublic"];
 export type ThermalCalibrationCreate = Partial<S["ThermalCalibrationCreate"]>;
+export type TuneCreate = Partial<S["TuneCreate"]>;
+export type TuneJob = S["TuneJobPublic"];
 
 /** A refusal from the backend, with its message in words. */
 export class ApiError extends Error {
@@ -97,6 +99,9 @@ export const api = {
   reset: () => call<S["SafetyAction"]>("POST", "/api/reset"),
   takeLease: (holder: string) => call<LeaseGranted>("POST", "/api/lease", { holder }),
   releaseLease: () => call<void>("DELETE", "/api/lease"),
+  tune: (body: TuneCreate) => call<TuneJob>("POST", "/api/tune", body),
+  tuneJob: (id: number) => call<TuneJob>("GET", `/api/tune/jobs/${id}`),
+  stopTune: (id: number) => call<TuneJob>("POST", `/api/tune/jobs/${id}/stop`),
   calibration: () => call<Calibration>("GET", "/api/calibration"),
   calibrations: () => call<Calibrations>("GET", "/api/calibration/versions"),
   useCalibration: (version: number | null) => call<Calibration>("PUT", "/api/calibration", { version }),

@@ -14,6 +14,7 @@ import {
   type Trajectory,
   type TrajectorySummary,
 } from "./api";
+import { mountTune } from "./tune";
 import type { TelemetryMessage, WsMessage } from "./generated/ws";
 import {
   LAW_NAMES,
@@ -857,6 +858,7 @@ function showRig(rig: Rig): void {
 }
 
 async function main(): Promise<void> {
+  mountTune();
   buildGains();
   showPresets();
   wire();

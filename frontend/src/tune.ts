@@ -1,0 +1,203 @@
+/** The panel's Tune section: a search of the gains on the simulated model of the rig
+ * (POST /api/tune), its progress, time left and best-so-far curve, the predicted figure
+ * before and after, and Apply (live gains) / Dry run (a run with the found gains). The
+ * result is saved as a gains preset by the backend; the section says its name. */
+import { api, ApiError, type GainsUpdate, type TuneJob } from "./api";
+
+const $ = (id: string): HTMLElement => {
+  const el = document.getElementById(id);
+  if (!el) throw new Error(`missing #${id}`);
+  return el;
+};
+const SEARCHED: Record<string, string[]> = {
+  paper: ["kp", "kd", "ki_coeff", "kt"],
+  model: ["lead_s", "ki_per_s", "observer_gain", "integral_enable_C"],
+};
+
+let timer: ReturnType<typeof setInterval> | undefined;
+let current: TuneJob | null = null;
+
+function selected(id: string): number[] {
+  return Array.from(($(id) as HTMLSelectElement).selectedOptions, (o) => Number(o.value));
+}
+
+async function refreshTrajectories(): Promise<void> {
+  try {
+    const list = await api.trajectories();
+    for (const id of ["tune-traj", "tune-hold"]) {
+      const sel = $(id) as HTMLSelectElement;
+      const keep = new Set(selected(id));
+      sel.replaceChildren(
+        ...list.data.map((t) => {
+          const o = document.createElement("option");
+          o.value = String(t.id);
+          o.textContent = `${t.id}: ${t.name ?? t.kind} (${t.duration_s.toFixed(0)} s)`;
+          o.selected = keep.has(t.id);
+          return o;
+        }),
+      );
+    }
+  } catch {
+    /* the offline banner says it */
+  }
+}
+
+function fmt(v: number | null | undefined, digits = 4): string {
+  return v === null || v === undefined ? "—" : v.toFixed(digits);
+}
+
+function drawCurve(points: number[][]): void {
+  const svg = $("tune-curve");
+  const line = svg.querySelector("polyline");
+  if (!line || points.length === 0) return;
+  const xs = points.map((p) => p[0] ?? 0);
+  const ys = points.map((p) => p[1] ?? 0);
+  const [x0, x1] = [Math.min(...xs), Math.max(...xs)];
+  const [y0, y1] = [Math.min(...ys), Math.max(...ys)];
+  const sx = (x: number) => (x1 > x0 ? ((x - x0) / (x1 - x0)) * 290 + 5 : 150);
+  const sy = (y: number) => (y1 > y0 ? 75 - ((y - y0) / (y1 - y0)) * 70 : 40);
+  line.setAttribute("points", points.map((p) => `${sx(p[0] ?? 0)},${sy(p[1] ?? 0)}`).join(" "));
+}
+
+function showResult(job: TuneJob): void {
+  // eslint-disable-next-line @typescript-eslint/no-explicit-any -- the result's shape is backend.tuning.TuneResult
+  const res = job.result as Record<string, any> | null;
+  const body = $("tune-result").querySelector("tbody")!;
+  if (!res) {
+    body.replaceChildren();
+    return;
+  }
+  const row = (label: string, before: string, after: string): HTMLTableRowElement => {
+    const tr = document.createElement("tr");
+    for (const text of [label, before, after]) {
+      const td = document.createElement("td");
+      td.textContent = String(text);
+      tr.append(td);
+    }
+    return tr;
+  };
+  const rows = [
+    row("searched: median over draws (°C)", fmt(res.current.median_C), fmt(res.found.median_C)),
+    row("searched: worst draw (°C)", fmt(res.current.worst_C), fmt(res.found.worst_C)),
+  ];
+  if (res.holdout_found && res.holdout_current) {
+    rows.push(row("held out: median (°C)", fmt(res.holdout_current.median_C), fmt(res.holdout_found.median_C)));
+    rows.push(row("held out: worst (°C)", fmt(res.holdout_current.worst_C), fmt(res.holdout_found.worst_C)));
+  }
+  for (const name of SEARCHED[res.controller] ?? []) {
+    rows.push(row(name, Number(res.current_gains[name]).toPrecision(5), Number(res.gains[name]).toPrecision(5)));
+  }
+  body.replaceChildren(...rows);
+}
+
+function show(job: TuneJob): void {
+  current = job;
+  const running = job.state === "queued" || job.state === "running";
+  ($("tune-progress") as HTMLProgressElement).value = job.progress;
+  const left = job.eta_s === null ? "" : `, about ${Math.ceil(job.eta_s)} s left`;
+  const best = job.best === null ? "" : `, best ${fmt(job.best)}`;
+  let text = `Tuning ${job.id}: ${job.state}, ${job.evaluations} of ${job.budget} candidates${best}${running ? left : ""}.`;
+  if (job.error) text += ` ${job.error}`;
+  if (job.preset) text += ` Saved as preset ${job.preset}.`;
+  $("tune-status").textContent = text;
+  $("tune-status").dataset.state = job.state;
+  drawCurve(job.best_so_far);
+  showResult(job);
+  ($("tune-start") as HTMLButtonElement).disabled = running;
+  ($("tune-stop") as HTMLButtonElement).disabled = !running;
+  const done = job.result !== null;
+  ($("tune-apply") as HTMLButtonElement).disabled = !done;
+  ($("tune-dry") as HTMLButtonElement).disabled = !done;
+}
+
+async function poll(id: number): Promise<void> {
+  try {
+    const job = await api.tuneJob(id);
+    show(job);
+    if (job.state !== "queued" && job.state !== "running") clearInterval(timer);
+  } catch (err) {
+    clearInterval(timer);
+    $("tune-status").textContent = err instanceof Error ? err.message : String(err);
+  }
+}
+
+async function start(): Promise<void> {
+  const budget = Number(($("tune-budget") as HTMLInputElement).value);
+  const robust = Number(($("tune-robust") as HTMLInputElement).value);
+  const problems: string[] = [];
+  if (selected("tune-traj").length === 0) problems.push("pick at least one trajectory to tune on");
+  if (!Number.isInteger(budget) || budget < 1 || budget > 20000) problems.push("budget must be a whole number 1..20000");
+  if (!Number.isInteger(robust) || robust < 1 || robust > 32) problems.push("plant draws must be a whole number 1..32");
+  $("tune-note").textContent = problems.join("; ");
+  if (problems.length) return;
+  try {
+    const job = await api.tune({
+      trajectory_ids: selected("tune-traj"),
+      holdout_ids: selected("tune-hold"),
+      controller: ($("tune-controller") as HTMLSelectElement).value as "paper" | "model",
+      objective: ($("tune-objective") as HTMLSelectElement).value as "rms" | "rms+energy" | "max",
+      budget,
+      robust,
+    });
+    show(job);
+    clearInterval(timer);
+    timer = setInterval(() => void poll(job.id), 1000);
+  } catch (err) {
+    $("tune-note").textContent = err instanceof ApiError || err instanceof Error ? err.message : String(err);
+  }
+}
+
+function foundGains(): { controller: string; gains: Record<string, number> } | null {
+  // eslint-disable-next-line @typescript-eslint/no-explicit-any -- as above
+  const res = current?.result as Record<string, any> | null | undefined;
+  if (!res) return null;
+  const names = SEARCHED[res.controller] ?? [];
+  return { controller: res.controller, gains: Object.fromEntries(names.map((n) => [n, Number(res.gains[n])])) };
+}
+
+async function apply(): Promise<void> {
+  const found = foundGains();
+  if (!found) return;
+  try {
+    await api.patchGains({ [found.controller]: found.gains } as GainsUpdate);
+    $("tune-note").textContent = `Applied the found ${found.controller} gains (from the next period on).`;
+  } catch (err) {
+    $("tune-note").textContent = err instanceof Error ? err.message : String(err);
+  }
+}
+
+async function dryRun(): Promise<void> {
+  const found = foundGains();
+  const traj = selected("tune-traj")[0];
+  if (!found || traj === undefined) return;
+  try {
+    const run = await api.startRun({
+      trajectory_id: traj,
+      controller: found.controller as "paper" | "model",
+      gains: { [found.controller]: found.gains } as GainsUpdate,
+      preheat: true,
+    });
+    $("tune-note").textContent = `Dry run ${run.id} started with the found gains (this run only).`;
+  } catch (err) {
+    $("tune-note").textContent = err instanceof Error ? err.message : String(err);
+  }
+}
+
+export function mountTune(): void {
+  void refreshTrajectories();
+  for (const id of ["tune-traj", "tune-hold"]) $(id).addEventListener("focus", () => void refreshTrajectories());
+  setInterval(() => {
+    if (!document.activeElement || !["tune-traj", "tune-hold"].includes(document.activeElement.id)) {
+      void refreshTrajectories();
+    }
+  }, 5000);
+  $("tune-form").addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    void start();
+  });
+  $("tune-stop").addEventListener("click", () => {
+    if (current) void api.stopTune(current.id).then(show, () => undefined);
+  });
+  $("tune-apply").addEventListener("click", () => void apply());
+  $("tune-dry").addEventListener("click", () => void dryRun());
+}
