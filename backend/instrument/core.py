@@ -93,6 +93,7 @@ class Instrument:
         self.recorder = Recorder(
             self.index, self.storage, self.rig.n_wires, self.rig.tick_s, settings.storage_min_free_mb,
             self.tables.metrics, lambda reason: self.send(m.Trip(reason)), self.calibration.run_finished,
+            lambda p: self.tables.derived_columns(p, self.sensing_wire, self.sensing_param_sd),
         )  # fmt: skip
         self.queue = RunQueue(
             self.index, self.storage, self.rig.n_wires, self.limits, self.max_width_ms, settings.sim_seed,

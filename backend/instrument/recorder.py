@@ -5,14 +5,21 @@ event (they are held until it comes). The file is flushed at least every
 FLUSH_S, with the free space checked first. A storage fault (a write error,
 or free space under the margin) never escapes: the recorder asks for a trip
 (outputs off) and the run ends tripped with the reason. Finishing a run
-closes its file at once; its figures, which read the whole file, are
-computed on the finisher thread, which then updates the index and calls back.
+closes its file at once; its figures and derived columns (strains, stress),
+which read the whole file, are computed on the finisher thread, which then
+updates the index and calls back.
+
+Each file carries the run's uuid, ISO start time, the software's versions and
+its metadata from the start. A metadata edit goes to the index at once and to
+the file's attributes: at its close if it is being recorded, else on the
+finisher thread (one writer at a time, after the run's own figures).
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -23,9 +30,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from smalab.backend.storage import runfile
+from smalab.backend.errors import NotFound
+from smalab.backend.storage import metadata, runfile
 from smalab.backend.storage.errors import StorageError
-from smalab.backend.storage.index import Index
+from smalab.backend.storage.index import Index, RunRow
+from smalab.backend.storage.provenance import iso_time, versions
 from smalab.backend.storage.space import shortage
 
 log = logging.getLogger("smalab")
@@ -34,6 +43,7 @@ FLUSH_S = 0.5  # the run file is flushed at least this often
 
 Metrics = Callable[[Path, float | None], list[dict[str, Any]] | None]
 Finished = Callable[[int, str, str | None], None]  # (run id, state, reason), on the finisher thread
+Derived = Callable[[Path], dict[str, NDArray[Any]]]  # a finished file's derived columns (runfile.DERIVED)
 
 
 @dataclass
@@ -60,6 +70,7 @@ class Recorder:
         metrics: Metrics,
         trip: Callable[[str], None],
         finished: Finished,
+        derived: Derived | None = None,
     ) -> None:
         self.index = index
         self.storage = storage
@@ -69,12 +80,15 @@ class Recorder:
         self._metrics = metrics
         self._trip = trip
         self._finished = finished
+        self._derived = derived
+        self._closing = threading.RLock()  # a run's close and a metadata edit of it, one at a time
         self.rec: Recording | None = None
         self._held: dict[int, list[NDArray[np.void]]] = {}
         self._done: set[int] = set()  # finished runs: late rows of theirs are dropped
         self._finisher = ThreadPoolExecutor(1, thread_name_prefix="smalab-finisher")
         self._futures: list[Future[None]] = []
         self.last_tick = -1
+        versions()  # found once (git is asked for the commit), not on the pump's path at a run's start
 
     # -- space ---------------------------------------------------------------
     def space_problem(self) -> str | None:
@@ -87,6 +101,7 @@ class Recorder:
     # -- a run's life ---------------------------------------------------------
     def start(self, run_id: int, path: Path, attrs: dict[str, Any], tick0: int, duration_s: float) -> None:
         writer: runfile.RunWriter | None = None
+        attrs = {**attrs, **self._identity(run_id)}
         fault = self.space_problem()
         if fault is None:
             try:
@@ -101,6 +116,46 @@ class Recorder:
             self._write(chunk)
         if fault is not None:
             self._fault(fault)
+
+    def _identity(self, run_id: int) -> dict[str, Any]:
+        """What a run file carries to be cited: uuid, start time, versions, metadata."""
+        run = self.index.run(run_id)
+        found = versions()
+        self.index.update_run(run_id, versions=found)
+        if run is None:
+            return {"versions": found}
+        return {
+            "uuid": run.uuid,
+            "start_time": iso_time(run.started_s if run.started_s is not None else time.time()),
+            "versions": found,
+            "metadata": run.metadata,
+        }
+
+    def set_metadata(self, rid: int, patch: dict[str, Any]) -> RunRow:
+        """Merge a metadata patch (RFC 7396) into run `rid`'s: checked (Invalid, nothing changed),
+        stored in the index, mirrored into its file's attributes (see the module doc)."""
+        run = self.index.run(rid)
+        if run is None:
+            raise NotFound(f"no run {rid}")
+        meta = metadata.checked(metadata.merge_patch(run.metadata, patch))
+        self.index.update_run(rid, metadata=meta)
+        with self._closing:
+            recording = self.rec is not None and self.rec.run_id == rid  # its close writes it
+            path = Path(run.path)
+            if not recording and path.exists():
+                self._futures.append(self._finisher.submit(self._mirror, rid, path))
+        out = self.index.run(rid)
+        assert out is not None
+        return out
+
+    def _mirror(self, rid: int, path: Path) -> None:
+        run = self.index.run(rid)
+        if run is None:
+            return
+        try:
+            runfile.set_attrs(path, {"metadata": run.metadata}, "writing its metadata")
+        except StorageError as exc:
+            log.error("run %s: metadata kept in the index only: %s", rid, exc)
 
     def append(self, rows: NDArray[np.void]) -> None:
         """Rows from the ring: each to its run's file (or held until its run starts)."""
@@ -166,24 +221,28 @@ class Recorder:
 
     def finish(self, state: str, reason: str | None) -> None:
         """Close the active run's file now; its figures and index row on the finisher thread."""
-        rec = self.rec
-        if rec is None:
-            return
-        self.rec = None
-        self._done.add(rec.run_id)
-        progress = 1.0 if state == "complete" else self.progress(rec)
-        final: dict[str, Any] = {"state": state, "reason": reason or ""}
-        if rec.start_s is not None:
-            final["start_s"] = rec.start_s
-        if rec.writer is not None:
-            try:
-                rec.writer.close(final)
-            except (StorageError, OSError) as exc:
-                log.error("run %s: its file could not be closed: %s", rec.run_id, exc)
-                if state == "complete":
-                    state, reason = "tripped", f"the run file could not be closed: {exc}"
-        self._futures = [f for f in self._futures if not f.done()]
-        self._futures.append(self._finisher.submit(self._figures, rec, state, reason, progress))
+        with self._closing:
+            rec = self.rec
+            if rec is None:
+                return
+            self.rec = None
+            self._done.add(rec.run_id)
+            progress = 1.0 if state == "complete" else self.progress(rec)
+            final: dict[str, Any] = {"state": state, "reason": reason or ""}
+            if rec.start_s is not None:
+                final["start_s"] = rec.start_s
+            run = self.index.run(rec.run_id)
+            if run is not None:
+                final["metadata"] = run.metadata  # with any edit made during the run
+            if rec.writer is not None:
+                try:
+                    rec.writer.close(final)
+                except (StorageError, OSError) as exc:
+                    log.error("run %s: its file could not be closed: %s", rec.run_id, exc)
+                    if state == "complete":
+                        state, reason = "tripped", f"the run file could not be closed: {exc}"
+            self._futures = [f for f in self._futures if not f.done()]
+            self._futures.append(self._finisher.submit(self._figures, rec, state, reason, progress))
 
     def _figures(self, rec: Recording, state: str, reason: str | None, progress: float) -> None:
         metrics = None
@@ -194,6 +253,11 @@ class Recorder:
                     runfile.set_attrs(rec.path, {"metrics": metrics})
             except Exception:
                 log.exception("run %s: figures could not be computed", rec.run_id)
+            if self._derived is not None and rec.writer.fault is None:
+                try:
+                    runfile.write_derived(rec.path, self._derived(rec.path))
+                except Exception:
+                    log.exception("run %s: its derived columns could not be written", rec.run_id)
         self.index.update_run(
             rec.run_id, state=state, reason=reason, ended_s=time.time(), metrics=metrics, progress=progress
         )

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from smalab.backend import derived
 from smalab.backend.errors import NotFound
 from smalab.backend.instrument.programs import refs_from_attrs
 from smalab.backend.runtable import RunTable
@@ -66,6 +67,23 @@ class RunTables:
             rig=self.rig,
             model_wire=self.model_wire,
         )
+
+    def derived_columns(
+        self, path: Path, wire: WireParams | None = None, param_sd: dict[str, float] | None = None
+    ) -> dict[str, NDArray[Any]]:
+        """A run file's derived columns (runfile.DERIVED), (n, wires) each: the model's and the
+        encoder's strain as the CSV has them, and the stress force sensing gives with `wire`
+        (the calibration's; the model wire if None)."""
+        _, cols, _ = runfile.read(path)
+        w = wire or self.model_wire
+        strain_model, strain_measured = derived.strains(cols["T_meas_C"], cols["encoder_counts"], self.rig, w)
+        sigma, sd = derived.stress(cols["T_meas_C"], cols["encoder_counts"], self.rig, w, self.per, param_sd)
+        return {
+            "strain_model": strain_model,
+            "strain_measured": strain_measured,
+            "stress_MPa": sigma,
+            "stress_sd_MPa": sd,
+        }
 
     def metrics(self, path: Path, start_s: float | None = None) -> list[dict[str, Any]] | None:
         """The run's figures per wire, from its file."""

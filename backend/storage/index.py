@@ -19,8 +19,9 @@ import re
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator
-from dataclasses import dataclass
+import uuid as uuidlib
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -72,6 +73,9 @@ _ADDED_RUN_COLUMNS = {
     "calibration_version": "INTEGER",
     "job": "TEXT",
     "wires": "TEXT",  # the run's per-wire programs (JSON), each with its own copy of its trajectory
+    "uuid": "TEXT",  # unique across storage folders (ids are not); older rows get one on open
+    "metadata": "TEXT",  # the researcher's free-form metadata (JSON object)
+    "versions": "TEXT",  # the software that recorded it (JSON), see storage.provenance
 }
 
 FINAL_STATES = ("complete", "stopped", "tripped", "incomplete")
@@ -108,6 +112,9 @@ class RunRow:
     calibration_version: int | None = None  # the rig calibration its controller used (None: the rig file's)
     job: dict[str, Any] | None = None  # an identification job's plan, state and result
     wires: list[dict[str, Any]] | None = None  # per-wire programs (None: trajectory_id on every wire)
+    uuid: str = ""
+    metadata: dict[str, Any] = field(default_factory=dict)  # sample, operator, notes, tags, ...
+    versions: dict[str, Any] | None = None  # smalab, numpy, scipy, h5py, git commit
 
 
 def check_header(path: Path) -> None:
@@ -164,6 +171,10 @@ class Index:
         except StorageError:
             self._db.close()
             raise
+        have = {row[1] for row in self._db.execute("PRAGMA table_info(runs)")}
+        self._run_cols = ", ".join(  # a read-only older index lacks the newer columns: read them as NULL
+            c if c in have else f"NULL AS {c}" for c in self._RUN_COLS.split(", ")
+        )
         if reindex:
             try:
                 self.reindex_files()
@@ -216,6 +227,8 @@ class Index:
             if name not in have:
                 self._db.execute(f"ALTER TABLE runs ADD COLUMN {name} {decl}")
         self._migrate_paths()
+        for (rid,) in self._db.execute("SELECT id FROM runs WHERE uuid IS NULL").fetchall():
+            self._db.execute("UPDATE runs SET uuid = ? WHERE id = ?", (str(uuidlib.uuid4()), rid))
 
     @contextlib.contextmanager
     def _locked(self) -> Iterator[sqlite3.Connection]:
@@ -358,6 +371,9 @@ class Index:
                 "path": self.relative(path),
                 "purpose": str(attrs.get("purpose", "run")),
                 "calibration_version": cal if isinstance(cal, int) and cal else None,
+                "uuid": str(attrs.get("uuid") or uuidlib.uuid4()),
+                "metadata": json.dumps(_json(attrs.get("metadata")) or {}, ensure_ascii=False),
+                "versions": json.dumps(_json(attrs.get("versions"))) if attrs.get("versions") else None,
             }
             cols = ", ".join(row)
             marks = ", ".join("?" for _ in row)
@@ -414,15 +430,20 @@ class Index:
         purpose: str = "run",
         job: dict[str, Any] | None = None,
         wires: list[dict[str, Any]] | None = None,
+        metadata: dict[str, Any] | None = None,
+        versions: dict[str, Any] | None = None,
     ) -> int:
         with self._locked() as db:
             cur = db.execute(
                 "INSERT INTO runs (created_s, trajectory_id, controller, state, seed, preheat, duration_s,"
-                " gains, path, purpose, job, wires) VALUES (?, ?, ?, 'queued', ?, ?, ?, ?, '', ?, ?, ?)",
+                " gains, path, purpose, job, wires, uuid, metadata, versions)"
+                " VALUES (?, ?, ?, 'queued', ?, ?, ?, ?, '', ?, ?, ?, ?, ?, ?)",
                 (
                     time.time(), trajectory_id, controller, seed, int(preheat), duration_s, json.dumps(gains),
                     purpose, json.dumps(job) if job is not None else None,
-                    json.dumps(wires) if wires is not None else None,
+                    json.dumps(wires) if wires is not None else None, str(uuidlib.uuid4()),
+                    json.dumps(metadata or {}, ensure_ascii=False),
+                    json.dumps(versions) if versions is not None else None,
                 ),
             )  # fmt: skip
             rid = cur.lastrowid
@@ -437,13 +458,18 @@ class Index:
             fields["gains"] = json.dumps(fields["gains"])
         if "job" in fields and fields["job"] is not None:
             fields["job"] = json.dumps(fields["job"])
+        if "versions" in fields and fields["versions"] is not None:
+            fields["versions"] = json.dumps(fields["versions"])
+        if "metadata" in fields:
+            fields["metadata"] = json.dumps(fields["metadata"] or {}, ensure_ascii=False)
         cols = ", ".join(f"{k} = ?" for k in fields)
         with self._locked() as db:
             db.execute(f"UPDATE runs SET {cols} WHERE id = ?", (*fields.values(), rid))
 
     _RUN_COLS = (
         "id, created_s, trajectory_id, controller, state, reason, seed, preheat, started_s, ended_s,"
-        " progress, duration_s, metrics, gains, path, purpose, calibration_version, job, wires"
+        " progress, duration_s, metrics, gains, path, purpose, calibration_version, job, wires,"
+        " uuid, metadata, versions"
     )
 
     def _run(self, r: tuple[Any, ...]) -> RunRow:
@@ -451,17 +477,35 @@ class Index:
             r[0], r[1], r[2], r[3], r[4], r[5], r[6], bool(r[7]), r[8], r[9], r[10], r[11],
             json.loads(r[12]) if r[12] else None, json.loads(r[13]), str(self.absolute(r[14])), r[15], r[16],
             json.loads(r[17]) if r[17] else None, json.loads(r[18]) if r[18] else None,
+            r[19] or "", json.loads(r[20]) if r[20] else {}, json.loads(r[21]) if r[21] else None,
         )  # fmt: skip
 
     def run(self, rid: int) -> RunRow | None:
         with self._locked() as db:
-            row = db.execute(f"SELECT {self._RUN_COLS} FROM runs WHERE id = ?", (rid,)).fetchone()
+            row = db.execute(f"SELECT {self._run_cols} FROM runs WHERE id = ?", (rid,)).fetchone()
         return self._run(row) if row else None
 
     def runs(self) -> list[RunRow]:
         with self._locked() as db:
-            rows = db.execute(f"SELECT {self._RUN_COLS} FROM runs ORDER BY id").fetchall()
+            rows = db.execute(f"SELECT {self._run_cols} FROM runs ORDER BY id").fetchall()
         return [self._run(r) for r in rows]
+
+    def search(self, q: str | None = None, tags: Sequence[str] = ()) -> list[RunRow]:
+        """Runs whose metadata holds every tag in `tags` and, if `q` is given, whose metadata
+        (any field's text, extra keys' values too) or uuid contains `q`
+        (case-insensitive)."""
+        needle = q.casefold() if q else None
+        out = []
+        for run in self.runs():
+            have = run.metadata.get("tags") or []
+            if any(t not in have for t in tags):
+                continue
+            if needle is not None:
+                hay = json.dumps(run.metadata, ensure_ascii=False) + " " + run.uuid
+                if needle not in hay.casefold():
+                    continue
+            out.append(run)
+        return out
 
     def unfinished(self) -> list[RunRow]:
         return [r for r in self.runs() if r.state not in FINAL_STATES]

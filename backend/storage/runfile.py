@@ -27,11 +27,20 @@ Every fault comes out as `StorageError` (`StorageFull` for no space), never
 as a bare h5py/OS error; after a fault the writer drops further rows
 (`dropped_rows`) and `close` still writes the final attributes if it can.
 
-Layout: per-tick datasets (chunked, growing) `tick`, `t_s` (run time),
-`t_traj_s`, `T_meas_C`, `T_true_C`, `T_ref_C`, `width_ms`, `switch`,
-`encoder_counts` (shape (n, wires) where per wire); `events` (JSON strings);
-attributes `run_id`, `version`, `state`, `config`, `gains`, `trajectory`,
-`controller`, `seed`, `created`, later `start_s`, `reason`, `metrics`.
+Layout (docs/data.md has it in full): per-tick datasets (chunked, growing) `tick`,
+`t_s` (run time), `wall_s` (the wall clock of each tick), `t_traj_s`, `T_meas_C`,
+`T_true_C`, `T_ref_C`, `width_ms`, `switch`, `encoder_counts` ((n, wires) where per
+wire), `wire` (the wire numbers); `events` (JSON, variable-length UTF-8 strings);
+every dataset with a `units` attribute. NeXus groups `/entry` (NXentry) and
+`/entry/data` (NXdata: signal T_meas_C, axes t_s and wire; hard links to the same
+datasets, nothing copied), so h5web and silx plot a run as it is. Written when the run
+finishes (not on the pump's path): the derived columns `strain_model`,
+`strain_measured`, `stress_MPa`, `stress_sd_MPa`, and `/entry/end_time`. Attributes
+`run_id`, `uuid`, `start_time` (ISO-8601 with zone), `versions`, `metadata`, `version`,
+`state`, `config`, `gains`, `trajectory`, `controller`, `seed`, `created`, later
+`start_s`, `reason`, `metrics`. The file format is bounded to HDF5 1.10's (`LIBVER`),
+so HDF5 1.10 and later read it. Older files (no wall_s, units, NeXus groups or derived
+columns; events as fixed `S4096`) read the same way.
 """
 
 from __future__ import annotations
@@ -41,6 +50,8 @@ import errno
 import json
 import logging
 import os
+import threading
+import time
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -49,16 +60,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smalab.backend.storage.errors import CorruptRunFile, RunFileExists, StorageError, StorageFull
+from smalab.backend.storage.provenance import iso_time
 from smalab.backend.storage.space import check_free
 
 log = logging.getLogger("smalab")
 
-EVENT_DTYPE = "S4096"
-PER_TICK = ("tick", "t_s", "t_traj_s")
+EVENT_DTYPE = h5py.string_dtype("utf-8")  # variable length: a long event is kept whole
+OLD_EVENT_DTYPE = "S4096"  # files before layout 2 cut events at 4096 bytes
+LAYOUT = 2  # the `layout` attribute: 2 adds wall_s, units, NeXus groups, derived columns
+LIBVER = ("v110", "v110")  # HDF5 1.10's file format: SWMR needs >= 1.10; 1.10 readers open it
+PER_TICK = ("tick", "t_s", "wall_s", "t_traj_s")
+OPTIONAL = ("wall_s",)  # per-tick datasets older files lack
 PER_WIRE = ("T_meas_C", "T_true_C", "T_ref_C", "width_ms", "switch", "encoder_counts")
+DERIVED = ("strain_model", "strain_measured", "stress_MPa", "stress_sd_MPa")  # written at the end
 DTYPES = {
     "tick": "<u8",
     "t_s": "<f8",
+    "wall_s": "<f8",
     "t_traj_s": "<f8",
     "T_meas_C": "<f8",
     "T_true_C": "<f8",
@@ -67,9 +85,31 @@ DTYPES = {
     "switch": "u1",
     "encoder_counts": "<i8",
 }
+# (units, long name) of every dataset; units as UDUNITS/pint spell them ("1": dimensionless).
+DESCRIPTIONS: dict[str, tuple[str, str]] = {
+    "tick": ("1", "loop tick number since the loop started"),
+    "t_s": ("s", "run time at the tick's start"),
+    "wall_s": ("s", "wall clock at the tick, seconds since 1970-01-01T00:00:00Z (UNIX time)"),
+    "t_traj_s": ("s", "the trajectory's clock (negative while preheating)"),
+    "T_meas_C": ("degC", "measured wire temperature (RTD)"),
+    "T_true_C": ("degC", "the simulated rig's true wire temperature (NaN on hardware)"),
+    "T_ref_C": ("degC", "reference temperature (NaN: wire held off)"),
+    "width_ms": ("ms", "pulse width of the PWM period in force"),
+    "switch": ("1", "heating switch closed (1) or open (0)"),
+    "encoder_counts": ("counts", "encoder angle, counts after quadrature decoding"),
+    "wire": ("1", "wire number on the supply"),
+    "strain_model": ("1", "the constitutive model's strain at the measured temperature (Eqs. 3-6)"),
+    "strain_measured": ("1", "strain from the encoder's angle (Eqs. 2, 1)"),
+    "stress_MPa": ("MPa", "force sensing: stress from encoder strain and temperature, period means (Eq. 3)"),
+    "stress_sd_MPa": ("MPa", "1 sd of stress_MPa"),
+    "events": ("", "the loop's events as JSON objects"),
+}
 DEFAULT_MIN_FREE_MB = 64.0  # Settings.storage_min_free_mb's default
 RESERVE_BYTES = 2 * 1024 * 1024  # freed on a failed write so libhdf5 can close the file
 FLUSH_OVERHEAD_BYTES = 256 * 1024  # chunk index and metadata a flush may add, beyond the data
+# One writer at a time reopens a closed file to add to it (the finisher's figures and derived
+# columns, a metadata edit): two handles writing one file's metadata would race.
+_attr_lock = threading.Lock()
 
 
 _H5_ERRORS: tuple[type[Exception], ...] = (OSError, RuntimeError, ValueError, KeyError, TypeError)
@@ -118,9 +158,7 @@ class RunWriter:
             raise storage_error(path, "making its folder", exc) from None
         check_free(path.parent, min_free_mb, RESERVE_BYTES + FLUSH_OVERHEAD_BYTES)
         try:
-            f = h5py.File(
-                path, "x", libver="latest", rdcc_nbytes=0
-            )  # exclusive: never over an old run's file
+            f = h5py.File(path, "x", libver=LIBVER, rdcc_nbytes=0)  # exclusive: never over an old run's file
         except FileExistsError:
             raise RunFileExists(path) from None
         except _errors() as exc:
@@ -136,6 +174,7 @@ class RunWriter:
             for key, value in attrs.items():
                 _put_attr(f, key, value)
             f.attrs["state"] = "running"
+            _describe(f, n_wires, attrs)
             f.swmr_mode = True
             self._reserve.write_bytes(bytes(RESERVE_BYTES))
         except _errors() as exc:
@@ -163,8 +202,7 @@ class RunWriter:
     def event(self, event: dict[str, Any]) -> None:
         if self.fault is not None or self._closed:
             return
-        text = json.dumps(event, default=str).encode()
-        self._events.append(text[:4096])
+        self._events.append(json.dumps(event, default=str).encode())
 
     def flush(self) -> None:
         """Write what is buffered. Raises StorageFull (below the free-space margin, or the disk
@@ -172,7 +210,7 @@ class RunWriter:
         marked incomplete, and later calls do nothing."""
         if self.fault is not None or self._closed:
             return
-        need = sum(len(r) for r in self._rows) * self.row_bytes + len(self._events) * 4096
+        need = sum(len(r) for r in self._rows) * self.row_bytes + sum(len(e) + 64 for e in self._events)
         try:
             check_free(self.path.parent, self.min_free_mb, need + FLUSH_OVERHEAD_BYTES)
         except StorageFull as exc:
@@ -190,9 +228,11 @@ class RunWriter:
             rows = np.concatenate(self._rows)
             self._rows = []
             k = len(rows)
+            names = rows.dtype.names or ()
             cols: dict[str, NDArray[Any]] = {
                 "tick": rows["tick"],
                 "t_s": (rows["tick"].astype(np.float64) - self.tick0) * self.tick_s,
+                "wall_s": rows["wall_s"] if "wall_s" in names else np.full(k, np.nan),
                 "t_traj_s": rows["t_traj_s"],
             }
             for name in PER_WIRE:
@@ -206,7 +246,7 @@ class RunWriter:
             ds = f["events"]
             n0 = ds.shape[0]
             ds.resize((n0 + len(self._events),))
-            ds[n0:] = np.array(self._events, dtype=EVENT_DTYPE)
+            ds[n0:] = np.array([e.decode() for e in self._events], dtype=EVENT_DTYPE)
             self._events = []
         f.flush()
 
@@ -230,9 +270,10 @@ class RunWriter:
 
     def _set_attrs(self, attrs: dict[str, Any]) -> None:
         try:
-            with h5py.File(self.path, "a") as f:
+            with _attr_lock, h5py.File(self.path, "a", libver=LIBVER) as f:
                 for key, value in attrs.items():
                     _put_attr(f, key, value)
+                _ended(f)
         except _errors() as exc:
             raise storage_error(self.path, "writing its final attributes", exc) from None
 
@@ -314,18 +355,31 @@ def read_attrs(path: Path) -> dict[str, Any]:
 
 
 def read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]], list[dict[str, Any]]]:
-    """(attributes, per-tick columns, events) of a run file. Raises CorruptRunFile naming the
+    """(attributes, per-tick columns, events) of a run file; the columns include the derived
+    ones of a finished file (DERIVED) when it has them. Raises CorruptRunFile naming the
     file for a truncated, damaged or foreign one."""
     with open_for_read(path) as f:
         try:
             attrs = {k: _attr(v) for k, v in f.attrs.items()}
-            cols = {name: f[name][:] for name in (*PER_TICK, *PER_WIRE)}
+            names = [n for n in (*PER_TICK, *PER_WIRE) if n in f or n not in OPTIONAL]
+            cols = {name: f[name][:] for name in names}
             n = min(len(c) for c in cols.values())  # a kill between datasets' writes
             cols = {k: v[:n] for k, v in cols.items()}
-            events = [json.loads(e.rstrip(b"\0")) for e in f["events"][:]]
+            cols.update({name: f[name][:n] for name in DERIVED if name in f})
+            events = [_event(e) for e in f["events"][:]]
         except _READ_ERRORS as exc:
             raise CorruptRunFile(path, _why(exc)) from None
     return attrs, cols, events
+
+
+def _event(raw: bytes | str) -> dict[str, Any]:
+    """One stored event. An older file's event cut at 4096 bytes is kept as its text."""
+    text = raw.rstrip(b"\0").decode("utf-8", "replace") if isinstance(raw, bytes) else raw
+    try:
+        event = json.loads(text)
+    except json.JSONDecodeError:
+        return {"kind": "truncated", "text": text}
+    return event if isinstance(event, dict) else {"kind": "unknown", "value": event}
 
 
 def write_plain(
@@ -334,19 +388,79 @@ def write_plain(
     cols: dict[str, NDArray[Any]],
     events: list[dict[str, Any]],
 ) -> None:
-    """A finished (non-SWMR) run file with these contents, to a path or a buffer."""
+    """A finished (non-SWMR) run file with these contents, to a path or a buffer, in the
+    current layout (an older file's contents come out with units and NeXus groups)."""
     try:
-        with h5py.File(target, "w") as f:
+        with h5py.File(target, "w", libver=LIBVER) as f:
             for name, data in cols.items():
                 f.create_dataset(name, data=data, maxshape=(None, *data.shape[1:]), chunks=True)
             f.create_dataset(
-                "events", data=np.array([json.dumps(e).encode() for e in events], dtype=EVENT_DTYPE)
+                "events", data=np.array([json.dumps(e) for e in events], dtype=EVENT_DTYPE), maxshape=(None,)
             )
             for key, value in attrs.items():
                 _put_attr(f, key, value)
+            n_wires = int(cols["T_meas_C"].shape[1]) if "T_meas_C" in cols else 1
+            _describe(f, n_wires, attrs)
     except _errors() as exc:
         where = target if isinstance(target, Path) else Path("<buffer>")
         raise storage_error(where, "writing a copy", exc) from None
+
+
+def _describe(f: h5py.File, n_wires: int, attrs: dict[str, Any]) -> None:
+    """Units and long names on every dataset, and the NeXus groups: NXentry `/entry` and
+    NXdata `/entry/data` (hard links to the same datasets: nothing is copied)."""
+    if "wire" not in f:
+        f.create_dataset("wire", data=np.arange(n_wires, dtype="<i8"))
+    for name, obj in f.items():
+        if isinstance(obj, h5py.Dataset):
+            units, long_name = DESCRIPTIONS.get(name, ("", name))
+            obj.attrs["units"] = units
+            obj.attrs["long_name"] = long_name
+    f.attrs.update({"NX_class": "NXroot", "default": "entry", "layout": LAYOUT, "creator": "smalab"})
+    entry = f.require_group("entry")
+    entry.attrs.update({"NX_class": "NXentry", "default": "data"})
+    spec = attrs.get("trajectory")
+    spec = _json_or(spec, {}) if isinstance(spec, str) else spec
+    name = spec.get("name") if isinstance(spec, dict) else None
+    texts = {
+        "title": f"SMA Lab run {attrs.get('run_id', '?')}" + (f": {name}" if name else ""),
+        "entry_identifier": str(attrs.get("run_id", "")),
+        "entry_identifier_uuid": str(attrs.get("uuid", "")),
+        "start_time": str(attrs.get("start_time", "")),
+        "program_name": "smalab",
+    }
+    for key, text in texts.items():
+        if key not in entry and text:
+            entry.create_dataset(key, data=text, dtype=EVENT_DTYPE)
+    if "program_name" in entry:
+        entry["program_name"].attrs["version"] = str(attrs.get("version", ""))
+    data = entry.require_group("data")
+    data.attrs.update(
+        {
+            "NX_class": "NXdata",
+            "signal": "T_meas_C",
+            "auxiliary_signals": ["T_ref_C"],
+            "axes": ["t_s", "wire"],
+            "t_s_indices": 0,
+            "wire_indices": 1,
+        }
+    )
+    for key in (*PER_TICK, *PER_WIRE, "wire", *DERIVED):
+        if key in f and key not in data:
+            data[key] = f[key]  # a hard link
+
+
+def _ended(f: h5py.File) -> None:
+    """`/entry/end_time` (NXentry), once, when a current-layout file is closed for good."""
+    if "entry" in f and "end_time" not in f["entry"]:
+        f["entry"].create_dataset("end_time", data=iso_time(time.time()), dtype=EVENT_DTYPE)
+
+
+def _json_or(text: str, default: Any) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return default
 
 
 def repair(path: Path, final_attrs: dict[str, Any]) -> None:
@@ -367,11 +481,29 @@ def repair(path: Path, final_attrs: dict[str, Any]) -> None:
     path.with_name(path.name + ".reserve").unlink(missing_ok=True)  # a killed writer's
 
 
-def set_attrs(path: Path, attrs: dict[str, Any]) -> None:
-    """Add attributes to a finished (closed) run file, e.g. its figures."""
+def set_attrs(path: Path, attrs: dict[str, Any], action: str = "adding its figures") -> None:
+    """Add attributes to a finished (closed) run file, e.g. its figures or its metadata.
+    Only the root group's attributes change: no dataset is touched."""
     try:
-        with h5py.File(path, "a") as f:
+        with _attr_lock, h5py.File(path, "a", libver=LIBVER) as f:
             for key, value in attrs.items():
                 _put_attr(f, key, value)
     except (OSError, RuntimeError, ValueError) as exc:
-        raise storage_error(path, "adding its figures", exc) from None
+        raise storage_error(path, action, exc) from None
+
+
+def write_derived(path: Path, cols: dict[str, NDArray[Any]]) -> None:
+    """The derived columns (DERIVED) into a finished run file, with their units, linked into
+    /entry/data; a column the file already has is left as it is (data is never rewritten)."""
+    try:
+        with _attr_lock, h5py.File(path, "a", libver=LIBVER) as f:
+            data = f["entry/data"] if "entry/data" in f else None
+            for name, values in cols.items():
+                if name in f:
+                    continue
+                ds = f.create_dataset(name, data=values, chunks=True, maxshape=(None, *values.shape[1:]))
+                ds.attrs["units"], ds.attrs["long_name"] = DESCRIPTIONS.get(name, ("", name))
+                if data is not None and name not in data:
+                    data[name] = ds
+    except (OSError, RuntimeError, ValueError, KeyError) as exc:
+        raise storage_error(path, "adding its derived columns", exc) from None
