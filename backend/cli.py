@@ -3,6 +3,12 @@
     smalab simulate TRAJECTORY [--wire W=FILE[:CONTROLLER]]... [--wires N]
                     [--controller paper|model] [--seed N] [--ambient C]
                     [--noise C] [--preheat] [--wire-offset C] [--csv OUT] [--json]
+                    [--h5 OUT.h5] [--meta KEY=VALUE]... [--tag T]...
+    smalab serve [--port N] [--storage DIR] [--meta KEY=VALUE]... [--tag T]... ...
+    smalab export RUN --to netcdf|csv|parquet [--out FILE] [--storage DIR]
+    smalab plot RUN [--out FIG.svg|.pdf|.png] [--storage DIR]
+
+RUN is a run's id (in --storage, ./data by default), a run file's path, or a run's URL.
 
 TRAJECTORY is wire 0's; each --wire gives another wire its own trajectory
 (and optionally its controller); wires given none are held off.
@@ -18,11 +24,13 @@ import math
 import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from smalab.backend import __version__
 from smalab.backend.control.controllers import CONTROLLERS, ControllerName
 from smalab.backend.headless import RunResult, RunSetup, run
+from smalab.backend.storage.errors import StorageError
+from smalab.backend.storage.metadata import from_pairs
 from smalab.backend.trajectories import Trajectory, TrajectoryError, parse_csv, parse_json, sample
 from smalab.sim.params import RigParams, RTDParams
 
@@ -46,6 +54,9 @@ def _finite(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
     return value
+
+
+FORMATS = ("netcdf", "csv", "parquet")  # export.FORMATS (not imported: xarray loads only for export)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -88,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per 2 ms tick")
     sim.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    sim.add_argument("--h5", type=Path, metavar="OUT.h5", help="write the run as a run file (docs/data.md)")
+    _metadata_options(sim, "the run's metadata (in --json and --h5)")
 
     srv = sub.add_parser("serve", help="run the instrument: the loop, the API and the panel")
     srv.add_argument("--host", default=None, help="address to bind (default 127.0.0.1)")
@@ -108,6 +121,22 @@ def build_parser() -> argparse.ArgumentParser:
     srv.add_argument("--storage", type=Path, default=None, help="run storage folder (default ./data)")
     srv.add_argument("--wires", type=int, default=None, help="wires on the supply (default 1)")
     srv.add_argument("--loop-rate", type=_finite, default=None, help="loop rate, Hz (default 500)")
+    _metadata_options(srv, "every run's metadata, under its own (e.g. --meta operator=Ann)")
+
+    exp = sub.add_parser("export", help="a run as netCDF, CSV or parquet (docs/data.md)")
+    exp.add_argument("run", metavar="RUN", help="a run id (in --storage), a run file, or a run's URL")
+    exp.add_argument("--to", required=True, choices=FORMATS, help="netcdf, csv or parquet (needs pyarrow)")
+    exp.add_argument(
+        "--out", type=Path, default=None, help="the file to write (default run-ID.nc/.csv/.parquet)"
+    )
+    exp.add_argument("--storage", type=Path, default=Path("data"), help="run storage folder (default ./data)")
+
+    plot = sub.add_parser("plot", help="a run's figures: temperature, width, strain, stress, events")
+    plot.add_argument("run", metavar="RUN", help="a run id (in --storage), a run file, or a run's URL")
+    plot.add_argument("--out", type=Path, default=None, help="FIG.svg, .pdf or .png (default run-ID.svg)")
+    plot.add_argument(
+        "--storage", type=Path, default=Path("data"), help="run storage folder (default ./data)"
+    )
 
     rep = sub.add_parser(
         "repair", help="rebuild a damaged run index from the run files (stop the server first)"
@@ -115,6 +144,19 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--storage", type=Path, default=Path("data"), help="run storage folder (default ./data)")
     rep.add_argument("--rebuild", action="store_true", help="rebuild the index even if it reads as sound")
     return parser
+
+
+def _metadata_options(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--meta", action="append", default=[], metavar="KEY=VALUE", help=what)
+    parser.add_argument("--tag", action="append", default=[], metavar="TAG", help="a tag (repeat for more)")
+
+
+def metadata_of(args: argparse.Namespace) -> dict[str, Any]:
+    """The --meta and --tag options as run metadata (raises CliError)."""
+    try:
+        return from_pairs(args.meta, args.tag)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 def load_trajectory(path: Path) -> Trajectory:
@@ -206,12 +248,23 @@ def simulate(args: argparse.Namespace) -> int:
         result = run(refs, setup, controllers)
     except ValueError as exc:
         raise CliError(str(exc)) from None
+    meta = metadata_of(args)
     if args.csv is not None:
         try:
             result.table.save_csv(args.csv)
         except OSError as exc:
             raise CliError(f"{args.csv}: cannot write: {exc}") from None
+    if args.h5 is not None:
+        from smalab.backend.export import write_simulated
+
+        specs = [progs[w][0].model_dump(exclude_none=True) if w in progs else None for w in range(n_wires)]
+        try:
+            write_simulated(args.h5, result.table, setup, specs, list(controllers), meta)
+        except (OSError, StorageError) as exc:
+            raise CliError(f"{args.h5}: cannot write: {exc}") from None
     out = summary(result, args.controller, args.seed, list(controllers))
+    if meta:
+        out["metadata"] = meta
     for w in result.warnings:
         print(f"smalab: warning: {w}", file=sys.stderr)
     if args.json:
@@ -243,6 +296,7 @@ def serve(args: argparse.Namespace) -> int:
         "storage_dir": args.storage,
         "n_wires": args.wires,
         "loop_rate_hz": args.loop_rate,
+        "run_metadata": metadata_of(args) or None,
     }
     try:
         settings = Settings(**{k: v for k, v in overrides.items() if v is not None})
@@ -305,6 +359,93 @@ def repair(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_source(run: str, storage: Path) -> str | Path:
+    """RUN as what load_run reads: a URL as it is, an existing file, or a run id's file in
+    `storage` (raises CliError)."""
+    if run.startswith(("http://", "https://")):
+        return run
+    path = Path(run)
+    if path.exists():
+        return path
+    if not run.isdigit():
+        raise CliError(f"{run}: no such file, and not a run id")
+    rid = int(run)
+    named = storage / "runs" / f"run-{rid:06d}.h5"
+    if named.exists():
+        return named
+    found = stored_path(storage, rid)
+    if found is None:
+        raise CliError(f"run {rid}: not in {storage} (give --storage DIR, or the run file's path)")
+    return found
+
+
+def stored_path(storage: Path, rid: int) -> Path | None:
+    """Run `rid`'s file as the index (opened read-only) lists it, if it does."""
+    import sqlite3
+
+    db_path = storage / "index.sqlite"
+    if not db_path.exists():
+        return None
+    try:
+        db = sqlite3.connect(f"file:{db_path.resolve()}?mode=ro", uri=True)
+        try:
+            row = db.execute("SELECT path FROM runs WHERE id = ?", (rid,)).fetchone()
+        finally:
+            db.close()
+    except sqlite3.Error:
+        return None
+    if row is None or not row[0]:
+        return None
+    p = Path(row[0])
+    p = p if p.is_absolute() else storage / p
+    return p if p.exists() else None
+
+
+def _load(args: argparse.Namespace) -> tuple[Any, str]:
+    """The run's Dataset, and the stem to name what is made from it."""
+    from smalab.load import load_run
+
+    source = run_source(args.run, args.storage)
+    try:
+        ds = load_run(source)
+    except (StorageError, OSError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    except Exception as exc:  # httpx's errors for a URL
+        raise CliError(f"{source}: {exc}") from None
+    stem = Path(source).stem if isinstance(source, Path) else f"run-{int(ds.attrs.get('run_id', 0)):06d}"
+    return ds, stem
+
+
+def export_run(args: argparse.Namespace) -> int:
+    from smalab.backend.export import SUFFIX, ExportError, write
+
+    ds, stem = _load(args)
+    out = args.out or Path(stem + SUFFIX[args.to])
+    try:
+        write(ds, out, args.to)
+    except ExportError as exc:
+        raise CliError(str(exc)) from None
+    except OSError as exc:
+        raise CliError(f"{out}: cannot write: {exc}") from None
+    print(out)
+    return 0
+
+
+def plot_run(args: argparse.Namespace) -> int:
+    from smalab.backend.plots import run_figure, save
+
+    ds, stem = _load(args)
+    out = args.out or Path(stem + ".svg")
+    try:
+        save(run_figure(ds), out)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    except OSError as exc:
+        raise CliError(f"{out}: cannot write: {exc}") from None
+    print(out)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -315,6 +456,10 @@ def main(argv: list[str] | None = None) -> int:
             return serve(args)
         if args.command == "repair":
             return repair(args)
+        if args.command == "export":
+            return export_run(args)
+        if args.command == "plot":
+            return plot_run(args)
         raise CliError(f"unknown command {args.command}")
     except (CliError, TrajectoryError) as exc:
         print(f"smalab: error: {exc}", file=sys.stderr)

@@ -38,6 +38,8 @@ class Settings(BaseSettings):
     storage_dir: Path = Path("data")
     # Below this much free space (MB) no run starts, and a recording run ends tripped.
     storage_min_free_mb: float = Field(64.0, ge=0.0)
+    # every run's metadata to start from (`smalab serve --meta KEY=VALUE --tag T`); a run's own over it
+    run_metadata: dict[str, Any] = Field(default_factory=dict)
     auth_token: str | None = Field(None, min_length=16)
     lease_s: float = Field(30.0, ge=1.0, le=3600.0)
     max_upload_bytes: int = Field(32 * 1024 * 1024, ge=1024)

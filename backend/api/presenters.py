@@ -19,6 +19,7 @@ from smalab.backend.errors import NotFound
 from smalab.backend.instrument import Instrument
 from smalab.backend.instrument.programs import stored_programs
 from smalab.backend.storage.index import RunRow, TrajectoryRow
+from smalab.backend.storage.provenance import iso_time
 from smalab.backend.trajectories import QUASI_STATIC_HEATING_RATE, QUASI_STATIC_STRAIN_RATE, Sampled
 
 PREVIEW_POINTS = 2000
@@ -96,7 +97,12 @@ def run_public(run: RunRow, n_wires: int) -> s.RunPublic:
     return s.RunPublic(
         **fields,
         wires=[s.WirePublic(**p) for p in stored_programs(run, n_wires)],
-        links=s.RunLinks(csv=f"/api/runs/{run.id}/data.csv", h5=f"/api/runs/{run.id}/data.h5"),
+        start_time=iso_time(run.started_s) if run.started_s is not None else None,
+        links=s.RunLinks(
+            csv=f"/api/runs/{run.id}/data.csv",
+            h5=f"/api/runs/{run.id}/data.h5",
+            nc=f"/api/runs/{run.id}/data.nc",
+        ),
     )
 
 

@@ -1,22 +1,19 @@
 """The calibration's plots as PNG files, after the paper's Figs 7, 9, 11 and 12:
-the data against the fitted curves. matplotlib with the Agg backend (no display)."""
+the data against the fitted curves. matplotlib's object API (`Figure`, no pyplot):
+no global figure state, so fits may draw from any thread; no display needed."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
-import numpy as np  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
-
-from smalab.backend.calibration.constitutive_fit import LawComparison  # noqa: E402
-from smalab.backend.calibration.experiment import PlannedSegment, ThermalResult  # noqa: E402
-from smalab.sim import constitutive, thermal  # noqa: E402
-from smalab.sim.params import ThermalParams  # noqa: E402
+from smalab.backend.calibration.constitutive_fit import LawComparison
+from smalab.backend.calibration.experiment import PlannedSegment, ThermalResult
+from smalab.sim import constitutive, thermal
+from smalab.sim.params import ThermalParams
 
 Array = NDArray[np.float64]
 
@@ -47,7 +44,8 @@ def thermal_figures(
     Eq. 11/12), fig12.png (a1(x), Eq. 12, and the Eq. 13 line). Returns the names."""
     fit = result.fit
     names = []
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.subplots()
     ok = np.isfinite(t_traj_s) & (t_traj_s >= 0)
     ax.plot(t_traj_s[ok][::25], T_meas_C[ok][::25], ".", ms=1.5, color="0.5", label="RTD reading")
     for seg, planned, (lo, hi) in zip(result.segments, plan, result.windows, strict=True):
@@ -59,11 +57,11 @@ def thermal_figures(
     ax.legend(loc="upper left")
     fig.tight_layout()
     fig.savefig(folder / "fig9.png", dpi=110)
-    plt.close(fig)
     names.append("fig9.png")
 
     x = np.array(fit.x_A2)
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig = Figure(figsize=(6, 4.5))
+    ax = fig.subplots()
     ax.errorbar(x, fit.rise_C, yerr=2 * np.array(fit.rise_sd_C), fmt="o", label="steady rise (±2 sd)")
     xs = np.linspace(0.0, max(x.max(), 0.1) * 1.1, 200)
     ax.plot(xs, thermal.steady_rise(xs, fitted), label="fitted Eqs. 11/12")
@@ -72,10 +70,10 @@ def thermal_figures(
     ax.legend()
     fig.tight_layout()
     fig.savefig(folder / "fig11.png", dpi=110)
-    plt.close(fig)
     names.append("fig11.png")
 
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.5))
+    fig = Figure(figsize=(10, 4.5))
+    a, b = fig.subplots(1, 2)
     a.errorbar(x, fit.a1_points, yerr=2 * np.array(fit.a1_points_sd), fmt="o", label="a1 = a2 ΔT / (R x)")
     a.plot(xs, fit.a1(xs), label=f"fitted ({fit.a1.form})")
     a.plot(xs, thermal.a1(xs, prior), "--", label="before")
@@ -92,7 +90,6 @@ def thermal_figures(
     b.legend()
     fig.tight_layout()
     fig.savefig(folder / "fig12.png", dpi=110)
-    plt.close(fig)
     names.append("fig12.png")
     return names
 
@@ -101,7 +98,8 @@ def constitutive_figure(
     folder: Path, comparison: LawComparison, T_C: Array, strain: Array, sigma_MPa: float
 ) -> list[str]:
     """fig7.png: measured strain against temperature, with the Tanaka and Liang-Rogers fits."""
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig = Figure(figsize=(6, 4.5))
+    ax = fig.subplots()
     ax.plot(T_C[::5], strain[::5], ".", ms=2, color="0.5", label="encoder (lag-corrected T)")
     Ts = np.linspace(float(np.min(T_C)), float(np.max(T_C)), 300)
     for fit, style in ((comparison.tanaka, "-"), (comparison.liang_rogers, "--")):
@@ -111,5 +109,4 @@ def constitutive_figure(
     ax.legend()
     fig.tight_layout()
     fig.savefig(folder / "fig7.png", dpi=110)
-    plt.close(fig)
     return ["fig7.png"]

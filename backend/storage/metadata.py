@@ -31,6 +31,15 @@ def merge_patch(target: Any, patch: Any) -> Any:
     return out
 
 
+def over_defaults(defaults: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
+    """A new run's metadata: the server's defaults (`serve --meta/--tag`) with the run's own
+    over them; the tags of both."""
+    out = merge_patch(defaults, given)
+    if defaults.get("tags") and given.get("tags"):
+        out["tags"] = [*defaults["tags"], *given["tags"]]
+    return dict(out)
+
+
 def checked(meta: dict[str, Any]) -> dict[str, Any]:
     """The metadata as stored, or Invalid (422) saying what is wrong with it."""
     tags = meta.get("tags", [])

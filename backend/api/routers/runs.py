@@ -1,13 +1,16 @@
-"""Runs: start (or queue), list, read, stop, and their data as CSV and HDF5."""
+"""Runs: start (or queue), list and search, read, edit their metadata, stop, and their data
+as CSV, HDF5 and netCDF."""
 
 from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import Annotated
 
-from fastapi import APIRouter, Depends, Response
+from fastapi import APIRouter, Depends, Query, Response
 from fastapi.responses import FileResponse
 
+from smalab.backend import export
 from smalab.backend.api import schemas as s
 from smalab.backend.api.deps import InstrumentDep, may_change, run_row
 from smalab.backend.api.presenters import merged_gains, run_public
@@ -15,7 +18,7 @@ from smalab.backend.api.routers.params import RunId
 from smalab.backend.control.program import WireGains
 from smalab.backend.errors import NotFound
 from smalab.backend.instrument import WireProgram
-from smalab.backend.storage import runfile
+from smalab.backend.storage import metadata, runfile
 
 router = APIRouter(tags=["runs"])
 
@@ -31,16 +34,35 @@ def post_run(body: s.RunCreate, inst: InstrumentDep) -> s.RunPublic:
                         WireGains(*merged_gains(inst, w.gains, (paper, model))) if w.gains else None)
             for w in body.wires
         ]  # fmt: skip
+    given = body.metadata.model_dump(exclude_none=True) if body.metadata is not None else {}
+    meta = metadata.checked(metadata.over_defaults(inst.settings.run_metadata, given))  # 422 before anything
     run = inst.create_run(
         body.trajectory_id, body.controller, paper, model, body.seed, body.preheat, wires=wires
     )
+    if meta:  # in the index at once; in the file from its start, or at its close if it started first
+        run = inst.recorder.set_metadata(run.id, meta)
     return run_public(run, inst.rig.n_wires)
 
 
 @router.get("/api/runs", response_model=s.RunsPublic)
-def list_runs(inst: InstrumentDep) -> s.RunsPublic:
-    data = [run_public(r, inst.rig.n_wires) for r in inst.index.runs()]
+def list_runs(
+    inst: InstrumentDep,
+    q: Annotated[str | None, Query(max_length=200, description="text in the metadata or the uuid")] = None,
+    tag: Annotated[list[str] | None, Query(max_length=32, description="a tag it has (repeat: all)")] = None,
+) -> s.RunsPublic:
+    """Every run, or those whose metadata matches: `q` anywhere in it (case-insensitive) and every `tag`."""
+    rows = inst.index.search(q, tag or []) if q or tag else inst.index.runs()
+    data = [run_public(r, inst.rig.n_wires) for r in rows]
     return s.RunsPublic(data=data, count=len(data))
+
+
+@router.patch("/api/runs/{rid}", response_model=s.RunPublic, dependencies=[Depends(may_change)])
+def patch_run(body: s.RunMetadata, inst: InstrumentDep, rid: int = RunId) -> s.RunPublic:
+    """Edit a run's metadata, before, during or after it runs (a JSON merge patch, see
+    RunMetadata): kept in the index and mirrored into its file's attributes; its data is
+    never rewritten."""
+    run_row(inst, rid)
+    return run_public(inst.recorder.set_metadata(rid, body.model_dump(exclude_unset=True)), inst.rig.n_wires)
 
 
 @router.get("/api/runs/{rid}", response_model=s.RunPublic)
@@ -66,6 +88,28 @@ def run_csv(inst: InstrumentDep, rid: int = RunId) -> Response:
         text,
         media_type="text/csv",
         headers={"Content-Disposition": f'attachment; filename="run-{rid}.csv"'},
+    )
+
+
+@router.get(
+    "/api/runs/{rid}/data.nc",
+    response_class=Response,
+    responses={
+        200: {"content": {"application/x-netcdf": {}}, "description": "netCDF-4, as load_run reads it"}
+    },
+)
+def run_nc(inst: InstrumentDep, rid: int = RunId) -> Response:
+    """The run as netCDF-4 (h5netcdf): dimensions time and wire, units in each variable's attrs,
+    metadata and attributes global, events as `events` (a snapshot while it runs)."""
+    run = run_row(inst, rid)
+    path = Path(run.path)
+    if not path.exists():
+        raise NotFound(f"run {rid} has no data yet")
+    data = export.netcdf_bytes(export.dataset(path))
+    return Response(
+        data,
+        media_type="application/x-netcdf",
+        headers={"Content-Disposition": f'attachment; filename="run-{rid}.nc"'},
     )
 
 

@@ -42,6 +42,7 @@ from smalab.backend.api.schemas.health import (
 from smalab.backend.api.schemas.runs import (
     RunCreate,
     RunLinks,
+    RunMetadata,
     RunPublic,
     RunsPublic,
     WireProgramCreate,
@@ -87,6 +88,7 @@ __all__ = [
     "RigPublic",
     "RunCreate",
     "RunLinks",
+    "RunMetadata",
     "RunPublic",
     "RunsPublic",
     "SafetyAction",

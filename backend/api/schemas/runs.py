@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
 from smalab.backend.api.schemas.base import MAX_ID, _In
 from smalab.backend.api.schemas.gains import GainsUpdate
@@ -17,6 +17,24 @@ class WireProgramCreate(_In):
     trajectory_id: int | None = Field(None, ge=1, le=MAX_ID, description="null: the wire is held off")
     controller: Literal["paper", "model"] = "paper"
     gains: GainsUpdate | None = Field(None, description="this wire's, over the run's")
+
+
+Text = Annotated[str, StringConstraints(max_length=200)]
+Tag = Annotated[str, StringConstraints(min_length=1, max_length=64, strip_whitespace=True)]
+
+
+class RunMetadata(_In):
+    """What a run is tied to. At creation: the fields given. In a PATCH: a JSON merge patch
+    (RFC 7396): a field given replaces the stored one, null removes it, `extra` merges key by
+    key, `tags` is replaced whole. At most 16 KiB of JSON in all (422 beyond)."""
+
+    sample: Text | None = Field(None, description="the sample's name or id")
+    wire_id: Text | None = Field(None, description="the wire's own id (spool, batch, piece)")
+    load: Text | None = Field(None, description="the load, with its unit: '150 MPa', '2.0 N dead weight'")
+    operator: Text | None = Field(None, description="who ran it")
+    notes: str | None = Field(None, max_length=10_000, description="free text")
+    tags: list[Tag] | None = Field(None, max_length=32, description="labels to search by (?tag=)")
+    extra: dict[str, Any] | None = Field(None, description="any other keys, JSON")
 
 
 class RunCreate(_In):
@@ -39,6 +57,7 @@ class RunCreate(_In):
     gains: GainsUpdate | None = Field(None, description="for this run only; the rest as in force")
     seed: int | None = Field(None, ge=0, le=2**32 - 1, description="sim: start from a rig at rest with it")
     preheat: bool = Field(False, description="hold the first value until reached (+10 s), then start")
+    metadata: RunMetadata | None = Field(None, description="over the server's defaults (serve --meta)")
 
     @model_validator(mode="after")
     def _one_form(self) -> RunCreate:
@@ -60,6 +79,7 @@ class WirePublic(BaseModel):
 class RunLinks(BaseModel):
     csv: str
     h5: str
+    nc: str = Field(description="netCDF-4 (the xarray Dataset of smalab.load_run)")
 
 
 class RunPublic(BaseModel):
@@ -82,6 +102,12 @@ class RunPublic(BaseModel):
         description="the rig calibration its controller's feed-forward used (null: the rig file's values)"
     )
     wires: list[WirePublic] = Field(description="each wire's program")
+    uuid: str = Field(description="unique across storage folders (the id is unique only in one)")
+    start_time: str | None = Field(description="when it started, ISO-8601 with the UTC offset")
+    versions: dict[str, Any] | None = Field(
+        description="what recorded it: smalab, numpy, scipy, h5py, hdf5, python, git_commit, git_dirty"
+    )
+    metadata: dict[str, Any] = Field(description="sample, wire_id, load, operator, notes, tags, extra")
     links: RunLinks
 
 

@@ -282,7 +282,10 @@ export interface paths {
             path?: never;
             cookie?: never;
         };
-        /** List Runs */
+        /**
+         * List Runs
+         * @description Every run, or those whose metadata matches: `q` anywhere in it (case-insensitive) and every `tag`.
+         */
         get: operations["list_runs_api_runs_get"];
         put?: never;
         /**
@@ -310,7 +313,13 @@ export interface paths {
         delete?: never;
         options?: never;
         head?: never;
-        patch?: never;
+        /**
+         * Patch Run
+         * @description Edit a run's metadata, before, during or after it runs (a JSON merge patch, see
+         *     RunMetadata): kept in the index and mirrored into its file's attributes; its data is
+         *     never rewritten.
+         */
+        patch: operations["patch_run_api_runs__rid__patch"];
         trace?: never;
     };
     "/api/runs/{rid}/data.csv": {
@@ -342,6 +351,27 @@ export interface paths {
         };
         /** Run H5 */
         get: operations["run_h5_api_runs__rid__data_h5_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/runs/{rid}/data.nc": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Run Nc
+         * @description The run as netCDF-4 (h5netcdf): dimensions time and wire, units in each variable's attrs,
+         *     metadata and attributes global, events as `events` (a snapshot while it runs).
+         */
+        get: operations["run_nc_api_runs__rid__data_nc_get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -932,6 +962,8 @@ export interface components {
             controller: "paper" | "model";
             /** @description for this run only; the rest as in force */
             gains?: components["schemas"]["GainsUpdate"] | null;
+            /** @description over the server's defaults (serve --meta) */
+            metadata?: components["schemas"]["RunMetadata"] | null;
             /**
              * Preheat
              * @description hold the first value until reached (+10 s), then start
@@ -957,6 +989,56 @@ export interface components {
             csv: string;
             /** H5 */
             h5: string;
+            /**
+             * Nc
+             * @description netCDF-4 (the xarray Dataset of smalab.load_run)
+             */
+            nc: string;
+        };
+        /**
+         * RunMetadata
+         * @description What a run is tied to. At creation: the fields given. In a PATCH: a JSON merge patch
+         *     (RFC 7396): a field given replaces the stored one, null removes it, `extra` merges key by
+         *     key, `tags` is replaced whole. At most 16 KiB of JSON in all (422 beyond).
+         */
+        RunMetadata: {
+            /**
+             * Extra
+             * @description any other keys, JSON
+             */
+            extra?: {
+                [key: string]: unknown;
+            } | null;
+            /**
+             * Load
+             * @description the load, with its unit: '150 MPa', '2.0 N dead weight'
+             */
+            load?: string | null;
+            /**
+             * Notes
+             * @description free text
+             */
+            notes?: string | null;
+            /**
+             * Operator
+             * @description who ran it
+             */
+            operator?: string | null;
+            /**
+             * Sample
+             * @description the sample's name or id
+             */
+            sample?: string | null;
+            /**
+             * Tags
+             * @description labels to search by (?tag=)
+             */
+            tags?: string[] | null;
+            /**
+             * Wire Id
+             * @description the wire's own id (spool, batch, piece)
+             */
+            wire_id?: string | null;
         };
         /** RunPublic */
         RunPublic: {
@@ -981,6 +1063,13 @@ export interface components {
             id: number;
             links: components["schemas"]["RunLinks"];
             /**
+             * Metadata
+             * @description sample, wire_id, load, operator, notes, tags, extra
+             */
+            metadata: {
+                [key: string]: unknown;
+            };
+            /**
              * Metrics
              * @description per wire, as `smalab simulate --json`
              */
@@ -1004,6 +1093,11 @@ export interface components {
             reason: string | null;
             /** Seed */
             seed: number | null;
+            /**
+             * Start Time
+             * @description when it started, ISO-8601 with the UTC offset
+             */
+            start_time: string | null;
             /** Started S */
             started_s: number | null;
             /**
@@ -1016,6 +1110,18 @@ export interface components {
              * @description the first programmed wire's (null: a plan)
              */
             trajectory_id: number | null;
+            /**
+             * Uuid
+             * @description unique across storage folders (the id is unique only in one)
+             */
+            uuid: string;
+            /**
+             * Versions
+             * @description what recorded it: smalab, numpy, scipy, h5py, hdf5, python, git_commit, git_dirty
+             */
+            versions: {
+                [key: string]: unknown;
+            } | null;
             /**
              * Wires
              * @description each wire's program
@@ -3024,7 +3130,12 @@ export interface operations {
     };
     list_runs_api_runs_get: {
         parameters: {
-            query?: never;
+            query?: {
+                /** @description text in the metadata or the uuid */
+                q?: string | null;
+                /** @description a tag it has (repeat: all) */
+                tag?: string[] | null;
+            };
             header?: never;
             path?: never;
             cookie?: never;
@@ -3332,6 +3443,114 @@ export interface operations {
             };
         };
     };
+    patch_run_api_runs__rid__patch: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description run id */
+                rid: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["RunMetadata"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunPublic"];
+                };
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
     run_csv_api_runs__rid__data_csv_get: {
         parameters: {
             query?: never;
@@ -3455,6 +3674,110 @@ export interface operations {
                 };
                 content: {
                     "application/x-hdf5": unknown;
+                };
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    run_nc_api_runs__rid__data_nc_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description run id */
+                rid: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description netCDF-4, as load_run reads it */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/x-netcdf": unknown;
                 };
             };
             /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
