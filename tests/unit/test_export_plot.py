@@ -77,10 +77,10 @@ def test_export_by_id_from_a_storage_folder(tmp_path: Path, capsys: pytest.Captu
 
 
 def test_parquet_without_pyarrow_says_what_to_install(simulated: Path, tmp_path: Path) -> None:
+    argv = ["export", str(simulated), "--to", "parquet", "--out", str(tmp_path / "x.parquet")]
     code = (
         "import sys; sys.modules['pyarrow'] = None; sys.modules['pyarrow.parquet'] = None\n"
-        "from smalab.backend.cli import main\n"
-        f"sys.exit(main(['export', {str(simulated)!r}, '--to', 'parquet', '--out', {str(tmp_path / 'x.parquet')!r}]))"
+        f"from smalab.backend.cli import main\nsys.exit(main({argv!r}))"
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2
