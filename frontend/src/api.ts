@@ -85,6 +85,7 @@ export const api = {
   runs: () => call<S["RunsPublic"]>("GET", "/api/runs"),
   startRun: (body: RunCreate) => call<Run>("POST", "/api/runs", body),
   stopRun: (id: number) => call<Run>("POST", `/api/runs/${id}/stop`),
+  patchRun: (id: number, patch: S["RunMetadata"]) => call<Run>("PATCH", `/api/runs/${id}`, patch),
   runCsv: async (id: number): Promise<string> => {
     const res = await fetch(`/api/runs/${id}/data.csv`);
     if (!res.ok) throw new ApiError(res.status, `run ${id}: no data (${res.status})`);

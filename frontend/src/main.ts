@@ -27,6 +27,7 @@ import {
 import { runCsvToColumns } from "./logic/csv";
 import { GAIN_FIELDS, PAPER_PRESET, type PaperGains, parseGain, parsePresets } from "./logic/gains";
 import { limitCurves, limitViolations } from "./logic/limits";
+import { type MetaFields, fieldsOf, metadataOf, metadataText, patchOf } from "./logic/metadata";
 import { type PolyForm, polynomialSpec } from "./logic/poly";
 import { type Columns, SeriesStore, emptyColumns } from "./logic/series";
 import { StressStore } from "./logic/stress";
@@ -389,6 +390,27 @@ async function openRun(run: Run): Promise<void> {
   );
 }
 
+function metaFields(prefix: "meta" | "edit"): MetaFields {
+  const value = (k: string): string => (document.getElementById(`${prefix}-${k}`) as HTMLInputElement).value;
+  return { sample: value("sample"), operator: value("operator"), notes: value("notes"), tags: value("tags") };
+}
+
+/** The runs table's edit: a dialog with the run's fields; Save sends them as a merge patch. */
+function editMetadata(run: Run): void {
+  const f = fieldsOf(run.metadata);
+  for (const k of ["sample", "operator", "notes", "tags"] as const) {
+    (document.getElementById(`edit-${k}`) as HTMLInputElement).value = f[k];
+  }
+  $("meta-title").textContent = `Run ${run.id} metadata`;
+  const dialog = $("meta-dialog") as HTMLDialogElement;
+  dialog.onclose = () => {
+    if (dialog.returnValue !== "save") return;
+    void act(() => api.patchRun(run.id, patchOf(metaFields("edit"), run.metadata))).then(() => refreshRuns());
+  };
+  dialog.returnValue = "";
+  dialog.showModal();
+}
+
 async function refreshRuns(): Promise<void> {
   const runs = (await api.runs()).data.slice().reverse();
   $("runs").replaceChildren(
@@ -402,6 +424,7 @@ async function refreshRuns(): Promise<void> {
         metricPerWire(r, "rms_temperature_error_C", 3),
         metricPerWire(r, "rms_strain_error", 3),
         r.reason ?? "",
+        metadataText(r.metadata),
       ];
       for (const c of cells) {
         const td = document.createElement("td");
@@ -419,6 +442,9 @@ async function refreshRuns(): Promise<void> {
           button("Replay 3D", () => void act(() => api.replay(r.id, 5))),
         );
       }
+      const edit = button("Edit metadata", () => editMetadata(r));
+      edit.setAttribute("aria-label", `Edit run ${r.id} metadata`);
+      actions.append(edit);
       tr.append(actions);
       return tr;
     }),
@@ -760,11 +786,9 @@ function wire(): void {
   $("reset").onclick = () => void act(() => api.reset()).then(() => pollHealth());
   $("start").onclick = () => {
     if (!state.selected) return showError("choose or upload a trajectory first");
-    void act(() =>
-      api.startRun(
-        runBody(state.selected!.id, select("controller").value as Controller, wireChoices(), input("preheat").checked),
-      ),
-    ).then(() => {
+    const body = runBody(state.selected!.id, select("controller").value as Controller, wireChoices(), input("preheat").checked);
+    const metadata = metadataOf(metaFields("meta"));
+    void act(() => api.startRun(metadata ? { ...body, metadata } : body)).then(() => {
       state.viewing = null;
       void pollHealth();
       void refreshRuns();

@@ -3,6 +3,7 @@ import { reconnectDelay } from "../src/logic/backoff";
 import { runCsvToColumns } from "../src/logic/csv";
 import { GAIN_FIELDS, PAPER_PRESET, parseGain, parsePresets } from "../src/logic/gains";
 import { limitCurves, limitViolations } from "../src/logic/limits";
+import { fieldsOf, metadataOf, metadataText, patchOf } from "../src/logic/metadata";
 import { evaluate, parseCoefficients, polynomialSpec } from "../src/logic/poly";
 import { SeriesStore, emptyColumns, lowerBound } from "../src/logic/series";
 
@@ -123,5 +124,19 @@ describe("reconnect and CSV", () => {
     expect(c.meas).toEqual([22, 22.01]);
     expect(c.strainMeas).toEqual([0.0194991, null]);
     expect(() => runCsvToColumns("a,b\n1,2\n")).toThrow(/t_s/);
+  });
+});
+
+describe("run metadata", () => {
+  const blank = { sample: "", operator: "", notes: "", tags: "" };
+  it("takes the filled fields and the tags once each", () => {
+    expect(metadataOf(blank)).toBeNull();
+    expect(metadataOf({ ...blank, sample: " W3 ", tags: "ramp, a,,ramp " })).toEqual({ sample: "W3", tags: ["ramp", "a"] });
+  });
+  it("edits as a merge patch: an emptied field is removed, others left alone", () => {
+    const old = { sample: "W3", tags: ["a"], load: "150 MPa" };
+    expect(patchOf({ ...blank, operator: "Ann" }, old)).toEqual({ sample: null, operator: "Ann", tags: null });
+    expect(fieldsOf(old)).toEqual({ sample: "W3", operator: "", notes: "", tags: "a" });
+    expect(metadataText({ sample: "W3", operator: "Ann", tags: ["a", "b"] })).toBe("W3 · Ann · #a · #b");
   });
 });
