@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import shutil
 import sqlite3
+import subprocess
 from pathlib import Path
 from typing import Any
 
@@ -111,6 +113,23 @@ def test_the_file_is_in_hdf5_1_10s_format(tmp_path: Path) -> None:
     runfile.write_plain(copy, *runfile.read(path))
     with h5py.File(copy, "r") as f:
         assert f.attrs["layout"] == runfile.LAYOUT
+
+
+def test_hdf5_1_10s_own_h5dump_reads_a_run_file(tmp_path: Path) -> None:
+    """Debian 12's h5dump is HDF5 1.10 (scripts/system-deps installs it): a finished file and
+    its snapshot copy open in it, units, NeXus attributes and the long event included."""
+    h5dump = shutil.which("h5dump")
+    assert h5dump is not None, "h5dump is missing: bash scripts/system-deps (hdf5-tools)"
+    long = {"kind": "note", "text": "long " * 2000}
+    path = finished(tmp_path / "run-000001.h5", event=long)
+    copy = tmp_path / "copy.h5"
+    runfile.write_plain(copy, *runfile.read(path))
+    for p in (path, copy):
+        out = subprocess.run([h5dump, "-A", str(p)], capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0, out.stderr
+        assert '"NXdata"' in out.stdout and '"degC"' in out.stdout
+        events = subprocess.run([h5dump, "-d", "/events", str(p)], capture_output=True, text=True, timeout=60)
+        assert events.returncode == 0 and events.stdout.count("long ") == 2000, events.stderr
 
 
 def old_layout(path: Path, n: int = 2000) -> Path:
