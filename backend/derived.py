@@ -7,8 +7,8 @@ call these, so a wire's strain means the same everywhere:
   and the rig's load (sim.constitutive, Eqs. 3-6);
 - encoder strain: the strain the encoder's angle implies (Eq. 2, then Eq. 1);
 - stress: force sensing (backend.calibration.force) inverts the two above,
-  on their means over the last PWM period (api.telemetry.StressSensor live,
-  `stress` here for a whole run's file).
+  on their means over a PWM period (api.telemetry.StressSensor live, over
+  the last period; `stress` here for a whole run's file, period by period).
 """
 
 from __future__ import annotations
@@ -43,20 +43,17 @@ def strains(
     return model_strain(T_meas_C, rig, wire), encoder_strain(encoder_counts, rig, wire)
 
 
-def trailing_mean(x: NDArray[Any], n: int) -> Array:
-    """Each sample's mean over its last n samples along axis 0 (fewer at the start; NaN left
-    out), as api.telemetry.MovingMean gives it batch by batch."""
+def block_means(x: NDArray[Any], n: int) -> Array:
+    """Means over consecutive blocks of n samples along axis 0 (the last block as long as
+    what is left); NaN samples are left out."""
     v = np.asarray(x, dtype=np.float64)
+    n = max(1, n)
+    starts = np.arange(0, len(v), n)
     ok = np.isfinite(v)
-    zero = np.zeros((1, *v.shape[1:]))
-    csum = np.concatenate([zero, np.cumsum(np.where(ok, v, 0.0), axis=0)])
-    ccount = np.concatenate([zero, np.cumsum(ok, axis=0)])
-    k = np.arange(len(v))
-    lo = np.maximum(k + 1 - max(1, n), 0)
-    count = ccount[k + 1] - ccount[lo]
+    sums = np.add.reduceat(np.where(ok, v, 0.0), starts, axis=0) if len(v) else v[:0]
+    counts = np.add.reduceat(ok.astype(np.float64), starts, axis=0) if len(v) else v[:0]
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = (csum[k + 1] - csum[lo]) / count
-    return np.asarray(np.where(count > 0, mean, np.nan), dtype=np.float64)
+        return np.asarray(np.where(counts > 0, sums / counts, np.nan), dtype=np.float64)
 
 
 def stress(
@@ -67,18 +64,23 @@ def stress(
     period_ticks: int,
     param_sd: dict[str, float] | None = None,
 ) -> tuple[Array, Array]:
-    """(stress, its 1 sd), MPa, per tick: Eq. 3 solved for sigma at the encoder strain and the
-    temperature averaged over the last PWM period, as the telemetry's StressSensor does;
-    NaN outside the transformation (not sensed)."""
-    eps = trailing_mean(encoder_strain(encoder_counts, rig, wire), period_ticks)
-    T = trailing_mean(T_meas_C, period_ticks)
-    conversions = max(1.0, period_ticks * rig.tick_s * rig.rtd.conversion_hz)
+    """(stress, its 1 sd), MPa, per tick, for a whole run: Eq. 3 solved for sigma at the
+    encoder strain and temperature averaged over each PWM period (the telemetry's
+    StressSensor averages the same way, over the last period), held over the period's ticks;
+    NaN outside the transformation (not sensed). One solve per period, not per tick: 100
+    times fewer at P = 200 ms."""
+    n = len(T_meas_C)
+    per = max(1, period_ticks)
+    eps = block_means(encoder_strain(encoder_counts, rig, wire), per)
+    T = block_means(T_meas_C, per)
+    counts = np.asarray(encoder_counts)
+    conversions = max(1.0, per * rig.tick_s * rig.rtd.conversion_hz)
     est = sense_stress(
         eps,
         T,
         wire,
         T_sd_C=max(rig.rtd.noise_C, 0.01) / math.sqrt(conversions),  # the mean of a period's readings
-        strain_sd=encoder_strain_sd(encoder_counts, rig.encoder, wire),  # quantisation: not reduced
+        strain_sd=encoder_strain_sd(counts[::per], rig.encoder, wire),  # quantisation: not reduced
         param_sd=param_sd,
     )
-    return est.sigma_MPa, est.sigma_sd_MPa
+    return np.repeat(est.sigma_MPa, per, axis=0)[:n], np.repeat(est.sigma_sd_MPa, per, axis=0)[:n]

@@ -86,6 +86,11 @@ class Lab:
         self._http.headers["X-Lease"] = lease["token"]
         return lease
 
+    def release_control(self) -> None:
+        """Give the operator lease back."""
+        self._call("DELETE", "/api/lease")
+        self._http.headers.pop("X-Lease", None)
+
     # -- trajectories and runs -------------------------------------------------------------
     def upload_trajectory(self, trajectory: dict[str, Any] | Path) -> dict[str, Any]:
         """A trajectory as a JSON object, or a JSON/CSV file; returns the stored one (with id)."""

@@ -205,8 +205,10 @@ class RunQueue:
             if run.state == "running" and path.exists():
                 try:
                     runfile.repair(
-                        path, {"state": "incomplete", "reason": "the server stopped during the run"}
-                    )
+                        path,
+                        {"state": "incomplete", "reason": "the server stopped during the run",
+                         "metadata": run.metadata},  # with any edit made during the run
+                    )  # fmt: skip
                     figures = metrics(path)
                 except Exception as exc:  # a file we cannot read is reported, not hidden
                     log.error("run %s: file %s could not be repaired: %s", run.id, path, exc)

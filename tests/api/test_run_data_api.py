@@ -214,8 +214,15 @@ def test_the_client_uploads_runs_streams_waits_downloads_and_loads(server: Serve
         assert patched["metadata"]["notes"] == "from the client"
 
         long = lab.upload_trajectory(LONG)
-        rid = lab.start_run(long["id"])["id"]
-        lab.stop(rid)
+        lab.take_control("client test")  # others now watch; this client's changes carry the lease
+        try:
+            rid = lab.start_run(long["id"])["id"]
+            with Lab(server.url) as other, pytest.raises(LabError) as held:  # without the lease
+                other.stop(rid)
+            assert held.value.status == 423 and "client test" in held.value.detail
+            lab.stop(rid)
+        finally:
+            lab.release_control()
         assert lab.wait(rid, timeout_s=WAIT_S)["state"] == "stopped"
         with pytest.raises(LabError) as refused:
             lab.start_run(long["id"], metadata={"notes": "x" * 20000})

@@ -47,6 +47,13 @@ def test_simulate_writes_a_run_file_load_run_reads(simulated: Path) -> None:
     assert float(ds["T_ref_C"].isel(wire=0).sel(time=2.0, method="nearest")) == 45.0
 
 
+def test_a_bad_meta_option_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    traj = tmp_path / "steps.json"
+    traj.write_text(json.dumps(STEPS))
+    assert main(["simulate", str(traj), "--meta", "sample"]) == 2
+    assert "--meta 'sample': give it as KEY=VALUE" in capsys.readouterr().err
+
+
 def test_export_netcdf_csv_and_parquet_read_back(simulated: Path, tmp_path: Path) -> None:
     ds = smalab.load_run(simulated)
     for fmt in export.FORMATS:
