@@ -100,6 +100,10 @@ class Recorder:
 
     # -- a run's life ---------------------------------------------------------
     def start(self, run_id: int, path: Path, attrs: dict[str, Any], tick0: int, duration_s: float) -> None:
+        with self._closing:  # a metadata edit sees the file either not made or being recorded
+            self._start(run_id, path, attrs, tick0, duration_s)
+
+    def _start(self, run_id: int, path: Path, attrs: dict[str, Any], tick0: int, duration_s: float) -> None:
         writer: runfile.RunWriter | None = None
         attrs = {**attrs, **self._identity(run_id)}
         fault = self.space_problem()
