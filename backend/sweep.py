@@ -256,8 +256,14 @@ def write_table(table: list[dict[str, Any]], path: Path) -> None:
     for r in table:
         columns.extend(k for k in r if k not in columns)
     if path.suffix.lower() == ".parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise ValueError(
+                f"{path}: a Parquet table needs pyarrow, which is not installed: "
+                "pip install 'smalab[parquet]' (or write .csv)"
+            ) from None
 
         pq.write_table(pa.table({c: [r.get(c) for r in table] for c in columns}), path)
         return
