@@ -30,8 +30,8 @@ import { limitCurves, limitViolations } from "./logic/limits";
 import { type PolyForm, polynomialSpec } from "./logic/poly";
 import { type Columns, SeriesStore, emptyColumns } from "./logic/series";
 import { StressStore } from "./logic/stress";
-import { type Controller, type WireChoice, metricPerWire, programsText, runBody } from "./logic/wires";
-import { Plots } from "./plots";
+import { type Controller, type WireChoice, runBody, runRecordLines, wireMetric, wireProgramText } from "./logic/wires";
+import { type PlotData, Plots, wireLabel } from "./plots";
 import { mountSignIn, socketProtocols } from "./signin";
 import { TelemetrySocket, socketUrl } from "./telemetry";
 
@@ -53,12 +53,13 @@ const state = {
   selected: null as Trajectory | null,
   liveRun: null as number | null,
   runTick0: null as number | null,
+  plotRun: null as number | null, // the run the live plots hold (health may say it ended before its last rows come)
   viewing: null as number | null, // an old run shown instead of the live data
   windowS: 60 as number | null,
   dirty: false,
 };
-const live = new SeriesStore();
-let stress = new StressStore(1); // per wire; rebuilt when the rig's wires are known
+let live = new SeriesStore(1); // per wire, as is stress: rebuilt when the rig's wires are known
+let stress = new StressStore(1);
 let oldRun: Columns | null = null;
 
 const plots = new Plots({
@@ -68,6 +69,22 @@ const plots = new Plots({
   stress: $("chart-stress"),
   preview: $("preview"),
 });
+
+/** The live series and plots for this many wires (the rig's, or the telemetry's). */
+function setWireCount(n: number): void {
+  if (n === live.wires && n === stress.wires) return;
+  live = new SeriesStore(n);
+  stress = new StressStore(n);
+  plots.setWires(Array.from({ length: n }, (_, w) => state.rig?.wire_names[w] ?? `wire ${w}`));
+}
+
+/** A handle for tests (and the curious): what each plot draws, per wire. */
+declare global {
+  interface Window {
+    __smalab?: { plot: (which: "temp" | "width" | "strain" | "stress") => PlotData };
+  }
+}
+window.__smalab = { plot: (which) => plots.plot(which) };
 
 // -- messages ------------------------------------------------------------------
 function showError(err: unknown): void {
@@ -169,23 +186,26 @@ function perWire(cols: (number | null)[][] | undefined, i: number, wires: number
 }
 
 function onTelemetry(m: TelemetryMessage): void {
-  const rows = emptyColumns();
+  if (m.n_wires >= 1 && m.n_wires !== live.wires) setWireCount(m.n_wires);
+  const rows = emptyColumns(live.wires);
   const every = Math.max(1, Math.round(PLOT_S / m.tick_s));
   for (let i = 0; i < m.tick.length; i++) {
     if ((m.tick[i] ?? 0) % every !== 0) continue;
     const rid = m.run_id[i] ?? 0;
-    if (rid !== 0 && rid !== state.liveRun) {
-      state.liveRun = rid;
+    if (rid !== 0 && rid !== state.plotRun) {
+      state.liveRun = state.plotRun = rid;
       state.runTick0 = m.tick[i] ?? 0;
       clearLive();
     }
     if (state.runTick0 === null) state.runTick0 = m.tick[i] ?? 0;
     rows.t.push(((m.tick[i] ?? 0) - state.runTick0) * m.tick_s);
-    rows.ref.push(m.T_ref_C[0]?.[i] ?? null);
-    rows.meas.push(m.T_meas_C[0]?.[i] ?? null);
-    rows.width.push(m.width_ms[0]?.[i] ?? 0);
-    rows.strainModel.push(m.strain_model[0]?.[i] ?? null);
-    rows.strainMeas.push(m.strain_measured[0]?.[i] ?? null);
+    rows.wires.forEach((w, k) => {
+      w.ref.push(m.T_ref_C[k]?.[i] ?? null);
+      w.meas.push(m.T_meas_C[k]?.[i] ?? null);
+      w.width.push(m.width_ms[k]?.[i] ?? 0);
+      w.strainModel.push(m.strain_model[k]?.[i] ?? null);
+      w.strainMeas.push(m.strain_measured[k]?.[i] ?? null);
+    });
     stress.push(
       rows.t[rows.t.length - 1] ?? 0,
       perWire(m.stress_MPa, i, stress.wires),
@@ -214,7 +234,7 @@ function onMessage(m: WsMessage): void {
       break;
     case "run_event":
       if (m.kind === "run_started") {
-        state.liveRun = m.run_id;
+        state.liveRun = state.plotRun = m.run_id;
         state.runTick0 = m.tick;
         clearLive();
       }
@@ -374,7 +394,7 @@ async function openRun(run: Run): Promise<void> {
   if (text === undefined) return;
   oldRun = runCsvToColumns(text);
   state.viewing = run.id;
-  const store = new SeriesStore();
+  const store = new SeriesStore(oldRun.wires.length);
   store.push(oldRun);
   plots.show(store.view(null), store.length);
   plots.showStress(null); // a run's file has no stress: force sensing is live only
@@ -389,25 +409,57 @@ async function openRun(run: Run): Promise<void> {
   );
 }
 
+/** A runs-table cell with one line per wire ("wire 1: …"), or the one text of a one-wire run. */
+function perWireCell(r: Run, text: (wire: number) => string, key?: string): HTMLTableCellElement {
+  const td = document.createElement("td");
+  if (key) td.dataset.metric = key;
+  if (r.wires.length <= 1) {
+    td.textContent = text(0);
+    return td;
+  }
+  td.append(
+    ...r.wires.map((w) => {
+      const line = document.createElement("div");
+      line.dataset.wire = String(w.wire);
+      line.textContent = `${wireLabel(w.wire, state.rig?.wire_names[w.wire])}: ${text(w.wire)}`;
+      return line;
+    }),
+  );
+  return td;
+}
+
+/** The live run's (else the latest run's) record: each wire's program and, once ended, its figures. */
+function showRunRecord(runs: Run[]): void {
+  const run = runs.find((r) => r.id === state.liveRun) ?? runs.find((r) => r.state !== "queued");
+  const el = $("run-wires");
+  el.dataset.run = run ? String(run.id) : "";
+  el.dataset.state = run?.state ?? "";
+  listItems(el, run ? runRecordLines(run) : []);
+}
+
 async function refreshRuns(): Promise<void> {
   const runs = (await api.runs()).data.slice().reverse();
   $("runs").replaceChildren(
     ...runs.map((r) => {
       const tr = document.createElement("tr");
-      const cells = [
-        String(r.id),
-        r.state,
-        r.purpose === "calibration_thermal" ? "open loop (thermal calibration)" : programsText(r),
-        r.calibration_version === null ? "rig file" : `version ${r.calibration_version}`,
-        metricPerWire(r, "rms_temperature_error_C", 3),
-        metricPerWire(r, "rms_strain_error", 3),
-        r.reason ?? "",
-      ];
-      for (const c of cells) {
+      const text = (c: string) => {
         const td = document.createElement("td");
         td.textContent = c;
-        tr.append(td);
-      }
+        return td;
+      };
+      const program = (w: number) => {
+        const p = r.wires[w];
+        return p ? wireProgramText(p) : r.controller;
+      };
+      tr.append(
+        text(String(r.id)),
+        text(r.state),
+        r.purpose === "calibration_thermal" ? text("open loop (thermal calibration)") : perWireCell(r, program),
+        text(r.calibration_version === null ? "rig file" : `version ${r.calibration_version}`),
+        perWireCell(r, (w) => wireMetric(r, w, "rms_temperature_error_C", 3), "rms_temperature_error_C"),
+        perWireCell(r, (w) => wireMetric(r, w, "rms_strain_error", 3), "rms_strain_error"),
+        text(r.reason ?? ""),
+      );
       const actions = document.createElement("td");
       if (r.state !== "queued") {
         actions.append(
@@ -424,6 +476,7 @@ async function refreshRuns(): Promise<void> {
     }),
   );
   showFitRuns(runs);
+  showRunRecord(runs);
   const job = runs.find((r) => r.purpose === "calibration_thermal" && (r.state === "queued" || r.state === "running"));
   if (job && cal.job === null) watchJob(job.id); // started elsewhere, or before a reload
 }
@@ -869,8 +922,7 @@ async function main(): Promise<void> {
   try {
     state.rig = await api.rig();
     showRig(state.rig);
-    stress = new StressStore(state.rig.n_wires);
-    plots.setWires(Array.from({ length: state.rig.n_wires }, (_, w) => state.rig?.wire_names[w] ?? `wire ${w}`));
+    setWireCount(state.rig.n_wires);
     await Promise.all([refreshTrajectories(), refreshRuns(), refreshGains(), refreshCalibration()]);
   } catch (err) {
     if (!(err instanceof ApiError)) throw err;

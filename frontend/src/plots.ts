@@ -1,8 +1,10 @@
 /** The live plots (uPlot): temperature, pulse width, strain, stress (force
- * sensing). Values under the cursor show in each legend; every axis says its unit. */
+ * sensing), each with its series per wire ("wire 0", "wire 1", ... in the legend,
+ * one colour per wire). Values under the cursor show in each legend; every axis
+ * says its unit. */
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
-import type { Columns } from "./logic/series";
+import type { Columns, WireColumns } from "./logic/series";
 
 type Data = uPlot.AlignedData;
 
@@ -28,14 +30,65 @@ function chart(
 
 const WIRE_COLOURS = ["#c2410c", "#2b6cd0", "#2b9a4a", "#8a4ad0", "#b8860b", "#0e7490"];
 
+function colour(w: number): string {
+  return WIRE_COLOURS[w % WIRE_COLOURS.length] ?? "#555";
+}
+
+/** "wire 1", or "wire 1 (left)" when the rig file names it. */
+export function wireLabel(w: number, name: string | undefined): string {
+  return name === undefined || name === `wire ${w}` ? `wire ${w}` : `wire ${w} (${name})`;
+}
+
+/** The per-wire plots: which columns each draws, and how. */
+type Line = { column: keyof WireColumns; label: string; style: (c: string) => Partial<uPlot.Series> };
+const stepped = uPlot.paths.stepped?.({ align: 1 });
+const PER_WIRE: Record<"temp" | "width" | "strain", { title: string; y: string; lines: Line[] }> = {
+  temp: {
+    title: "Temperature",
+    y: "°C",
+    lines: [
+      { column: "ref", label: "reference (°C)", style: (c) => ({ stroke: `${c}99`, dash: [6, 4] }) },
+      { column: "meas", label: "measured (°C)", style: (c) => ({ stroke: c, width: 1.5 }) },
+    ],
+  },
+  width: {
+    title: "Pulse width",
+    y: "ms per 200 ms period",
+    lines: [{ column: "width", label: "width (ms)", style: (c) => ({ stroke: c, paths: stepped }) }],
+  },
+  strain: {
+    title: "Strain still to recover",
+    y: "strain (1)",
+    lines: [
+      { column: "strainModel", label: "model", style: (c) => ({ stroke: c, width: 1.5 }) },
+      { column: "strainMeas", label: "encoder", style: (c) => ({ stroke: `${c}99`, dash: [2, 3] }) },
+    ],
+  },
+};
+type PerWire = keyof typeof PER_WIRE;
+const PER_WIRE_PLOTS = Object.keys(PER_WIRE) as PerWire[];
+
+function wireChart(el: HTMLElement, which: PerWire, labels: string[]): uPlot {
+  const spec = PER_WIRE[which];
+  const series = labels.flatMap((label, w) =>
+    spec.lines.map((line) => ({ label: `${label} ${line.label}`, ...line.style(colour(w)) })),
+  );
+  el.replaceChildren();
+  el.dataset.wires = String(labels.length);
+  return chart(el, spec.title, spec.y, series);
+}
+
+/** What a plot holds, for tests and for anyone curious (window.__smalab.plot). */
+export type PlotData = { labels: string[]; data: (number | null)[][] };
+
 /** Per wire: σ, and σ − sd, σ + sd drawn faint with the band between them filled. */
 function stressChart(el: HTMLElement, wires: string[]): uPlot {
   const series: uPlot.Series[] = [];
   const bands: uPlot.Band[] = [];
   wires.forEach((name, w) => {
-    const c = WIRE_COLOURS[w % WIRE_COLOURS.length] ?? "#555";
+    const c = colour(w);
     series.push(
-      { label: `σ ${name} (MPa)`, stroke: c, width: 1.5 },
+      { label: `σ ${wireLabel(w, name)} (MPa)`, stroke: c, width: 1.5 },
       { label: `σ − 1 sd (MPa)`, stroke: `${c}55`, width: 0.5 },
       { label: `σ + 1 sd (MPa)`, stroke: `${c}55`, width: 0.5 },
     );
@@ -47,10 +100,8 @@ function stressChart(el: HTMLElement, wires: string[]): uPlot {
 }
 
 export class Plots {
-  readonly temp: uPlot;
-  readonly width: uPlot;
-  readonly strain: uPlot;
   readonly preview: uPlot;
+  private charts: Record<PerWire, uPlot>;
   private stress: uPlot;
   private wires: string[] = ["wire 0"];
 
@@ -63,17 +114,7 @@ export class Plots {
       preview: HTMLElement;
     },
   ) {
-    this.temp = chart(els.temp, "Temperature", "°C", [
-      { label: "reference (°C)", stroke: "#555", dash: [6, 4] },
-      { label: "measured (°C)", stroke: "#d0402b", width: 1.5 },
-    ]);
-    this.width = chart(els.width, "Pulse width", "ms per 200 ms period", [
-      { label: "width (ms)", stroke: "#2b6cd0", paths: uPlot.paths.stepped?.({ align: 1 }) },
-    ]);
-    this.strain = chart(els.strain, "Strain still to recover", "strain (1)", [
-      { label: "model", stroke: "#2b9a4a", width: 1.5 },
-      { label: "encoder", stroke: "#8a4ad0" },
-    ]);
+    this.charts = this.wireCharts();
     this.preview = chart(els.preview, "Trajectory preview", "°C", [
       { label: "reference (°C)", stroke: "#d0402b", paths: uPlot.paths.stepped?.({ align: 1 }) },
       { label: "quasi-static limit", stroke: "#c9a200", dash: [4, 4] },
@@ -83,11 +124,20 @@ export class Plots {
     addEventListener("resize", () => this.resize());
   }
 
+  private wireCharts(): Record<PerWire, uPlot> {
+    const labels = this.wires.map((name, w) => wireLabel(w, name));
+    return {
+      temp: wireChart(this.els.temp, "temp", labels),
+      width: wireChart(this.els.width, "width", labels),
+      strain: wireChart(this.els.strain, "strain", labels),
+    };
+  }
+
   resize(): void {
     for (const [p, el] of [
-      [this.temp, this.els.temp],
-      [this.width, this.els.width],
-      [this.strain, this.els.strain],
+      [this.charts.temp, this.els.temp],
+      [this.charts.width, this.els.width],
+      [this.charts.strain, this.els.strain],
       [this.stress, this.els.stress],
       [this.preview, this.els.preview],
     ] as const) {
@@ -95,25 +145,39 @@ export class Plots {
     }
   }
 
-  /** Plot these columns; `samples` is how many the whole series holds (shown thinned). */
+  /** Plot these columns, every wire; `samples` is how many the whole series holds (shown thinned).
+   * Columns of another wire count (an old run from another rig) redraw the plots for it. */
   show(cols: Columns, samples: number): void {
+    if (cols.wires.length !== this.wires.length) {
+      this.setWires(Array.from({ length: cols.wires.length }, (_, w) => this.wires[w] ?? `wire ${w}`));
+    }
     const t = cols.t as number[];
-    this.temp.setData([t, cols.ref, cols.meas] as Data);
-    this.width.setData([t, cols.width] as Data);
-    this.strain.setData([t, cols.strainModel, cols.strainMeas] as Data);
-    // For tests and for anyone curious: how many points each plot holds.
-    for (const el of [this.els.temp, this.els.width, this.els.strain]) {
-      el.dataset.points = String(t.length);
-      el.dataset.samples = String(samples);
+    for (const which of PER_WIRE_PLOTS) {
+      const lines = PER_WIRE[which].lines;
+      this.charts[which].setData([t, ...cols.wires.flatMap((w) => lines.map((l) => w[l.column]))] as Data);
+      // For tests and for anyone curious: how many points each plot holds.
+      this.els[which].dataset.points = String(t.length);
+      this.els[which].dataset.samples = String(samples);
     }
   }
 
-  /** The stress plot has a σ and a band per wire: rebuilt when the rig's wires are known. */
+  /** The plots have their series per wire: rebuilt when the rig's wires are known. */
   setWires(names: string[]): void {
     if (names.length === 0 || names.join("\n") === this.wires.join("\n")) return;
     this.wires = names;
+    for (const which of PER_WIRE_PLOTS) this.charts[which].destroy();
+    this.charts = this.wireCharts();
     this.stress.destroy();
     this.stress = stressChart(this.els.stress, names);
+  }
+
+  /** A plot's series labels and data, as drawn (the test handle). */
+  plot(which: PerWire | "stress"): PlotData {
+    const p = which === "stress" ? this.stress : this.charts[which];
+    return {
+      labels: p.series.slice(1).map((s) => String(s.label ?? "")),
+      data: p.data.map((col) => Array.from(col as ArrayLike<number | null | undefined>, (v) => v ?? null)),
+    };
   }
 
   /** Stress columns as StressStore.view gives them; none (an old run): empty. */

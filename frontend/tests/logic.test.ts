@@ -10,13 +10,14 @@ const RIG = { ambient_C: 22, a2_per_s: 0.047, quasi_static_C_per_s: 1.6, max_tem
 
 function rows(t: number[]) {
   const c = emptyColumns();
+  const w = c.wires[0]!;
   for (const x of t) {
     c.t.push(x);
-    c.ref.push(40);
-    c.meas.push(39 + x / 100);
-    c.width.push(10);
-    c.strainModel.push(0.01);
-    c.strainMeas.push(null);
+    w.ref.push(40);
+    w.meas.push(39 + x / 100);
+    w.width.push(10);
+    w.strainModel.push(0.01);
+    w.strainMeas.push(null);
   }
   return c;
 }
@@ -42,11 +43,11 @@ describe("series", () => {
     s.push(rows([0, 1, 2, 3, 4]));
     s.trimBefore(2.5);
     expect(s.cols.t).toEqual([3, 4]);
-    expect(s.cols.meas.length).toBe(2);
+    expect(s.cols.wires[0]!.meas.length).toBe(2);
   });
   it("refuses ragged batches", () => {
     const bad = rows([0, 1]);
-    bad.meas.pop();
+    bad.wires[0]!.meas.pop();
     expect(() => new SeriesStore().push(bad)).toThrow(/meas/);
   });
   it("lowerBound", () => {
@@ -120,8 +121,8 @@ describe("reconnect and CSV", () => {
       "0.000,0.000,35.0000,22.0000,22.0000,28,1,0.0195000,0.0194991,-1\n0.002,0.002,35.0000,22.0100,22.0,28,1,0.0195,nan,-1\n";
     const c = runCsvToColumns(csv);
     expect(c.t).toEqual([0, 0.002]);
-    expect(c.meas).toEqual([22, 22.01]);
-    expect(c.strainMeas).toEqual([0.0194991, null]);
+    expect(c.wires[0]!.meas).toEqual([22, 22.01]);
+    expect(c.wires[0]!.strainMeas).toEqual([0.0194991, null]);
     expect(() => runCsvToColumns("a,b\n1,2\n")).toThrow(/t_s/);
   });
 });

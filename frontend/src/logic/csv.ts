@@ -1,5 +1,14 @@
-/** A run's CSV (GET /api/runs/{id}/data.csv) as the plot's columns, wire 0. */
-import { emptyColumns, type Columns } from "./series";
+/** A run's CSV (GET /api/runs/{id}/data.csv) as the plots' columns, every wire:
+ * wire 0's columns have the plain names, wire w's the suffix _w (T_ref_C_1, ...). */
+import { type Columns, type WireColumn, emptyColumns } from "./series";
+
+const CSV_NAMES: Record<WireColumn, string> = {
+  ref: "T_ref_C",
+  meas: "T_meas_C",
+  width: "width_ms",
+  strainModel: "strain_model",
+  strainMeas: "strain_measured",
+};
 
 export function runCsvToColumns(text: string): Columns {
   const lines = text.split(/\r?\n/).filter((l) => l !== "");
@@ -9,15 +18,17 @@ export function runCsvToColumns(text: string): Columns {
     if (i < 0) throw new Error(`the run's CSV has no column ${name}`);
     return i;
   };
-  const c = {
-    t: idx("t_s"),
-    ref: idx("T_ref_C"),
-    meas: idx("T_meas_C"),
-    width: idx("width_ms"),
-    strainModel: idx("strain_model"),
-    strainMeas: idx("strain_measured"),
-  };
-  const out = emptyColumns();
+  const t = idx("t_s");
+  let wires = 1;
+  while (header.includes(`T_meas_C_${wires}`)) wires++;
+  const cols = Array.from({ length: wires }, (_, w) => {
+    const at = {} as Record<WireColumn, number>;
+    for (const [c, name] of Object.entries(CSV_NAMES) as [WireColumn, string][]) {
+      at[c] = idx(w === 0 ? name : `${name}_${w}`);
+    }
+    return at;
+  });
+  const out = emptyColumns(wires);
   const num = (s: string | undefined): number | null => {
     if (s === undefined || s === "" || s === "nan") return null;
     const v = Number(s);
@@ -25,12 +36,11 @@ export function runCsvToColumns(text: string): Columns {
   };
   for (let i = 1; i < lines.length; i++) {
     const f = (lines[i] ?? "").split(",");
-    out.t.push(num(f[c.t]));
-    out.ref.push(num(f[c.ref]));
-    out.meas.push(num(f[c.meas]));
-    out.width.push(num(f[c.width]));
-    out.strainModel.push(num(f[c.strainModel]));
-    out.strainMeas.push(num(f[c.strainMeas]));
+    out.t.push(num(f[t]));
+    cols.forEach((at, w) => {
+      const o = out.wires[w];
+      if (o) for (const c of Object.keys(at) as WireColumn[]) o[c].push(num(f[at[c]]));
+    });
   }
   return out;
 }

@@ -40,38 +40,29 @@ export function runBody(
   return { wires, controller, preheat };
 }
 
-/** "0: paper #3 · 1: off", or the one controller when every wire runs the same. */
-export function programsText(run: RunPublic): string {
-  const ws = run.wires;
-  const first = ws[0];
-  if (
-    ws.length <= 1 ||
-    ws.every(
-      (w) =>
-        w.controller === first?.controller &&
-        w.trajectory_id === first?.trajectory_id,
-    )
-  ) {
-    return run.controller;
-  }
-  return ws
-    .map(
-      (w) =>
-        `${w.wire}: ${w.controller === "off" ? "off" : `${w.controller} ${w.trajectory_id ? `#${w.trajectory_id}` : (w.kind ?? "")}`}`,
-    )
-    .join(" · ");
+type WirePublic = S["WirePublic"];
+
+/** One wire's program in words: "rising polynomial (#3), paper", "held off". */
+export function wireProgramText(w: WirePublic): string {
+  if (w.controller === "off") return "held off";
+  const name = w.trajectory?.["name"];
+  const what = typeof name === "string" && name !== "" ? name : (w.kind ?? "trajectory");
+  return `${what}${w.trajectory_id ? ` (#${w.trajectory_id})` : ""}, ${w.controller}`;
 }
 
-/** One figure per wire, "0.071 / —" (a held-off wire has none). */
-export function metricPerWire(
-  run: RunPublic,
-  key: string,
-  digits: number,
-): string {
-  const ms = run.metrics ?? [];
-  const one = (m: Record<string, unknown> | undefined): string => {
-    const v = m?.[key];
-    return typeof v === "number" ? v.toPrecision(digits) : "—";
-  };
-  return ms.length <= 1 ? one(ms[0]) : ms.map(one).join(" / ");
+/** One wire's figure, or "—" (held off, not finished, or none). */
+export function wireMetric(run: RunPublic, wire: number, key: string, digits: number): string {
+  const v = (run.metrics ?? [])[wire]?.[key];
+  return typeof v === "number" ? v.toPrecision(digits) : "—";
+}
+
+/** The run record, one line per wire: its program, and its figures once the run has them. */
+export function runRecordLines(run: RunPublic): string[] {
+  return run.wires.map((w) => {
+    const figures = run.metrics
+      ? ` — RMS T error ${wireMetric(run, w.wire, "rms_temperature_error_C", 3)} °C, ` +
+        `RMS strain error ${wireMetric(run, w.wire, "rms_strain_error", 3)}`
+      : "";
+    return `wire ${w.wire}: ${wireProgramText(w)}${figures}`;
+  });
 }
