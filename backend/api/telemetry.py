@@ -14,6 +14,9 @@ reconnects by itself). A client that reads, however slowly, is not dropped
 for losing batches: when the server itself is starved of CPU every client
 loses them, and the age bound already keeps what each gets fresh. Run and
 safety events are never skipped.
+
+The messages are in `ws_messages`, a batch's building (and force sensing) in
+`telemetry_batch`; the names other modules use are re-exported here.
 """
 
 from __future__ import annotations
@@ -21,24 +24,27 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import math
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Annotated, Any, Literal, assert_never
 
-import numpy as np
 from fastapi import WebSocket
-from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
-from smalab.backend import derived
-from smalab.backend.calibration.force import encoder_strain_sd, sense_stress
+from smalab.backend.api.telemetry_batch import MovingMean, Sensing, StressSensor, telemetry_message
+from smalab.backend.api.ws_messages import WS_MESSAGE_ADAPTER, StatusMessage, WsMessage, event_message
 from smalab.backend.instrument.listeners import Notification, Telemetry
-from smalab.backend.loop import messages as m
-from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED
 from smalab.sim.params import RigParams, WireParams
+
+__all__ = [
+    "WS_MESSAGE_ADAPTER",
+    "MovingMean",
+    "Sensing",
+    "StatusMessage",
+    "StressSensor",
+    "TelemetryHub",
+    "WsMessage",
+    "telemetry_message",
+]
 
 CLIENT_QUEUE = 64  # batches: about 1.3 s of telemetry
 CLIENT_BYTES = 8 << 20  # queued text per client
@@ -48,298 +54,6 @@ SLOW_CLOSE_CODE = 4008  # "too slow": an application close code (4000-4999)
 CLOSE_WAIT_S = 60.0  # how long the close may wait for a client that does not read (a suspended task)
 log = logging.getLogger("smalab")
 _NOT_DROPPED = ',"dropped":0}'
-
-
-class _Message(BaseModel):
-    # Every field is always sent, so the generated TypeScript has none optional.
-    model_config = ConfigDict(json_schema_serialization_defaults_required=True)
-
-
-class TelemetryMessage(_Message):
-    """Every tick's samples since the last batch. Per-wire fields are lists
-    per wire, each as long as `tick`. NaN is sent as null."""
-
-    type: Literal["telemetry"] = "telemetry"
-    n_wires: int
-    tick_s: float
-    tick: list[int]
-    t_s: list[float] = Field(description="rig time, s")
-    wall_s: list[float] = Field(description="wall clock when sampled, s since the epoch")
-    run_id: list[int]
-    t_traj_s: list[float | None]
-    lateness_us: list[float] = Field(description="how late the loop woke for this tick, µs")
-    running: list[bool]
-    preheating: list[bool]
-    tripped: list[bool]
-    T_meas_C: list[list[float | None]]
-    T_true_C: list[list[float | None]]
-    T_ref_C: list[list[float | None]]
-    width_ms: list[list[float]]
-    switch: list[list[int]]
-    strain_model: list[list[float | None]]
-    strain_measured: list[list[float | None]]
-    stress_MPa: list[list[float | None]] = Field(
-        description="force sensing: the wire's stress from the encoder strain and the temperature through "
-        "the constitutive model; null where not sensed (outside the transformation, or no encoder)"
-    )
-    stress_sd_MPa: list[list[float | None]] = Field(
-        description="its 1 sd: RTD noise, encoder quantisation and the calibration's parameter sds"
-    )
-    dropped: int = Field(0, description="batches this client lost since the last one it got")
-
-
-class _Stamped(_Message):
-    tick: int
-    t_s: float = Field(description="rig time, s")
-    wall_s: float = Field(description="wall clock, s since the epoch")
-
-
-class RunStartedData(BaseModel):
-    seed: int | None
-
-
-class PreheatDoneData(BaseModel):
-    start_s: float | None = Field(description="run time the trajectory's clock started, s")
-
-
-class RunEndedData(BaseModel):
-    state: Literal["complete", "stopped", "tripped", "incomplete"]
-    reason: str | None
-
-
-class GainsAppliedData(BaseModel):
-    paper: dict[str, float]
-    model: dict[str, float]
-    request_ids: list[int] = Field(description="the accepted changes (PATCH /api/gains) this carries")
-
-
-class RefusedData(BaseModel):
-    reason: str
-
-
-class RunStartedMessage(_Stamped):
-    type: Literal["run_event"] = "run_event"
-    kind: Literal["run_started"] = "run_started"
-    run_id: int
-    data: RunStartedData
-
-
-class PreheatDoneMessage(_Stamped):
-    type: Literal["run_event"] = "run_event"
-    kind: Literal["preheat_done"] = "preheat_done"
-    run_id: int
-    data: PreheatDoneData
-
-
-class RunEndedMessage(_Stamped):
-    type: Literal["run_event"] = "run_event"
-    kind: Literal["run_ended"] = "run_ended"
-    run_id: int
-    data: RunEndedData
-
-
-class GainsAppliedMessage(_Stamped):
-    type: Literal["run_event"] = "run_event"
-    kind: Literal["gains_applied"] = "gains_applied"
-    run_id: int | None
-    data: GainsAppliedData
-
-
-class RefusedMessage(_Stamped):
-    type: Literal["run_event"] = "run_event"
-    kind: Literal["refused"] = "refused"
-    run_id: int | None
-    data: RefusedData
-
-
-RunEventMessage = Annotated[
-    RunStartedMessage | PreheatDoneMessage | RunEndedMessage | GainsAppliedMessage | RefusedMessage,
-    Field(discriminator="kind"),
-]
-
-
-class TrippedMessage(_Stamped):
-    type: Literal["safety_event"] = "safety_event"
-    kind: Literal["tripped"] = "tripped"
-    reason: str
-    estop: bool = Field(description="an emergency stop (else a safety limit or a fault)")
-
-
-class ResetMessage(_Stamped):
-    type: Literal["safety_event"] = "safety_event"
-    kind: Literal["reset"] = "reset"
-    reason: str | None = Field(description="a note, e.g. 'nothing to reset'")
-
-
-SafetyEventMessage = Annotated[TrippedMessage | ResetMessage, Field(discriminator="kind")]
-
-
-class StatusMessage(_Message):
-    """Sent once on connecting: the instrument's health, as GET /api/health."""
-
-    type: Literal["status"] = "status"
-    health: dict[str, Any]
-
-
-WsMessage = Annotated[
-    TelemetryMessage | RunEventMessage | SafetyEventMessage | StatusMessage, Field(discriminator="type")
-]
-WS_MESSAGE_ADAPTER: TypeAdapter[WsMessage] = TypeAdapter(WsMessage)
-
-
-def _per_wire(a: NDArray[Any]) -> list[list[Any]]:
-    return [_clean(a[:, w]) for w in range(a.shape[1])]
-
-
-def _clean(a: NDArray[Any]) -> list[Any]:
-    values: list[Any] = a.tolist()
-    if a.dtype.kind == "f":
-        return [None if (isinstance(v, float) and math.isnan(v)) else v for v in values]
-    return values
-
-
-@dataclass(frozen=True)
-class Sensing:
-    """What force sensing inverts: the wire model and its parameters' sds."""
-
-    wire: WireParams
-    param_sd: dict[str, float] = field(default_factory=dict)
-
-
-class MovingMean:
-    """The mean of each column over its last n samples, carried across batches.
-
-    Force sensing inverts the strain and the temperature averaged over one PWM
-    period: the true temperature ripples with the PWM (about 0.1 °C), the
-    strain follows it, the lagged RTD does not, and per tick that is about
-    3 MPa of error no sd would cover. NaN samples are left out of the mean.
-    """
-
-    def __init__(self, n: int) -> None:
-        self.n = max(1, n)
-        self._tail: NDArray[np.float64] | None = None
-
-    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        x = np.asarray(x, dtype=np.float64)
-        tail = self._tail if self._tail is not None and self._tail.shape[1:] == x.shape[1:] else x[:0]
-        full = np.concatenate([tail, x])
-        ok = np.isfinite(full)
-        csum = np.concatenate([np.zeros((1, *full.shape[1:])), np.cumsum(np.where(ok, full, 0.0), axis=0)])
-        ccount = np.concatenate([np.zeros((1, *full.shape[1:])), np.cumsum(ok, axis=0)])
-        k = np.arange(len(tail), len(full))
-        lo = np.maximum(k + 1 - self.n, 0)
-        count = ccount[k + 1] - ccount[lo]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean = (csum[k + 1] - csum[lo]) / count
-        self._tail = full[max(len(full) - (self.n - 1), 0) :] if self.n > 1 else full[:0]
-        return np.where(count > 0, mean, np.nan)
-
-
-@dataclass
-class StressSensor:
-    """Section 1's force sensing on the telemetry: per tick, the stress (MPa) that
-    the period-mean encoder strain and temperature imply, and its 1 sd."""
-
-    rig: RigParams
-    period_ticks: int
-    _T: MovingMean = field(init=False)
-    _eps: MovingMean = field(init=False)
-
-    def __post_init__(self) -> None:
-        self._T = MovingMean(self.period_ticks)
-        self._eps = MovingMean(self.period_ticks)
-
-    def __call__(
-        self, T: NDArray[np.float64], counts: NDArray[Any], sensing: Sensing
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        eps = self._eps(derived.encoder_strain(counts, self.rig, sensing.wire))
-        T_mean = self._T(T)
-        conversions = max(1.0, self.period_ticks * self.rig.tick_s * self.rig.rtd.conversion_hz)
-        est = sense_stress(
-            eps,
-            T_mean,
-            sensing.wire,
-            T_sd_C=max(self.rig.rtd.noise_C, 0.01)
-            / math.sqrt(conversions),  # the mean of a period's readings
-            strain_sd=encoder_strain_sd(counts, self.rig.encoder, sensing.wire),  # not reduced: quantisation
-            param_sd=sensing.param_sd or None,
-        )
-        return est.sigma_MPa, est.sigma_sd_MPa
-
-
-def telemetry_message(
-    rows: NDArray[np.void],
-    rig: RigParams,
-    wire: WireParams,
-    sensing: Sensing | None = None,
-    sensor: StressSensor | None = None,
-) -> TelemetryMessage:
-    flags = rows["flags"]
-    T = rows["T_meas_C"]
-    sensor = sensor or StressSensor(rig, 1)
-    sigma, sigma_sd = sensor(T, rows["encoder_counts"], sensing or Sensing(wire))
-    strain_model, strain_measured = derived.strains(T, rows["encoder_counts"], rig, wire)
-    return TelemetryMessage.model_construct(
-        type="telemetry",
-        n_wires=rig.n_wires,
-        tick_s=rig.tick_s,
-        tick=rows["tick"].tolist(),
-        t_s=rows["t_s"].tolist(),
-        wall_s=rows["wall_s"].tolist(),
-        run_id=rows["run_id"].tolist(),
-        t_traj_s=_clean(rows["t_traj_s"]),
-        lateness_us=rows["lateness_us"].astype(np.float64).tolist(),
-        running=((flags & RUNNING) != 0).tolist(),
-        preheating=((flags & PREHEATING) != 0).tolist(),
-        tripped=((flags & TRIPPED) != 0).tolist(),
-        T_meas_C=_per_wire(T),
-        T_true_C=_per_wire(rows["T_true_C"]),
-        T_ref_C=_per_wire(rows["T_ref_C"]),
-        width_ms=_per_wire(rows["width_ms"].astype(np.float64)),
-        switch=_per_wire(rows["switch"]),
-        strain_model=_per_wire(strain_model),
-        strain_measured=_per_wire(strain_measured),
-        stress_MPa=_per_wire(sigma),
-        stress_sd_MPa=_per_wire(sigma_sd),
-        dropped=0,
-    )
-
-
-EventMessage = (
-    RunStartedMessage
-    | PreheatDoneMessage
-    | RunEndedMessage
-    | GainsAppliedMessage
-    | RefusedMessage
-    | TrippedMessage
-    | ResetMessage
-)
-
-
-def event_message(ev: m.Event) -> EventMessage | None:
-    """The WebSocket message for a loop event; None for the kinds clients are not sent."""
-    at = {"tick": ev.tick, "t_s": ev.t_s, "wall_s": ev.wall_s}
-    match ev:
-        case m.RunStarted():
-            return RunStartedMessage(**at, run_id=ev.run_id, data=RunStartedData(seed=ev.seed))
-        case m.PreheatDone():
-            return PreheatDoneMessage(**at, run_id=ev.run_id, data=PreheatDoneData(start_s=ev.start_s))
-        case m.RunEnded():
-            data = RunEndedData.model_validate({"state": ev.state, "reason": ev.reason})
-            return RunEndedMessage(**at, run_id=ev.run_id, data=data)
-        case m.GainsApplied():
-            gains = GainsAppliedData(paper=ev.paper, model=ev.model, request_ids=list(ev.request_ids))
-            return GainsAppliedMessage(**at, run_id=ev.run_id, data=gains)
-        case m.Refused():
-            return RefusedMessage(**at, run_id=ev.run_id, data=RefusedData(reason=ev.reason))
-        case m.Tripped():
-            return TrippedMessage(**at, reason=ev.reason, estop=ev.estop)
-        case m.ResetDone():
-            return ResetMessage(**at, reason=ev.note)
-        case m.LoopReady() | m.DriverOpen() | m.DriverFailed() | m.Stats() | m.LoopError():
-            return None  # the instrument's own business: health says what clients need of them
-        case _:
-            assert_never(ev)
 
 
 class _Client:

@@ -1,11 +1,11 @@
 """The instrument: the backend's side of the loop process, wiring the parts.
 
 The loop link runs and supervises the loop process (a loop that dies is
-restarted latched off). A pump thread, about 50 times a second, takes the
-loop's events and the new telemetry rows, dispatches each event (typed, with
-`match`), records the rows into the active run's file (recorder), and only
-then hands both to the listeners and moves the ring position on: a handler
-or listener that raises is logged and drops nothing. The run queue creates,
+restarted latched off). The pump (`pump`), about 50 times a second, takes the
+loop's events and the new telemetry rows, dispatches each event (`dispatch`:
+typed, with `match`), records the rows into the active run's file (recorder),
+and only then hands both to the listeners and moves the ring position on: a
+handler or listener that raises is logged and drops nothing. The run queue creates,
 starts, stops and recovers runs (each a set of per-wire programs); the gains
 book keeps requested and applied gains apart; the calibration service owns
 the rig's calibration versions and fits.
@@ -13,37 +13,38 @@ the rig's calibration versions and fits.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 import os
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any, assert_never
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from smalab.backend import __version__
 from smalab.backend.control.controllers import ControllerName, PlantKnowledge
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.schedule import period_ticks
 from smalab.backend.errors import Conflict
 from smalab.backend.instrument.calibration import CalibrationService
+from smalab.backend.instrument.dispatch import EventDispatch
 from smalab.backend.instrument.gains import GainRequest, GainsBook
+from smalab.backend.instrument.health import LoopView, health_report
 from smalab.backend.instrument.link import LoopLink
-from smalab.backend.instrument.listeners import Listener, Notification, Telemetry
+from smalab.backend.instrument.listeners import Listener
 from smalab.backend.instrument.programs import WireProgram, shorthand
+from smalab.backend.instrument.pump import PUMP_S, Pump, row_dict
 from smalab.backend.instrument.recorder import Recorder
 from smalab.backend.instrument.runs import RunQueue
 from smalab.backend.instrument.tables import RunTables
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.process import LoopConfig
 from smalab.backend.loop.safety import SafetyLimits
-from smalab.backend.loop.timing import sim_clock_health
 from smalab.backend.rigfile import RigSpec
 from smalab.backend.runtable import RunTable
 from smalab.backend.settings import Settings
@@ -51,20 +52,6 @@ from smalab.backend.storage.index import Index, RunRow, TrajectoryRow
 from smalab.backend.trajectories import RigLimits, Sampled, Trajectory, parse_json, sample
 
 log = logging.getLogger("smalab")
-
-PUMP_S = 0.02  # the pump's period: telemetry batches about 50 times a second
-
-
-@dataclass
-class LoopView:
-    """What the backend knows of the loop, from its events."""
-
-    ready: bool = False
-    tripped: str | None = None
-    stats: dict[str, Any] = field(default_factory=dict)  # the latest Stats event's figures
-    realtime: dict[str, bool] = field(default_factory=dict)
-    restarts: int = 0
-    last_row: dict[str, Any] = field(default_factory=dict)
 
 
 class Instrument:
@@ -80,9 +67,7 @@ class Instrument:
         )
         self.per = period_ticks(settings.period_ms, self.rig.tick_s)
         self.view = LoopView()
-        self.driver_error: str | None = None  # why the driver would not open, if it would not
         self._lock = threading.RLock()
-        self._listeners: list[Listener] = []
         self._sampled: dict[int, Sampled] = {}
         self.link = LoopLink(self.rig.n_wires)
         self.gains = GainsBook(self.send)
@@ -98,9 +83,11 @@ class Instrument:
             self.index, self.storage, self.rig.n_wires, self.limits, self.max_width_ms, settings.sim_seed,
             self.sampled, self.send, self._file_attrs, self._plant,
         )  # fmt: skip
-        self._stop = threading.Event()
         self._ready = threading.Event()
-        self._pump: threading.Thread | None = None
+        dispatch = EventDispatch(
+            self.view, self.recorder, self.queue, self.gains, self._ready, self._start_next
+        )
+        self.pump = Pump(self.link, self._lock, dispatch, self._tend)
 
     # -- the parts' state, as the API reads it ------------------------------------
     @property
@@ -115,6 +102,11 @@ class Instrument:
     plant = property(lambda self: self.calibration.plant)
     sensing_wire = property(lambda self: self.calibration.sensing_wire)
     sensing_param_sd = property(lambda self: self.calibration.sensing_param_sd)
+
+    @property
+    def driver_error(self) -> str | None:
+        """Why the rig's driver would not open, if it would not."""
+        return self.view.driver_error
 
     def _plant(self) -> tuple[PlantKnowledge, int | None]:
         return self.calibration.plant, self.calibration.calibration_version
@@ -140,8 +132,7 @@ class Instrument:
     def start(self) -> None:
         self.calibration.recover(self.queue.recover(self.tables.metrics))
         self.link.spawn(self.loop_config(None))
-        self._pump = threading.Thread(target=self._pump_loop, name="smalab-pump", daemon=True)
-        self._pump.start()
+        self.pump.start()
         if not self._ready.wait(60.0):
             raise RuntimeError("the loop process did not start within 60 s")
         if self.driver_error is not None:
@@ -150,9 +141,7 @@ class Instrument:
     def close(self) -> None:
         self.link.stop()
         time.sleep(PUMP_S * 3)
-        self._stop.set()
-        if self._pump is not None:
-            self._pump.join(5.0)
+        self.pump.stop(5.0)
         with self._lock:
             if self.recorder.rec is not None:
                 self.recorder.finish("incomplete", "the server stopped during the run")
@@ -164,21 +153,8 @@ class Instrument:
         self.link.send(cmd)
 
     def subscribe(self, listener: Listener) -> Callable[[], None]:
-        with self._lock:
-            self._listeners.append(listener)
-
-        def unsubscribe() -> None:
-            with self._lock, contextlib.suppress(ValueError):
-                self._listeners.remove(listener)
-
-        return unsubscribe
-
-    def _notify(self, note: Notification) -> None:
-        for listener in list(self._listeners):
-            try:
-                listener(note)
-            except Exception:  # a broken listener must not stop the pump nor the others
-                log.exception("listener failed")
+        """Every telemetry batch and loop event, from the pump thread; returns the unsubscribe."""
+        return self.pump.subscribe(listener)
 
     # -- trajectories ----------------------------------------------------------------
     def check_trajectory(self, spec: dict[str, Any]) -> tuple[Trajectory, Sampled]:
@@ -296,93 +272,18 @@ class Instrument:
             widths_ms, idle_s, hold_s, cool_s, latest, self.view.tripped, create
         )
 
-    # -- the pump ---------------------------------------------------------------------------
-    def _pump_loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                self.pump_once()
-            except Exception:
-                log.exception("telemetry pump failed; carrying on")
-            time.sleep(PUMP_S)
-
+    # -- the pump's round, under the lock ---------------------------------------------------
     def pump_once(self) -> None:
-        """Events dispatched, rows recorded, then both handed on; only then the ring position moves."""
-        events = self.link.events()
-        rows, position, lost = self.link.peek()
-        if lost:
-            log.warning("telemetry ring overran: %d rows lost", lost)
-        with self._lock:
-            for ev in events:
-                try:
-                    self._on_event(ev)
-                except Exception:
-                    log.exception("handling the loop's %s event failed", ev.kind)
-            if len(rows):
-                self.view.last_row = row_dict(rows[-1])
-            self.recorder.append(rows)
-            if self.recorder.tend():
-                self._start_next()
-            self._supervise()
-        if len(rows):
-            self._notify(Telemetry(rows))
-        for ev in events:
-            self._notify(ev)
-        self.link.commit(position)
+        self.pump.once()
 
-    def _on_event(self, ev: m.Event) -> None:
-        rec = self.recorder
-        match ev:
-            case m.LoopReady():
-                self.view.realtime = {"sched_fifo": ev.sched_fifo, "mlock": ev.mlock}
-                if ev.tripped:
-                    self.view.tripped = ev.tripped
-            case m.DriverOpen():
-                self.view.ready, self.driver_error = True, None
-                self._ready.set()
-            case m.DriverFailed():
-                self.driver_error = ev.message
-                log.error("the rig's driver could not start: %s", ev.message)
-                self._ready.set()
-            case m.Stats():
-                self.view.stats = {
-                    **ev.lateness,
-                    "events_dropped": ev.events_dropped,
-                    "gc_max_us": ev.gc_max_us,
-                    "sim_speed_actual": ev.sim_speed_actual,
-                    "sim_slowed_s": ev.sim_slowed_s,
-                }
-            case m.Tripped():
-                self.view.tripped = ev.reason
-                self.queue.cancel_queued(f"the rig tripped ({ev.reason})")
-                rec.event(ev.run_id, ev.record(), always=True)
-            case m.ResetDone():
-                self.view.tripped = None
-                rec.event(None, ev.record(), always=True)
-                self._start_next()
-            case m.RunStarted():
-                claim = self.queue.started(ev.run_id)
-                if claim is not None:
-                    rec.start(claim.run_id, claim.path, claim.attrs, ev.tick, claim.duration_s)
-                rec.event(ev.run_id, ev.record())
-            case m.PreheatDone():
-                rec.preheat_done(ev.run_id, ev.start_s)
-                rec.event(ev.run_id, ev.record())
-            case m.RunEnded():
-                rec.event(ev.run_id, ev.record())
-                rec.ended(ev.run_id, ev.tick, ev.state, ev.reason)
-            case m.GainsApplied():
-                rec.event(ev.run_id, ev.record())
-                for change in self.gains.on_applied(ev):
-                    rec.event(None, change, always=True)
-            case m.Refused():
-                if ev.run_id is not None:
-                    self.queue.refused(ev.run_id, ev.reason)
-                    rec.refused(ev.run_id)
-                    self._start_next()
-            case m.LoopError():
-                log.error("the control loop failed:\n%s", ev.traceback)
-            case _:
-                assert_never(ev)
+    def _tend(self, rows: NDArray[np.void]) -> None:
+        """The rows recorded into the running run's file; the queue and the loop process tended."""
+        if len(rows):
+            self.view.last_row = row_dict(rows[-1])
+        self.recorder.append(rows)
+        if self.recorder.tend():
+            self._start_next()
+        self._supervise()
 
     def _supervise(self) -> None:
         """A dead loop process: the run ends tripped, a new loop starts latched off."""
@@ -401,51 +302,9 @@ class Instrument:
         self.link.spawn(self.loop_config(reason))
         self.gains.forget_pending()
 
-    # -- health ----------------------------------------------------------------------------
     def health(self) -> dict[str, Any]:
         with self._lock:
-            stats = self.view.stats
-            return {
-                "status": "ok" if self.view.ready and self.link.alive else "degraded",
-                "version": __version__,
-                "driver": self.spec.driver,
-                "rig": self.spec.name,
-                "driver_error": self.driver_error,
-                "n_wires": self.rig.n_wires,
-                "sim_speed": self.settings.sim_speed,
-                "safety": {
-                    "tripped": self.view.tripped is not None,
-                    "reason": self.view.tripped,
-                    "max_temperature_C": self.settings.max_temperature_C,
-                    "duty_limit": self.settings.duty_limit,
-                },
-                "run_id": self.run_id,
-                "loop": {
-                    "rate_hz": self.settings.loop_rate_hz,
-                    "ticks": int(stats.get("ticks", 0)),
-                    "late_ticks": int(stats.get("late_ticks", 0)),
-                    "lateness_us": {k: float(stats.get(k, 0.0)) for k in ("p50", "p99", "p999", "max")},
-                    "realtime": self.view.realtime,
-                    "restarts": self.view.restarts,
-                    "pid": self.link.pid,
-                    "events_dropped": int(stats.get("events_dropped", 0)),
-                    "gc_max_us": float(stats.get("gc_max_us", 0.0)),
-                    "sim_clock": sim_clock_health(self.settings.sim_speed, stats)
-                    if self.spec.driver == "sim"
-                    else None,
-                },
-                "latest": self.view.last_row,
-            }
-
-
-def row_dict(row: np.void) -> dict[str, Any]:
-    """A ring row as JSON-ready values (NaN as None)."""
-    out: dict[str, Any] = {}
-    for name in row.dtype.names or ():
-        v = row[name]
-        if isinstance(v, np.ndarray):
-            out[name] = [None if isinstance(x, float) and math.isnan(x) else x.item() for x in v]
-        else:
-            item = v.item()
-            out[name] = None if isinstance(item, float) and math.isnan(item) else item
-    return out
+            link = self.link
+            return health_report(
+                self.view, self.settings, self.spec, alive=link.alive, pid=link.pid, run_id=self.run_id
+            )

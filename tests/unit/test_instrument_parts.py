@@ -141,7 +141,7 @@ def test_a_storage_error_ends_the_run_tripped_with_outputs_off(
     assert done.state == "tripped" and "Input/output error" in (done.reason or "")
     h = inst.health()
     assert h["safety"]["tripped"] and "Input/output error" in h["safety"]["reason"]
-    assert inst._pump is not None and inst._pump.is_alive()  # the pump carries on
+    assert inst.pump.alive  # the pump carries on
     inst.reset()
 
 

@@ -1,4 +1,4 @@
-"""The telemetry WebSocket, /ws/telemetry (the messages: `smalab.backend.api.telemetry`)."""
+"""The telemetry WebSocket, /ws/telemetry (the hub: `api.telemetry`; the messages: `api.ws_messages`)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,135 @@
+"""A telemetry batch as its WebSocket message: every tick's samples per wire, the derived
+strains, and force sensing's stress (section 1) carried from batch to batch."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smalab.backend import derived
+from smalab.backend.api.ws_messages import TelemetryMessage
+from smalab.backend.calibration.force import encoder_strain_sd, sense_stress
+from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED
+from smalab.sim.params import RigParams, WireParams
+
+
+def _per_wire(a: NDArray[Any]) -> list[list[Any]]:
+    return [_clean(a[:, w]) for w in range(a.shape[1])]
+
+
+def _clean(a: NDArray[Any]) -> list[Any]:
+    values: list[Any] = a.tolist()
+    if a.dtype.kind == "f":
+        return [None if (isinstance(v, float) and math.isnan(v)) else v for v in values]
+    return values
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """What force sensing inverts: the wire model and its parameters' sds."""
+
+    wire: WireParams
+    param_sd: dict[str, float] = field(default_factory=dict)
+
+
+class MovingMean:
+    """The mean of each column over its last n samples, carried across batches.
+
+    Force sensing inverts the strain and the temperature averaged over one PWM
+    period: the true temperature ripples with the PWM (about 0.1 °C), the
+    strain follows it, the lagged RTD does not, and per tick that is about
+    3 MPa of error no sd would cover. NaN samples are left out of the mean.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = max(1, n)
+        self._tail: NDArray[np.float64] | None = None
+
+    def __call__(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        x = np.asarray(x, dtype=np.float64)
+        tail = self._tail if self._tail is not None and self._tail.shape[1:] == x.shape[1:] else x[:0]
+        full = np.concatenate([tail, x])
+        ok = np.isfinite(full)
+        csum = np.concatenate([np.zeros((1, *full.shape[1:])), np.cumsum(np.where(ok, full, 0.0), axis=0)])
+        ccount = np.concatenate([np.zeros((1, *full.shape[1:])), np.cumsum(ok, axis=0)])
+        k = np.arange(len(tail), len(full))
+        lo = np.maximum(k + 1 - self.n, 0)
+        count = ccount[k + 1] - ccount[lo]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = (csum[k + 1] - csum[lo]) / count
+        self._tail = full[max(len(full) - (self.n - 1), 0) :] if self.n > 1 else full[:0]
+        return np.where(count > 0, mean, np.nan)
+
+
+@dataclass
+class StressSensor:
+    """Section 1's force sensing on the telemetry: per tick, the stress (MPa) that
+    the period-mean encoder strain and temperature imply, and its 1 sd."""
+
+    rig: RigParams
+    period_ticks: int
+    _T: MovingMean = field(init=False)
+    _eps: MovingMean = field(init=False)
+
+    def __post_init__(self) -> None:
+        self._T = MovingMean(self.period_ticks)
+        self._eps = MovingMean(self.period_ticks)
+
+    def __call__(
+        self, T: NDArray[np.float64], counts: NDArray[Any], sensing: Sensing
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        eps = self._eps(derived.encoder_strain(counts, self.rig, sensing.wire))
+        T_mean = self._T(T)
+        conversions = max(1.0, self.period_ticks * self.rig.tick_s * self.rig.rtd.conversion_hz)
+        est = sense_stress(
+            eps,
+            T_mean,
+            sensing.wire,
+            T_sd_C=max(self.rig.rtd.noise_C, 0.01)
+            / math.sqrt(conversions),  # the mean of a period's readings
+            strain_sd=encoder_strain_sd(counts, self.rig.encoder, sensing.wire),  # not reduced: quantisation
+            param_sd=sensing.param_sd or None,
+        )
+        return est.sigma_MPa, est.sigma_sd_MPa
+
+
+def telemetry_message(
+    rows: NDArray[np.void],
+    rig: RigParams,
+    wire: WireParams,
+    sensing: Sensing | None = None,
+    sensor: StressSensor | None = None,
+) -> TelemetryMessage:
+    flags = rows["flags"]
+    T = rows["T_meas_C"]
+    sensor = sensor or StressSensor(rig, 1)
+    sigma, sigma_sd = sensor(T, rows["encoder_counts"], sensing or Sensing(wire))
+    strain_model, strain_measured = derived.strains(T, rows["encoder_counts"], rig, wire)
+    return TelemetryMessage.model_construct(
+        type="telemetry",
+        n_wires=rig.n_wires,
+        tick_s=rig.tick_s,
+        tick=rows["tick"].tolist(),
+        t_s=rows["t_s"].tolist(),
+        wall_s=rows["wall_s"].tolist(),
+        run_id=rows["run_id"].tolist(),
+        t_traj_s=_clean(rows["t_traj_s"]),
+        lateness_us=rows["lateness_us"].astype(np.float64).tolist(),
+        running=((flags & RUNNING) != 0).tolist(),
+        preheating=((flags & PREHEATING) != 0).tolist(),
+        tripped=((flags & TRIPPED) != 0).tolist(),
+        T_meas_C=_per_wire(T),
+        T_true_C=_per_wire(rows["T_true_C"]),
+        T_ref_C=_per_wire(rows["T_ref_C"]),
+        width_ms=_per_wire(rows["width_ms"].astype(np.float64)),
+        switch=_per_wire(rows["switch"]),
+        strain_model=_per_wire(strain_model),
+        strain_measured=_per_wire(strain_measured),
+        stress_MPa=_per_wire(sigma),
+        stress_sd_MPa=_per_wire(sigma_sd),
+        dropped=0,
+    )

@@ -1,0 +1,184 @@
+"""The WebSocket's messages, one model per kind (exported to frontend/schema/ws.schema.json
+and generated into frontend/src/generated/ws.ts), and the message for each loop event."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, assert_never
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+
+from smalab.backend.loop import messages as m
+
+
+class _Message(BaseModel):
+    # Every field is always sent, so the generated TypeScript has none optional.
+    model_config = ConfigDict(json_schema_serialization_defaults_required=True)
+
+
+class TelemetryMessage(_Message):
+    """Every tick's samples since the last batch. Per-wire fields are lists
+    per wire, each as long as `tick`. NaN is sent as null."""
+
+    type: Literal["telemetry"] = "telemetry"
+    n_wires: int
+    tick_s: float
+    tick: list[int]
+    t_s: list[float] = Field(description="rig time, s")
+    wall_s: list[float] = Field(description="wall clock when sampled, s since the epoch")
+    run_id: list[int]
+    t_traj_s: list[float | None]
+    lateness_us: list[float] = Field(description="how late the loop woke for this tick, µs")
+    running: list[bool]
+    preheating: list[bool]
+    tripped: list[bool]
+    T_meas_C: list[list[float | None]]
+    T_true_C: list[list[float | None]]
+    T_ref_C: list[list[float | None]]
+    width_ms: list[list[float]]
+    switch: list[list[int]]
+    strain_model: list[list[float | None]]
+    strain_measured: list[list[float | None]]
+    stress_MPa: list[list[float | None]] = Field(
+        description="force sensing: the wire's stress from the encoder strain and the temperature through "
+        "the constitutive model; null where not sensed (outside the transformation, or no encoder)"
+    )
+    stress_sd_MPa: list[list[float | None]] = Field(
+        description="its 1 sd: RTD noise, encoder quantisation and the calibration's parameter sds"
+    )
+    dropped: int = Field(0, description="batches this client lost since the last one it got")
+
+
+class _Stamped(_Message):
+    tick: int
+    t_s: float = Field(description="rig time, s")
+    wall_s: float = Field(description="wall clock, s since the epoch")
+
+
+class RunStartedData(BaseModel):
+    seed: int | None
+
+
+class PreheatDoneData(BaseModel):
+    start_s: float | None = Field(description="run time the trajectory's clock started, s")
+
+
+class RunEndedData(BaseModel):
+    state: Literal["complete", "stopped", "tripped", "incomplete"]
+    reason: str | None
+
+
+class GainsAppliedData(BaseModel):
+    paper: dict[str, float]
+    model: dict[str, float]
+    request_ids: list[int] = Field(description="the accepted changes (PATCH /api/gains) this carries")
+
+
+class RefusedData(BaseModel):
+    reason: str
+
+
+class RunStartedMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["run_started"] = "run_started"
+    run_id: int
+    data: RunStartedData
+
+
+class PreheatDoneMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["preheat_done"] = "preheat_done"
+    run_id: int
+    data: PreheatDoneData
+
+
+class RunEndedMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["run_ended"] = "run_ended"
+    run_id: int
+    data: RunEndedData
+
+
+class GainsAppliedMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["gains_applied"] = "gains_applied"
+    run_id: int | None
+    data: GainsAppliedData
+
+
+class RefusedMessage(_Stamped):
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["refused"] = "refused"
+    run_id: int | None
+    data: RefusedData
+
+
+RunEventMessage = Annotated[
+    RunStartedMessage | PreheatDoneMessage | RunEndedMessage | GainsAppliedMessage | RefusedMessage,
+    Field(discriminator="kind"),
+]
+
+
+class TrippedMessage(_Stamped):
+    type: Literal["safety_event"] = "safety_event"
+    kind: Literal["tripped"] = "tripped"
+    reason: str
+    estop: bool = Field(description="an emergency stop (else a safety limit or a fault)")
+
+
+class ResetMessage(_Stamped):
+    type: Literal["safety_event"] = "safety_event"
+    kind: Literal["reset"] = "reset"
+    reason: str | None = Field(description="a note, e.g. 'nothing to reset'")
+
+
+SafetyEventMessage = Annotated[TrippedMessage | ResetMessage, Field(discriminator="kind")]
+
+
+class StatusMessage(_Message):
+    """Sent once on connecting: the instrument's health, as GET /api/health."""
+
+    type: Literal["status"] = "status"
+    health: dict[str, Any]
+
+
+WsMessage = Annotated[
+    TelemetryMessage | RunEventMessage | SafetyEventMessage | StatusMessage, Field(discriminator="type")
+]
+WS_MESSAGE_ADAPTER: TypeAdapter[WsMessage] = TypeAdapter(WsMessage)
+
+
+EventMessage = (
+    RunStartedMessage
+    | PreheatDoneMessage
+    | RunEndedMessage
+    | GainsAppliedMessage
+    | RefusedMessage
+    | TrippedMessage
+    | ResetMessage
+)
+
+
+def event_message(ev: m.Event) -> EventMessage | None:
+    """The WebSocket message for a loop event; None for the kinds clients are not sent."""
+    at = {"tick": ev.tick, "t_s": ev.t_s, "wall_s": ev.wall_s}
+    match ev:
+        case m.RunStarted():
+            return RunStartedMessage(**at, run_id=ev.run_id, data=RunStartedData(seed=ev.seed))
+        case m.PreheatDone():
+            return PreheatDoneMessage(**at, run_id=ev.run_id, data=PreheatDoneData(start_s=ev.start_s))
+        case m.RunEnded():
+            data = RunEndedData.model_validate({"state": ev.state, "reason": ev.reason})
+            return RunEndedMessage(**at, run_id=ev.run_id, data=data)
+        case m.GainsApplied():
+            gains = GainsAppliedData(paper=ev.paper, model=ev.model, request_ids=list(ev.request_ids))
+            return GainsAppliedMessage(**at, run_id=ev.run_id, data=gains)
+        case m.Refused():
+            return RefusedMessage(**at, run_id=ev.run_id, data=RefusedData(reason=ev.reason))
+        case m.Tripped():
+            return TrippedMessage(**at, reason=ev.reason, estop=ev.estop)
+        case m.ResetDone():
+            return ResetMessage(**at, reason=ev.note)
+        case m.LoopReady() | m.DriverOpen() | m.DriverFailed() | m.Stats() | m.LoopError():
+            return None  # the instrument's own business: health says what clients need of them
+        case _:
+            assert_never(ev)
