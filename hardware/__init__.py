@@ -1,4 +1,6 @@
-"""Drivers for the rig behind one small interface (`driver.Driver`), chosen by the
-rig setting: the simulated rig (`sim_driver`), the serial DAQ board (`serial_driver`,
-its wire format in `protocol`, and a board emulator in `emulator` for tests), and
-the Sensoray 626 card (`s626_driver`)."""
+"""Drivers for the rig behind one small interface (`driver.Driver`); the loop process
+opens the one the rig file's `driver` names: the simulated rig (`sim_driver`), the serial
+DAQ board (`serial_driver`; its wire format in `protocol`, a board emulator for tests in
+`emulator`, its C++ firmware in `firmware/`) and the Sensoray 626 card (`s626_driver`).
+Nothing here imports the backend; only the sim driver and the emulator import the
+simulated rig (import-linter checks both)."""

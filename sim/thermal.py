@@ -55,9 +55,3 @@ def power_for_rise_fast(rise_C: float, th: ThermalParams, x_max_A2: float) -> fl
     """power_for_rise for one value, by interpolating a table (error < 1e-4 A^2)."""
     x, rise = _rise_table(th, x_max_A2)
     return float(np.interp(rise_C, rise, x))
-
-
-def step_response(t_s: ArrayLike, x_A2: float, th: ThermalParams) -> Array:
-    """Eq. 11: the rise (°C) at time t after a constant power x is switched on."""
-    t = np.asarray(t_s, dtype=np.float64)
-    return np.asarray(steady_rise(x_A2, th) * (1.0 - np.exp(-th.a2_per_s * t)))

@@ -29,6 +29,8 @@ What the segment model captures and why:
 - an initial excess: the wire may still be cooling from the previous segment; the
   model lets T start at T_amb + y0 decaying with a2 (off by default: pass
   fit_initial_excess=True when segments run back to back with short cooling).
+The identification's plan is here too: `default_plan` chooses the widths (x spanning both
+exponentials of Eq. 12) and `segment_switch` lays out one segment's switch pattern.
 Pass fresh RTD readings: the sim (and the RTD) hold a value between 50 Hz conversions;
 a held value is up to 20 ms old and would bias tau by ~10 ms (the headless helpers in
 `smalab.backend.sim_identification` return the readings at the conversion instants only).

@@ -8,7 +8,6 @@ export type StateHandler = (open: boolean) => void;
 export class TelemetrySocket {
   private ws: WebSocket | null = null;
   private attempt = 0;
-  private closed = false;
 
   constructor(
     private readonly url: string,
@@ -18,17 +17,11 @@ export class TelemetrySocket {
   ) {}
 
   start(): void {
-    this.closed = false;
     this.open();
   }
 
   /** Reconnect now (e.g. with a new token). */
   restart(): void {
-    this.ws?.close();
-  }
-
-  stop(): void {
-    this.closed = true;
     this.ws?.close();
   }
 
@@ -50,7 +43,7 @@ export class TelemetrySocket {
     };
     ws.onclose = () => {
       this.onState(false);
-      if (!this.closed) setTimeout(() => this.open(), reconnectDelay(this.attempt++));
+      setTimeout(() => this.open(), reconnectDelay(this.attempt++));
     };
     ws.onerror = () => ws.close();
   }
