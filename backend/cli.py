@@ -263,7 +263,12 @@ def serve(args: argparse.Namespace) -> int:
     for note in notes:
         print(f"Warning: {note}", flush=True)
     print(f"Panel and API at http://{host}:{settings.port}/  (API docs at /docs)", flush=True)
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning")
+    from smalab.backend.api.telemetry import PER_MESSAGE_DEFLATE
+
+    uvicorn.run(
+        create_app(settings), host=settings.host, port=settings.port, log_level="warning",
+        ws_per_message_deflate=PER_MESSAGE_DEFLATE,
+    )  # fmt: skip
     return 0
 
 

@@ -36,6 +36,7 @@ from smalab.backend.instrument.listeners import Notification, Telemetry
 from smalab.sim.params import RigParams, WireParams
 
 __all__ = [
+    "PER_MESSAGE_DEFLATE",
     "WS_MESSAGE_ADAPTER",
     "MovingMean",
     "Sensing",
@@ -52,6 +53,11 @@ MAX_AGE_S = 1.0  # a batch older than this when its turn comes is skipped
 STUCK_S = 3.0  # a send that has not gone through for this long: the client is dropped
 SLOW_CLOSE_CODE = 4008  # "too slow": an application close code (4000-4999)
 CLOSE_WAIT_S = 60.0  # how long the close may wait for a client that does not read (a suspended task)
+# No permessage-deflate on this server's WebSockets (uvicorn offers it by default, and browsers
+# and the websockets client accept): it compresses every batch once per client, in the event
+# loop. Measured (benchmarks/health_ws_connect.py, 50 clients, 20x): 56 % of the event loop's
+# samples were zlib, and GET /api/health took up to 14 s. Telemetry goes over a lab's LAN.
+PER_MESSAGE_DEFLATE = False
 log = logging.getLogger("smalab")
 _NOT_DROPPED = ',"dropped":0}'
 

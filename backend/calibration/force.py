@@ -91,9 +91,12 @@ def sense_stress(
     def solve(eps: Array, temp: Array, w: WireParams) -> Array:
         return constitutive.stress_for_strain(eps, temp, w)
 
-    sigma = solve(e, T, wire)
-    dsdT = (solve(e, T + dT_C, wire) - solve(e, T - dT_C, wire)) / (2 * dT_C)
-    dsde = (solve(e + deps, T, wire) - solve(e - deps, T, wire)) / (2 * deps)
+    # The value and the four points of its two derivatives in one stacked solve: the same
+    # arithmetic per element, a fifth of the numpy calls (the telemetry runs this ~50 times a second).
+    both = solve(np.stack([e, e, e, e + deps, e - deps]), np.stack([T, T + dT_C, T - dT_C, T, T]), wire)
+    sigma = both[0]
+    dsdT = (both[1] - both[2]) / (2 * dT_C)
+    dsde = (both[3] - both[4]) / (2 * deps)
     var_T = (dsdT * sdT) ** 2
     var_e = (dsde * sde) ** 2
     var_p = np.zeros(e.shape)
