@@ -7,7 +7,7 @@ call these, so a wire's strain means the same everywhere:
   and the rig's load (sim.constitutive, Eqs. 3-6);
 - encoder strain: the strain the encoder's angle implies (Eq. 2, then Eq. 1);
 - stress: force sensing (backend.calibration.force) inverts the two above;
-  its period means live with the telemetry (api.telemetry_batch.StressSensor).
+  its period means live with the telemetry (api.telemetry.StressSensor).
 """
 
 from __future__ import annotations
