@@ -164,7 +164,9 @@ def main() -> None:
     ap.add_argument("--sim-speed", type=float, default=20.0)
     ap.add_argument("--procs", type=int, default=5)
     ap.add_argument("--no-run", action="store_true")
-    ap.add_argument("--profile", default=None, help="write py-spy's collapsed stacks of the server here")
+    ap.add_argument(
+        "--profile", default=None, help="py-spy's collapsed stacks of the server, to this file (needs py-spy)"
+    )
     ap.add_argument(
         "--no-compression", action="store_true", help="clients that do not offer permessage-deflate"
     )
