@@ -71,6 +71,7 @@ class GainsAppliedData(BaseModel):
     paper: dict[str, float]
     model: dict[str, float]
     request_ids: list[int] = Field(description="the accepted changes (PATCH /api/gains) this carries")
+    wire: int | None = Field(description="null: every wire's gains; else only this wire's program")
 
 
 class RefusedData(BaseModel):
@@ -170,7 +171,8 @@ def event_message(ev: m.Event) -> EventMessage | None:
             data = RunEndedData.model_validate({"state": ev.state, "reason": ev.reason})
             return RunEndedMessage(**at, run_id=ev.run_id, data=data)
         case m.GainsApplied():
-            gains = GainsAppliedData(paper=ev.paper, model=ev.model, request_ids=list(ev.request_ids))
+            ids = list(ev.request_ids)
+            gains = GainsAppliedData(paper=ev.paper, model=ev.model, request_ids=ids, wire=ev.wire)
             return GainsAppliedMessage(**at, run_id=ev.run_id, data=gains)
         case m.Refused():
             return RefusedMessage(**at, run_id=ev.run_id, data=RefusedData(reason=ev.reason))

@@ -66,6 +66,7 @@ class EventDispatch:
                 rec.event(None, ev.record(), always=True)
                 self.start_next()
             case m.RunStarted():
+                self.gains.run_started()
                 claim = self.queue.started(ev.run_id)
                 if claim is not None:
                     rec.start(claim.run_id, claim.path, claim.attrs, ev.tick, claim.duration_s)

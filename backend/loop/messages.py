@@ -55,12 +55,14 @@ class Reset:
 
 @dataclass(frozen=True)
 class SetGains:
-    """The gains in force for every wire from the next PWM period on. request_id
-    numbers the backend's accepted change (0: none), echoed in GainsApplied."""
+    """The gains in force for every wire (or only `wire`'s program, during a run) from
+    the next PWM period on. request_id numbers the backend's accepted change (0: none),
+    echoed in GainsApplied."""
 
     paper: PaperGains
     model: ModelGains
     request_id: int = 0
+    wire: int | None = None  # None: every wire
 
 
 @dataclass(frozen=True)
@@ -154,6 +156,7 @@ class GainsApplied(_Stamp):
     paper: dict[str, float]
     model: dict[str, float]
     request_ids: tuple[int, ...] = ()
+    wire: int | None = None  # None: every wire; else only this wire's program
 
 
 @dataclass(frozen=True)

@@ -107,6 +107,7 @@ class Loop:
         self.model_gains = ModelGains()
         self._pending_gains: tuple[PaperGains, ModelGains] | None = None
         self._pending_ids: list[int] = []  # the backend's accepted changes the pending gains carry
+        self._pending_wire: dict[int, tuple[PaperGains, ModelGains, list[int]]] = {}  # one wire's, in a run
         self.run_id: int | None = None
         self.program: RunProgram | None = None
         self._run_tick0 = 0
@@ -140,6 +141,13 @@ class Loop:
             case m.StopRun():
                 if self.run_id == cmd.run_id:
                     self.end_run("stopped", "stopped by the operator")
+            case m.SetGains() if cmd.wire is not None:
+                ids = self._pending_wire.get(cmd.wire, (cmd.paper, cmd.model, []))[2]
+                if cmd.request_id:
+                    ids = [*ids, cmd.request_id]
+                self._pending_wire[cmd.wire] = (cmd.paper, cmd.model, ids)
+                if self.program is None:
+                    self._apply_gains()
             case m.SetGains():
                 self._pending_gains = (cmd.paper, cmd.model)
                 if cmd.request_id:
@@ -157,21 +165,27 @@ class Loop:
                 assert_never(cmd)
 
     def _apply_gains(self) -> None:
-        if self._pending_gains is None:
-            return
-        self.paper_gains, self.model_gains = self._pending_gains
-        ids, self._pending_gains, self._pending_ids = tuple(self._pending_ids), None, []
-        if self.program is not None:
-            self.program.set_gains(self.paper_gains, self.model_gains)
-        self.emit(
-            m.GainsApplied(
-                *self.stamp(),
-                run_id=self.run_id,
-                paper=asdict(self.paper_gains),
-                model=asdict(self.model_gains),
-                request_ids=ids,
+        """At a period boundary: the pending change for every wire, then any one wire's own."""
+        if self._pending_gains is not None:
+            self.paper_gains, self.model_gains = self._pending_gains
+            ids, self._pending_gains, self._pending_ids = tuple(self._pending_ids), None, []
+            if self.program is not None:
+                self.program.set_gains(self.paper_gains, self.model_gains)
+            self.emit(
+                m.GainsApplied(
+                    *self.stamp(),
+                    run_id=self.run_id,
+                    paper=asdict(self.paper_gains),
+                    model=asdict(self.model_gains),
+                    request_ids=ids,
+                )
             )
-        )
+        for w, (paper, model, wire_ids) in sorted(self._pending_wire.items()):
+            if self.program is not None and 0 <= w < self.n:  # between runs there is no wire's program
+                self.program.set_wire_gains(w, paper, model)
+            self.emit(m.GainsApplied(*self.stamp(), run_id=self.run_id, paper=asdict(paper),
+                                     model=asdict(model), request_ids=tuple(wire_ids), wire=w))  # fmt: skip
+        self._pending_wire.clear()
 
     def start_run(self, cmd: m.StartRun) -> None:
         refused = None

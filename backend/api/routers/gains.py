@@ -18,10 +18,12 @@ def get_gains(inst: InstrumentDep) -> s.GainsPublic:
 
 
 @router.patch("/api/gains", response_model=s.GainsPublic, dependencies=[Depends(may_change)])
-def patch_gains(body: s.GainsUpdate, inst: InstrumentDep) -> s.GainsPublic:
-    """Change gains live; they apply at the next PWM period and go in the run's file."""
+def patch_gains(body: s.GainsPatch, inst: InstrumentDep) -> s.GainsPublic:
+    """Change gains live; they apply at the next PWM period and go in the run's file.
+    With `wire`: only that wire's program in the running run (the gains shown stay those
+    asked for every wire; the change is in the run's file and the gains_applied event)."""
     # The partial update goes to the instrument, which merges it under its lock.
     paper = body.paper.model_dump(exclude_none=True) if body.paper is not None else None
     model = body.model.model_dump(exclude_none=True) if body.model is not None else None
-    inst.update_gains(paper, model)
+    inst.update_gains(paper, model, wire=body.wire)
     return gains_public(inst)

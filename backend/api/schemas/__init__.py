@@ -19,6 +19,7 @@ from smalab.backend.api.schemas.calibration import (
 )
 from smalab.backend.api.schemas.gains import (
     AppliedGainsPublic,
+    GainsPatch,
     GainsPublic,
     GainsUpdate,
     ModelGainsPublic,
@@ -68,6 +69,7 @@ __all__ = [
     "CalibrationPublic",
     "CalibrationsPublic",
     "ConstitutiveCalibrationCreate",
+    "GainsPatch",
     "GainsPublic",
     "GainsUpdate",
     "HealthPublic",

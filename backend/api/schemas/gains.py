@@ -69,3 +69,16 @@ class GainsUpdate(_In):
     )
     paper: PaperGainsUpdate | None = None
     model: ModelGainsUpdate | None = None
+
+
+class GainsPatch(GainsUpdate):
+    """PATCH /api/gains: a change for every wire, or (`wire`) for one wire's program during a run."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={"examples": [{"paper": {"kp": 60}}, {"wire": 1, "model": {"lead_s": 0.25}}]},
+    )
+    wire: int | None = Field(
+        None, ge=0, le=63, description="only this wire's program in the running run; null: every wire"
+    )

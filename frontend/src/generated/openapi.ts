@@ -190,6 +190,8 @@ export interface paths {
         /**
          * Patch Gains
          * @description Change gains live; they apply at the next PWM period and go in the run's file.
+         *     With `wire`: only that wire's program in the running run (the gains shown stay those
+         *     asked for every wire; the change is in the run's file and the gains_applied event).
          */
         patch: operations["patch_gains_api_gains_patch"];
         trace?: never;
@@ -582,6 +584,30 @@ export interface components {
              * @description a finished run that heated the wire, with an encoder
              */
             run_id: number;
+        };
+        /**
+         * GainsPatch
+         * @description PATCH /api/gains: a change for every wire, or (`wire`) for one wire's program during a run.
+         * @example {
+         *       "paper": {
+         *         "kp": 60
+         *       }
+         *     }
+         * @example {
+         *       "model": {
+         *         "lead_s": 0.25
+         *       },
+         *       "wire": 1
+         *     }
+         */
+        GainsPatch: {
+            model?: components["schemas"]["ModelGainsUpdate"] | null;
+            paper?: components["schemas"]["PaperGainsUpdate"] | null;
+            /**
+             * Wire
+             * @description only this wire's program in the running run; null: every wire
+             */
+            wire?: number | null;
         };
         /**
          * GainsPublic
@@ -2419,7 +2445,7 @@ export interface operations {
         };
         requestBody: {
             content: {
-                "application/json": components["schemas"]["GainsUpdate"];
+                "application/json": components["schemas"]["GainsPatch"];
             };
         };
         responses: {

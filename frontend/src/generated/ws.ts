@@ -136,6 +136,10 @@ export interface GainsAppliedData {
    * the accepted changes (PATCH /api/gains) this carries
    */
   request_ids: number[];
+  /**
+   * null: every wire's gains; else only this wire's program
+   */
+  wire: number | null;
 }
 export interface RefusedMessage {
   data: RefusedData;
