@@ -30,14 +30,14 @@ from smalab.backend.control.controllers import ControllerName, PlantKnowledge
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.schedule import period_ticks
-from smalab.backend.errors import Conflict, Invalid
+from smalab.backend.errors import Conflict
 from smalab.backend.instrument.calibration import CalibrationService
 from smalab.backend.instrument.dispatch import EventDispatch
 from smalab.backend.instrument.gains import GainRequest, GainsBook
 from smalab.backend.instrument.health import LoopView, health_report
 from smalab.backend.instrument.link import LoopLink
 from smalab.backend.instrument.listeners import Listener
-from smalab.backend.instrument.programs import WireProgram, shorthand, stored_programs
+from smalab.backend.instrument.programs import WireProgram, check_wire_change, shorthand
 from smalab.backend.instrument.pump import PUMP_S, Pump, row_dict
 from smalab.backend.instrument.recorder import Recorder
 from smalab.backend.instrument.runs import RunQueue
@@ -239,29 +239,16 @@ class Instrument:
 
     # -- gains, safety, calibration -------------------------------------------------------
     def update_gains(
-        self,
-        paper: dict[str, float] | None = None,
-        model: dict[str, float] | None = None,
-        *,
-        wire: int | None = None,
-    ) -> GainRequest:
+        self, paper: dict[str, float] | None = None, model: dict[str, float] | None = None,
+        *, wire: int | None = None,
+    ) -> GainRequest:  # fmt: skip
         """A partial change, merged into the requested gains under the book's lock; with
         `wire`, only that wire's program in the running run (Invalid / Conflict otherwise)."""
         if wire is not None:
-            if not 0 <= wire < self.rig.n_wires:
-                raise Invalid(f"wire {wire}: this rig has wires 0-{self.rig.n_wires - 1}")
             with self._lock:  # not between the pump's taking the run's claim and opening its file
                 rid = self.run_id
-            run = self.index.run(rid) if rid is not None else None
-            if run is None:
-                raise Conflict("no run is going: a change for one wire applies to its program in a run")
-            progs = stored_programs(run, self.rig.n_wires)
-            if progs[wire]["controller"] == "off":
-                raise Invalid(f"wire {wire} is held off in run {run.id}: it has no controller to change")
+            check_wire_change(self.index.run(rid) if rid is not None else None, wire, self.rig.n_wires)
         return self.gains.update(paper, model, wire)
-
-    def set_gains(self, paper: PaperGains, model: ModelGains) -> None:
-        self.gains.update(asdict(paper), asdict(model))
 
     def estop(self, source: str) -> None:
         self.send(m.EStop(source))

@@ -17,7 +17,7 @@ from smalab.backend.control.controllers import CONTROLLERS, ControllerName
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import WireGains
-from smalab.backend.errors import Invalid, NotFound
+from smalab.backend.errors import Conflict, Invalid, NotFound
 from smalab.backend.storage.index import RunRow, TrajectoryRow
 from smalab.backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
 
@@ -131,3 +131,14 @@ def refs_from_attrs(
             for p in progs
         )
     return (sample(parse_json(decode(attrs["trajectory"])), limits),) * n_wires
+
+
+def check_wire_change(run: RunRow | None, wire: int, n_wires: int) -> None:
+    """A gain change for one wire's program: the wire exists and runs a program in the running
+    run (`run`, None when there is none). Raises Invalid / Conflict."""
+    if not 0 <= wire < n_wires:
+        raise Invalid(f"wire {wire}: this rig has wires 0-{n_wires - 1}")
+    if run is None:
+        raise Conflict("no run is going: a change for one wire applies to its program in a run")
+    if stored_programs(run, n_wires)[wire]["controller"] == "off":
+        raise Invalid(f"wire {wire} is held off in run {run.id}: it has no controller to change")
