@@ -19,6 +19,7 @@ from smalab.backend.api.schemas.calibration import (
 )
 from smalab.backend.api.schemas.gains import (
     AppliedGainsPublic,
+    GainsPatch,
     GainsPublic,
     GainsUpdate,
     ModelGainsPublic,
@@ -69,6 +70,7 @@ __all__ = [
     "CalibrationPublic",
     "CalibrationsPublic",
     "ConstitutiveCalibrationCreate",
+    "GainsPatch",
     "GainsPublic",
     "GainsUpdate",
     "HealthPublic",
