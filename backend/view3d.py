@@ -1,4 +1,8 @@
-"""The 3D view: viser, in the backend process, on its own port.
+"""The 3D view: viser, in the backend process, on its own port on loopback only.
+
+Browsers reach it through the API's port (`api/viewproxy.py`: /view/), behind the same
+Host/Origin guard and token as the rest of the API; its own port is never bound beyond
+127.0.0.1, whatever address the API is served on.
 
 Each wire is drawn as a tube of its real size (mm) bent to the curvature the
 constitutive model predicts from the measured temperature (Eq. 1), coloured
@@ -30,6 +34,9 @@ from smalab.sim import geometry
 from smalab.sim.params import RigParams, WireParams
 
 log = logging.getLogger("smalab.view3d")
+
+LOOPBACK = "127.0.0.1"  # viser's own address, always: the API's port proxies it (/view/)
+PROXY_PATH = "/view/"  # where the API serves it
 
 RING = 12  # vertices around the tube
 SEGMENTS = 48  # along the wire
@@ -93,11 +100,24 @@ def _no_share_url(*_: object, **__: object) -> None:
     return None
 
 
+def drop_share_url(server: Any) -> None:
+    """No share URL: on any client's request viser would tunnel the live scene through an
+    outside host (share.viser.studio). Its two handlers are taken off viser's message
+    dispatch (a message without a handler is ignored), and the method itself is replaced
+    in case anything else calls it."""
+    from viser import _messages
+
+    infra = server._websock_server  # viser's own message server: no public handle to it
+    for kind in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
+        if kind in infra._incoming_handlers:
+            infra.unregister_handler(kind)
+    server.request_share_url = _no_share_url
+
+
 class WireView:
-    def __init__(self, rig: RigParams, wire: WireParams, host: str, port: int) -> None:
+    def __init__(self, rig: RigParams, wire: WireParams, port: int) -> None:
         self.rig = rig
         self.wire = wire
-        self.host = host
         self.port_asked = port
         self._latest: dict[str, Any] | None = None
         self._lock = threading.Lock()
@@ -116,11 +136,9 @@ class WireView:
         import viser
 
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner
-            self.server = viser.ViserServer(host=self.host, port=self.port_asked, verbose=False)
+            self.server = viser.ViserServer(host=LOOPBACK, port=self.port_asked, verbose=False)
         self.port = int(self.server.get_port())
-        # No share URL: viser would tunnel the live scene through an outside host on any client's
-        # request. Its handler looks the method up on the server at call time, so this disables it.
-        self.server.request_share_url = _no_share_url
+        drop_share_url(self.server)
         self.server.gui.configure_theme(
             control_layout="collapsible", control_width="small", show_logo=False, show_share_button=False
         )
@@ -139,10 +157,8 @@ class WireView:
 
     @property
     def url(self) -> str | None:
-        if self.port is None:
-            return None
-        host = "127.0.0.1" if self.host in ("0.0.0.0", "::") else self.host
-        return f"http://{host}:{self.port}/"
+        """Where browsers find the view: a path on the API's own port (None until started)."""
+        return PROXY_PATH if self.port is not None else None
 
     # -- scene ---------------------------------------------------------------
     def _z(self, w: int) -> float:
@@ -282,6 +298,7 @@ class WireView:
         return {
             "url": self.url,
             "updates": self.updates,
+            "clients": len(self.server.get_clients()) if self.server is not None else 0,
             "replaying": self.replaying,
             "wires": [
                 {

@@ -1,6 +1,13 @@
 """Who may change things: a bearer token when the server has one (always when bound
 beyond loopback), and an operator lease so that one client at a time holds control.
 
+Who may see the 3D view (`/view/`, proxied viser): on a server with a token, a client that
+shows it: the `Authorization` header, a `bearer.<token>` WebSocket subprotocol, or the view
+cookie the panel's sign-in gets (`POST /api/session`). viser's own client can carry only the
+cookie (it opens its socket itself, with its own subprotocol). The cookie holds an HMAC of the
+token, not the token: it grants the view only (it is sent to /view/ alone, and changes never
+accept it), HttpOnly and SameSite=Strict.
+
 While nobody holds the lease, any client may change things; once a client
 takes it, only the holder may, until it lapses (lease_s without renewal)
 or is released. The emergency stop is never gated by the lease.
@@ -8,6 +15,7 @@ or is released. The emergency stop is never gated by the lease.
 
 from __future__ import annotations
 
+import hashlib
 import hmac
 import secrets
 import threading
@@ -17,9 +25,13 @@ from dataclasses import dataclass
 from starlette.requests import HTTPConnection
 
 from smalab.backend.api.errors import ApiError
+from smalab.backend.api.guard import split_host
 from smalab.backend.settings import Settings
 
 LEASE_HEADER = "X-Lease"
+BEARER_PROTOCOL = "bearer."  # a token offered as a WebSocket subprotocol, never in a URL
+VIEW_COOKIE = "smalab_view"
+VIEW_COOKIE_PATH = "/view"
 
 
 @dataclass
@@ -51,6 +63,32 @@ class Access:
         scheme, _, got = authorization.strip().partition(" ")
         return scheme.lower() == "bearer" and hmac.compare_digest(got.strip().encode(), expected.encode())
 
+    # -- the 3D view ------------------------------------------------------------------
+    def view_key(self) -> str | None:
+        """The view cookie's value: an HMAC of the token (None on a server without one)."""
+        if self.settings.auth_token is None:
+            return None
+        return hmac.new(self.settings.auth_token.encode(), b"smalab 3D view", hashlib.sha256).hexdigest()
+
+    @staticmethod
+    def view_cookie_name(conn: HTTPConnection) -> str:
+        """One cookie per served port: cookies ignore ports, and two servers on one host
+        (with two tokens) must not overwrite each other's."""
+        _, port = split_host(conn.headers.get("host", ""))
+        return f"{VIEW_COOKIE}_{port}" if port and port.isdigit() else VIEW_COOKIE
+
+    def may_view(self, conn: HTTPConnection) -> bool:
+        """The token shown in any of the three ways above, or a server without one."""
+        key = self.view_key()
+        if key is None or self.token_ok(conn.headers.get("authorization", "")):
+            return True
+        for proto in conn.scope.get("subprotocols", []) if conn.scope["type"] == "websocket" else []:
+            if proto.startswith(BEARER_PROTOCOL) and self.token_ok(f"Bearer {proto[len(BEARER_PROTOCOL) :]}"):
+                return True
+        cookie = conn.cookies.get(self.view_cookie_name(conn), "")
+        return bool(cookie) and hmac.compare_digest(cookie.encode(), key.encode())
+
+    # -- the operator lease ------------------------------------------------------------
     def lease(self) -> Lease | None:
         with self._lock:
             if self._lease is not None and self._lease.expires < time.monotonic():

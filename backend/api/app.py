@@ -1,4 +1,5 @@
-"""The FastAPI application: REST under /api, telemetry at /ws/telemetry, the panel at /.
+"""The FastAPI application: REST under /api, telemetry at /ws/telemetry, the 3D view at
+/view/ (viser on loopback, proxied), the panel at /.
 
 Errors are 4xx with {"detail": "..."} in words (`errors.py`); request bodies refuse
 unknown fields; uploads over settings.max_upload_bytes get 413. The routes live in
@@ -39,6 +40,7 @@ from smalab.backend.api.routers import (
 )
 from smalab.backend.api.state import Lab
 from smalab.backend.api.telemetry import Sensing, TelemetryHub
+from smalab.backend.api.viewproxy import ViewProxy
 from smalab.backend.instrument import Instrument
 from smalab.backend.settings import Settings
 from smalab.backend.view3d import WireView
@@ -76,14 +78,17 @@ def create_app(settings: Settings) -> FastAPI:
         hub.bind(asyncio.get_running_loop())
         inst.subscribe(hub.listener)
         await asyncio.to_thread(inst.start)
-        wire_view = WireView(inst.rig, inst.model_wire, settings.host, settings.viser_port)
+        wire_view = WireView(inst.rig, inst.model_wire, settings.viser_port)  # on loopback only
         await asyncio.to_thread(wire_view.start)
         inst.subscribe(wire_view.listener)
+        assert wire_view.port is not None
+        view_proxy = ViewProxy(wire_view.port)  # browsers see it at /view/ on this port
         limit = TokenBucket(settings.preview_per_s, settings.preview_burst, time.monotonic)
-        app.state.lab = Lab(settings, inst, hub, Access(settings), wire_view, limit)
+        app.state.lab = Lab(settings, inst, hub, Access(settings), wire_view, limit, view_proxy)
         try:
             yield
         finally:
+            await view_proxy.aclose()
             await asyncio.to_thread(wire_view.stop)
             await asyncio.to_thread(inst.close)
 

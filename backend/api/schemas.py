@@ -326,8 +326,9 @@ class WireDrawn(BaseModel):
 
 
 class ViewPublic(BaseModel):
-    url: str | None
+    url: str | None = Field(description="where the view is served: a path on this server (/view/)")
     updates: int
+    clients: int = Field(0, description="browsers connected to the view now")
     replaying: int | None
     wires: list[WireDrawn]
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from smalab.backend.api.access import Access
 from smalab.backend.api.ratelimit import TokenBucket
 from smalab.backend.api.telemetry import TelemetryHub
+from smalab.backend.api.viewproxy import ViewProxy
 from smalab.backend.instrument import Instrument
 from smalab.backend.settings import Settings
 from smalab.backend.view3d import WireView
@@ -27,3 +28,4 @@ class Lab:
     access: Access
     view: WireView
     preview_limit: TokenBucket
+    view_proxy: ViewProxy  # the 3D view at /view/ (viser on loopback)

@@ -32,7 +32,7 @@ import { type Columns, SeriesStore, emptyColumns } from "./logic/series";
 import { StressStore } from "./logic/stress";
 import { type Controller, type WireChoice, metricPerWire, programsText, runBody } from "./logic/wires";
 import { Plots } from "./plots";
-import { mountSignIn, socketProtocols } from "./signin";
+import { mountSignIn, socketProtocols, viewSession } from "./signin";
 import { TelemetrySocket, socketUrl } from "./telemetry";
 
 const PRESETS_KEY = "smalab.presets";
@@ -119,20 +119,19 @@ function showHealth(h: Health): void {
   $("progress").textContent = h.run_id ? `Run ${h.run_id} is running.` : "No run.";
 }
 
-/** The 3D view is a viser page of its own (another port), framed here. It
- * renders continuously, so it can be switched off (remembered). */
+/** The 3D view is viser's page, served by this server at a path of its own (/view/, proxied
+ * to viser on loopback: same origin, same token), framed here. On a server with a token it
+ * shows only when signed in (its cookie comes with the sign-in), and reloads at every sign-in
+ * and sign-out. It renders continuously, so it can be switched off (remembered). */
 function show3d(url: string | null): void {
   const frame = $("view3d") as HTMLIFrameElement;
-  const on = input("show3d").checked;
+  const session = viewSession();
+  const on = input("show3d").checked && session.allowed;
   frame.hidden = !on;
-  let want = "about:blank";
-  if (on && url) {
-    const u = new URL(url);
-    u.hostname = location.hostname; // the viser port on the host this panel came from
-    want = u.toString();
-  }
-  if (frame.dataset.src !== want) {
-    frame.dataset.src = want;
+  const want = on && url ? new URL(url, location.href).toString() : "about:blank";
+  const key = `${want} ${session.generation}`;
+  if (frame.dataset.src !== key) {
+    frame.dataset.src = key;
     frame.src = want;
   }
 }

@@ -125,7 +125,13 @@ def test_the_3d_view_loads_and_its_wire_bends_during_a_run(page: Page, server: S
     frame = page.frame_locator("#view3d")
     expect(frame.locator("body")).to_be_attached(timeout=15000)
     src = page.locator("#view3d").get_attribute("src")
-    assert src and src.startswith("http://127.0.0.1:")
+    assert src == server.url + "/view/"  # through the API's own port (proxied), not viser's
+    # viser's client in the frame opens its socket through the proxy too
+    deadline = time.monotonic() + 120
+    while server.http.get("/api/view").json()["clients"] < 1 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert server.http.get("/api/view").json()["clients"] >= 1, "the framed view never connected"
+    expect(frame.locator("canvas").first).to_be_attached(timeout=60000)
     traj = server.upload({"kind": "steps", "steps": [{"T_C": 55, "hold_s": 60}]})
     run_id = server.start_run(traj["id"])["id"]
     # Wait on the run's own state, not a wall-clock margin: on a busy machine the simulated

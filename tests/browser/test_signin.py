@@ -41,11 +41,15 @@ def test_sign_in_sends_the_token_and_signed_out_is_read_only(browser: Browser, s
 
         page.locator("#signin-token").fill("not-the-token-at-all")
         page.locator("#signin-button").click()
-        expect(state).to_have_text("signed out: read-only", timeout=15000)  # a wrong token is not kept
+        # a wrong token is said so, in words, and not kept
+        expect(page.locator("#signin-message")).to_have_text("wrong token: not signed in", timeout=15000)
+        expect(state).to_have_text("signed out: read-only", timeout=15000)
+        assert page.evaluate("sessionStorage.getItem('smalab.token')") is None
 
         page.locator("#signin-token").fill(TOKEN)
         page.locator("#signin-button").click()
         expect(state).to_have_text("signed in", timeout=15000)
+        expect(page.locator("#signin-message")).to_be_hidden()
         assert page.evaluate("sessionStorage.getItem('smalab.token')") == TOKEN
         assert TOKEN not in page.url
         field.fill("62")
@@ -60,3 +64,37 @@ def test_sign_in_sends_the_token_and_signed_out_is_read_only(browser: Browser, s
         page.locator("#signin-button").click()
         expect(state).to_have_text("signed out: read-only", timeout=15000)
         assert page.evaluate("sessionStorage.getItem('smalab.token')") is None
+
+
+def view_clients(server: Server) -> int:
+    return int(server.http.get("/api/view").json()["clients"])
+
+
+def wait_clients(server: Server, want: int, timeout_s: float = 120.0) -> int:
+    deadline = time.monotonic() + timeout_s
+    while view_clients(server) != want and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return view_clients(server)
+
+
+def test_the_3d_view_shows_only_when_signed_in(browser: Browser, server: Server) -> None:
+    """The framed view (/view/, proxied viser) gets its cookie at sign-in: signed out, no frame
+    and no view socket; signed in, viser's client in the frame connects through the proxy."""
+    with panel_page(browser, server.url, "panel-signin-3d") as page:
+        state = page.locator("#signin-state")
+        expect(state).to_have_text("signed out: read-only", timeout=15000)
+        frame = page.locator("#view3d")
+        expect(frame).to_be_hidden()
+        assert frame.get_attribute("src") in (None, "about:blank")
+        assert wait_clients(server, 0) == 0
+        page.locator("#signin-token").fill(TOKEN)
+        page.locator("#signin-button").click()
+        expect(state).to_have_text("signed in", timeout=15000)
+        expect(frame).to_be_visible(timeout=15000)
+        expect(frame).to_have_attribute("src", server.url + "/view/", timeout=15000)
+        assert wait_clients(server, 1) == 1, "the framed view did not connect with the sign-in's cookie"
+        assert TOKEN not in (frame.get_attribute("src") or "")
+        page.locator("#signin-button").click()  # sign out: the view goes, its cookie too
+        expect(state).to_have_text("signed out: read-only", timeout=15000)
+        expect(frame).to_be_hidden(timeout=15000)
+        assert wait_clients(server, 0) == 0

@@ -7,8 +7,9 @@ import time
 from fastapi import APIRouter, Depends, Request, Response
 
 from smalab.backend.api import schemas as s
-from smalab.backend.api.access import LEASE_HEADER
+from smalab.backend.api.access import LEASE_HEADER, VIEW_COOKIE_PATH
 from smalab.backend.api.deps import LabDep, may_change
+from smalab.backend.api.errors import ApiError
 from smalab.backend.api.presenters import health_public
 
 router = APIRouter()
@@ -38,6 +39,42 @@ def get_session(request: Request, lab: LabDep) -> s.SessionPublic:
     return s.SessionPublic(
         token_required=required, signed_in=lab.access.token_ok(request.headers.get("authorization", ""))
     )
+
+
+@router.post("/api/session", response_model=s.SessionPublic, tags=["control"])
+def sign_in(request: Request, response: Response, lab: LabDep) -> s.SessionPublic:
+    """Sign in with 'Authorization: Bearer <token>': 401 with a message for a wrong or missing
+    token; with the right one, the 3D view's cookie (its HMAC, HttpOnly, SameSite=Strict, sent
+    to /view/ only: viser's own client cannot send a header). A server without a token: no-op."""
+    access = lab.access
+    if lab.settings.auth_token is None:
+        return s.SessionPublic(token_required=False, signed_in=True)
+    if not access.token_ok(request.headers.get("authorization", "")):
+        given = "authorization" in request.headers
+        raise ApiError(
+            401, "wrong token: not signed in" if given else "sign-in needs 'Authorization: Bearer <token>'"
+        )
+    key = access.view_key()
+    assert key is not None
+    response.set_cookie(
+        access.view_cookie_name(request),
+        key,
+        path=VIEW_COOKIE_PATH,
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+    )
+    return s.SessionPublic(token_required=True, signed_in=True)
+
+
+@router.delete("/api/session", response_model=s.SessionPublic, tags=["control"])
+def sign_out(request: Request, response: Response, lab: LabDep) -> s.SessionPublic:
+    """Forget the 3D view's cookie (the panel forgets its token itself)."""
+    response.delete_cookie(
+        lab.access.view_cookie_name(request), path=VIEW_COOKIE_PATH, httponly=True, samesite="strict"
+    )
+    required = lab.settings.auth_token is not None
+    return s.SessionPublic(token_required=required, signed_in=not required)
 
 
 @router.post("/api/lease", response_model=s.LeaseGranted, tags=["control"])
