@@ -68,6 +68,12 @@ async def _validation_error(_: Request, exc: Exception) -> JSONResponse:
 
 async def _http_error(_: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, StarletteHTTPException)
+    cause = exc.__cause__
+    if exc.status_code == 400 and isinstance(cause, RecursionError | UnicodeDecodeError):
+        # FastAPI's JSON body parsing fails as a bare 400; a body is invalid input (422), as on
+        # the routes that parse their own (uploads.py)
+        words = "JSON nested too deeply" if isinstance(cause, RecursionError) else "not UTF-8 text"
+        return JSONResponse({"detail": f"request body: {words}"}, status_code=422)
     return JSONResponse({"detail": str(exc.detail)}, status_code=exc.status_code)
 
 

@@ -33,7 +33,13 @@ class PaperGainsPublic(BaseModel):
     integral_enable_C: float = Field(description="rule 1: integral on within this of the first value")
 
 
-class PaperGainsUpdate(_In):
+class _StrictIn(_In):
+    """Numbers only: no `true` or `"5"` taken as a number (a gain is never coerced)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+
+
+class PaperGainsUpdate(_StrictIn):
     kp: float | None = Field(None, ge=0, le=1000)
     kd: float | None = Field(None, ge=0, le=1e6)
     ki_coeff: float | None = Field(None, ge=0, le=0.01)
@@ -53,7 +59,7 @@ class ModelGainsPublic(BaseModel):
     observer_gain: float
 
 
-class ModelGainsUpdate(_In):
+class ModelGainsUpdate(_StrictIn):
     lead_s: float | None = Field(None, ge=0, le=5)
     ki_per_s: float | None = Field(None, ge=0, le=10)
     integral_max_C: float | None = Field(None, ge=0, le=10)

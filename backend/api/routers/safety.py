@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import queue
 import time
+from collections.abc import Callable
 
 from fastapi import APIRouter, Depends, Request, Response
 
@@ -11,24 +13,67 @@ from smalab.backend.api.access import LEASE_HEADER, VIEW_COOKIE_PATH
 from smalab.backend.api.deps import LabDep, may_change
 from smalab.backend.api.errors import ApiError
 from smalab.backend.api.presenters import health_public
+from smalab.backend.errors import Conflict
+from smalab.backend.instrument import Instrument
+from smalab.backend.instrument.listeners import Notification, Telemetry
+from smalab.backend.loop import messages as m
 
 router = APIRouter()
+CONFIRM_S = 5.0  # how long a safety command waits for the loop's answer (a hang guard: ~1 tick)
+
+
+def send_and_wait(
+    inst: Instrument, send: Callable[[], None], answers: Callable[[m.Event], bool]
+) -> m.Event | None:
+    """Send a command to the loop and wait for its answering event, so that the reply shows the
+    state after the command, not before it (the instrument notifies its listeners only after it
+    has applied the event). None if the loop did not answer within CONFIRM_S."""
+    got: queue.SimpleQueue[m.Event] = queue.SimpleQueue()
+
+    def listener(note: Notification) -> None:
+        if not isinstance(note, Telemetry) and answers(note):
+            got.put(note)
+
+    unsubscribe = inst.subscribe(listener)
+    try:
+        send()
+        return got.get(timeout=CONFIRM_S)
+    except queue.Empty:
+        return None
+    finally:
+        unsubscribe()
 
 
 @router.post("/api/estop", response_model=s.SafetyAction, tags=["safety"])
 def estop(lab: LabDep) -> s.SafetyAction:
-    """Every output off now, latched until reset. Open to every client, always."""
-    lab.instrument.estop("api")
-    return s.SafetyAction(
-        detail="emergency stop sent: outputs off within one tick", safety=health_public(lab).safety
-    )
+    """Every output off now, latched until reset. Open to every client, always. Answers once the
+    loop has tripped (its safety state as it is then)."""
+    inst = lab.instrument
+    if health_public(lab).safety.tripped:  # the loop latches once: no new trip event will come
+        inst.estop("api")
+        detail = "emergency stop sent: outputs off; the rig was already tripped"
+    else:
+        answer = send_and_wait(inst, lambda: inst.estop("api"), lambda ev: isinstance(ev, m.Tripped))
+        detail = (
+            "emergency stop: outputs off" if answer else "emergency stop sent: the loop has not answered yet"
+        )
+    return s.SafetyAction(detail=detail, safety=health_public(lab).safety)
 
 
 @router.post("/api/reset", response_model=s.SafetyAction, tags=["safety"], dependencies=[Depends(may_change)])
 def reset(lab: LabDep) -> s.SafetyAction:
-    """Clear a latched trip (refused while the cause remains)."""
-    lab.instrument.reset()
-    return s.SafetyAction(detail="reset sent", safety=health_public(lab).safety)
+    """Clear a latched trip; answers with the state after it, or 409 with the reason while the
+    cause remains (a wire still above the limit)."""
+    inst = lab.instrument
+    answer = send_and_wait(
+        inst,
+        inst.reset,
+        lambda ev: isinstance(ev, m.ResetDone) or (isinstance(ev, m.Refused) and ev.run_id is None),
+    )
+    if isinstance(answer, m.Refused):
+        raise Conflict(f"reset refused: {answer.reason}")
+    detail = "reset done" if answer else "reset sent: the loop has not answered yet"
+    return s.SafetyAction(detail=detail, safety=health_public(lab).safety)
 
 
 @router.get("/api/session", response_model=s.SessionPublic, tags=["control"])

@@ -161,7 +161,8 @@ export interface paths {
         put?: never;
         /**
          * Estop
-         * @description Every output off now, latched until reset. Open to every client, always.
+         * @description Every output off now, latched until reset. Open to every client, always. Answers once the
+         *     loop has tripped (its safety state as it is then).
          */
         post: operations["estop_api_estop_post"];
         delete?: never;
@@ -246,7 +247,8 @@ export interface paths {
         put?: never;
         /**
          * Reset
-         * @description Clear a latched trip (refused while the cause remains).
+         * @description Clear a latched trip; answers with the state after it, or 409 with the reason while the
+         *     cause remains (a wire still above the limit).
          */
         post: operations["reset_api_reset_post"];
         delete?: never;
