@@ -16,6 +16,11 @@ from typing import Any
 import h5py
 import pytest
 
+from smalab.backend.api.schemas.calibration import (
+    ConstitutiveFitPublic,
+    PlannedSegmentPublic,
+    ThermalFitPublic,
+)
 from tests.server import Server, telemetry
 
 WARM = """
@@ -66,6 +71,8 @@ def test_thermal_job_recovers_the_rig_and_is_used_by_later_runs(warm: Path) -> N
         assert th["params"]["a2_per_s"] == pytest.approx(0.06, rel=0.01)
         assert th["lag_s"] == pytest.approx(0.3, rel=0.1)
         assert th["a1_form"] in ("two_exp", "one_exp")
+        assert set(th) == set(ThermalFitPublic.model_fields)  # the record is the typed schema, whole
+        assert set(job["segments"][0]) == set(PlannedSegmentPublic.model_fields)
         for name in ("fig9.png", "fig11.png", "fig12.png"):
             png = server.http.get(cal["figures"][name])
             assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
@@ -156,6 +163,7 @@ def test_constitutive_fit_from_a_slow_heating_run(tmp_path: Path) -> None:
         assert r.status_code == 201, r.text
         con = r.json()["constitutive"]
         assert con["better"] == "tanaka"  # the simulated wire follows Eq. 7
+        assert set(con) == set(ConstitutiveFitPublic.model_fields)  # the record is the typed schema, whole
         p = con["tanaka"]["params"]
         assert p["A_s_C"]["value"] == pytest.approx(39.5, abs=0.5)
         assert p["A_f_C"]["value"] == pytest.approx(64.5, abs=1.0)

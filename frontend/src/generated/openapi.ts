@@ -508,6 +508,19 @@ export interface paths {
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /** A1SdPublic */
+        A1SdPublic: {
+            /** C1 */
+            c1: number | null;
+            /** C2 */
+            c2: number | null;
+            /** K1 Per A2 */
+            k1_per_A2: number | null;
+            /** K2 Per A2 */
+            k2_per_A2: number | null;
+        } & {
+            [key: string]: unknown;
+        };
         /** AppliedGainsPublic */
         AppliedGainsPublic: {
             model: components["schemas"]["ModelGainsPublic"];
@@ -535,9 +548,7 @@ export interface components {
              * Segments
              * @description the plan: width, x, on and off times
              */
-            segments: {
-                [key: string]: unknown;
-            }[];
+            segments: components["schemas"]["PlannedSegmentPublic"][];
             /**
              * State
              * @enum {string}
@@ -553,10 +564,7 @@ export interface components {
         CalibrationPublic: {
             /** Active */
             active: boolean;
-            /** Constitutive */
-            constitutive: {
-                [key: string]: unknown;
-            } | null;
+            constitutive: components["schemas"]["ConstitutiveFitPublic"] | null;
             /** Created S */
             created_s: number | null;
             /**
@@ -568,10 +576,7 @@ export interface components {
             };
             /** Parent Version */
             parent_version: number | null;
-            /** Thermal */
-            thermal: {
-                [key: string]: unknown;
-            } | null;
+            thermal: components["schemas"]["ThermalFitPublic"] | null;
             /**
              * Version
              * @description None: the rig file's own values
@@ -594,6 +599,39 @@ export interface components {
              * @description a finished run that heated the wire, with an encoder
              */
             run_id: number;
+        };
+        /**
+         * ConstitutiveFitPublic
+         * @description Tanaka and Liang-Rogers fitted to one heating run (Fig. 7); the better one is used.
+         */
+        ConstitutiveFitPublic: {
+            /**
+             * Better
+             * @description the lower AIC
+             * @enum {string}
+             */
+            better: "tanaka" | "liang_rogers";
+            /**
+             * Delta Aic
+             * @description AIC(worse) - AIC(better); > 10: decisive
+             */
+            delta_aic: number | null;
+            liang_rogers: components["schemas"]["LawFitPublic"];
+            /**
+             * Sd
+             * @description 1 sd of each fitted parameter of the better law
+             */
+            sd: {
+                [key: string]: number | null;
+            };
+            /** Source Run Id */
+            source_run_id: number;
+            /** Summary */
+            summary: string;
+            tanaka: components["schemas"]["LawFitPublic"];
+            wire: components["schemas"]["WireModelPublic"];
+        } & {
+            [key: string]: unknown;
         };
         /**
          * GainsPublic
@@ -669,6 +707,22 @@ export interface components {
             p99: number;
             /** P999 */
             p999: number;
+        };
+        /** LawFitPublic */
+        LawFitPublic: {
+            /** Aic */
+            aic: number | null;
+            /** Params */
+            params: {
+                [key: string]: components["schemas"]["ParamEstimatePublic"];
+            };
+            /**
+             * Residual Rms
+             * @description strain, 1
+             */
+            residual_rms: number | null;
+        } & {
+            [key: string]: unknown;
         };
         /**
          * LeaseCreate
@@ -833,6 +887,54 @@ export interface components {
             kt?: number | null;
             /** Overshoot Factor */
             overshoot_factor?: number | null;
+        };
+        /** ParamEstimatePublic */
+        ParamEstimatePublic: {
+            /** Fitted */
+            fitted: boolean;
+            /** Note */
+            note: string;
+            /**
+             * Sd
+             * @description 1 sd; 0 when fixed
+             */
+            sd: number | null;
+            /** Value */
+            value: number | null;
+        } & {
+            [key: string]: unknown;
+        };
+        /**
+         * PlannedSegmentPublic
+         * @description One width of the thermal plan (section 3.1).
+         */
+        PlannedSegmentPublic: {
+            /**
+             * After S
+             * @description the cool-down after t_off, s
+             */
+            after_s: number;
+            /**
+             * Before S
+             * @description the idle or cool-down before t_on, s
+             */
+            before_s: number;
+            /** T Off S */
+            t_off_s: number;
+            /**
+             * T On S
+             * @description on the trajectory's clock, s
+             */
+            t_on_s: number;
+            /** Width Ms */
+            width_ms: number;
+            /**
+             * X A2
+             * @description (width / period) I², A²
+             */
+            x_A2: number;
+        } & {
+            [key: string]: unknown;
         };
         /** Preview */
         Preview: {
@@ -1058,6 +1160,54 @@ export interface components {
             /** Tripped */
             tripped: boolean;
         };
+        /**
+         * SegmentFitPublic
+         * @description One open-loop segment's fit (Eq. 11 with the sensor's lag); *_sd are 1 sd.
+         */
+        SegmentFitPublic: {
+            /** A2 Per S */
+            a2_per_s: number | null;
+            /** A2 Sd Per S */
+            a2_sd_per_s: number | null;
+            /** Ambient C */
+            ambient_C: number | null;
+            /** Ambient Sd C */
+            ambient_sd_C: number | null;
+            /** Converged */
+            converged: boolean;
+            /** Cov Rise A2 */
+            cov_rise_a2: number | null;
+            /** Hold S */
+            hold_s: number | null;
+            /** Initial Excess C */
+            initial_excess_C: number | null;
+            /** Initial Excess Sd C */
+            initial_excess_sd_C: number | null;
+            /** Lag S */
+            lag_s: number | null;
+            /** Lag Sd S */
+            lag_sd_s: number | null;
+            /** Message */
+            message: string;
+            /** N Samples */
+            n_samples: number;
+            /** Onset Lead S */
+            onset_lead_s: number | null;
+            /** Onset Lead Sd S */
+            onset_lead_sd_s: number | null;
+            /** Reached Steady */
+            reached_steady: boolean;
+            /** Residual Rms C */
+            residual_rms_C: number | null;
+            /** Rise C */
+            rise_C: number | null;
+            /** Rise Sd C */
+            rise_sd_C: number | null;
+            /** X A2 */
+            x_A2: number | null;
+        } & {
+            [key: string]: unknown;
+        };
         /** SessionPublic */
         SessionPublic: {
             /**
@@ -1137,6 +1287,121 @@ export interface components {
              * @description pulse widths to hold, ms; none: the default plan
              */
             widths_ms?: number[] | null;
+        };
+        /**
+         * ThermalFitPublic
+         * @description A thermal identification (section 3.1, Eqs. 11-13) of one open-loop run.
+         */
+        ThermalFitPublic: {
+            /**
+             * A1 Form
+             * @enum {string}
+             */
+            a1_form: "two_exp" | "one_exp" | "constant";
+            /** A1 Reason */
+            a1_reason: string;
+            a1_sd: components["schemas"]["A1SdPublic"];
+            /**
+             * A2 Consistent
+             * @description the segments' a2 values agree within their sds
+             */
+            a2_consistent: boolean;
+            /** A2 Sd Per S */
+            a2_sd_per_s: number | null;
+            /** Ambient C */
+            ambient_C: number | null;
+            /**
+             * Ambient Offset C
+             * @description fitted minus configured ambient, °C
+             */
+            ambient_offset_C: number | null;
+            /** Ambient Sd C */
+            ambient_sd_C: number | null;
+            /** Eq13 Fit Intercept A2 */
+            eq13_fit_intercept_A2: number | null;
+            /**
+             * Eq13 Fit Slope A2 Per C
+             * @description the least-squares line through the points
+             */
+            eq13_fit_slope_A2_per_C: number | null;
+            /** Eq13 Intercept A2 */
+            eq13_intercept_A2: number | null;
+            /** Eq13 Intercept Sd A2 */
+            eq13_intercept_sd_A2: number | null;
+            /**
+             * Eq13 Range C
+             * @description the operating range the chord spans, °C
+             */
+            eq13_range_C: number[];
+            /**
+             * Eq13 Slope A2 Per C
+             * @description the feed-forward's line (Eq. 13): its chord
+             */
+            eq13_slope_A2_per_C: number | null;
+            /** Eq13 Slope Sd A2 Per C */
+            eq13_slope_sd_A2_per_C: number | null;
+            /**
+             * Lag S
+             * @description the sensor's first-order lag, s
+             */
+            lag_s: number | null;
+            /** Lag Sd S */
+            lag_sd_s: number | null;
+            params: components["schemas"]["ThermalModelPublic"];
+            points: components["schemas"]["ThermalPointsPublic"];
+            /** Segments */
+            segments: components["schemas"]["SegmentFitPublic"][];
+            /** Source Run Id */
+            source_run_id: number;
+        } & {
+            [key: string]: unknown;
+        };
+        /**
+         * ThermalModelPublic
+         * @description The thermal model of Eqs. 8, 11 and 12 as fitted (what the rig uses).
+         */
+        ThermalModelPublic: {
+            /** R Ohm */
+            R_ohm: number;
+            /**
+             * A1 C1
+             * @description Eq. 12: a1(x) = c1 exp(-k1 x) + c2 exp(-k2 x), °C/J
+             */
+            a1_c1: number;
+            /** A1 C2 */
+            a1_c2: number;
+            /** A1 K1 Per A2 */
+            a1_k1_per_A2: number;
+            /** A1 K2 Per A2 */
+            a1_k2_per_A2: number;
+            /**
+             * A2 Per S
+             * @description inverse time constant (Eq. 8), 1/s
+             */
+            a2_per_s: number;
+        } & {
+            [key: string]: unknown;
+        };
+        /**
+         * ThermalPointsPublic
+         * @description Per planned width (Fig. 12): its power, steady rise (Eq. 11) and a1 point.
+         */
+        ThermalPointsPublic: {
+            /**
+             * A1
+             * @description a1_i = a2 dT_ss_i / (R x_i), °C/J
+             */
+            a1: (number | null)[];
+            /** A1 Sd */
+            a1_sd: (number | null)[];
+            /** Rise C */
+            rise_C: (number | null)[];
+            /** Rise Sd C */
+            rise_sd_C: (number | null)[];
+            /** X A2 */
+            x_A2: (number | null)[];
+        } & {
+            [key: string]: unknown;
         };
         /** TrajectoriesPublic */
         TrajectoriesPublic: {
@@ -1230,6 +1495,41 @@ export interface components {
              * @description the centre of the tube's last ring, as drawn
              */
             drawn_tip_mm: number[];
+        };
+        /**
+         * WireModelPublic
+         * @description The wire's constitutive and geometric parameters (Table 1) with the fitted values.
+         */
+        WireModelPublic: {
+            /** A F C */
+            A_f_C: number;
+            /** A S C */
+            A_s_C: number;
+            /** C A Mpa Per C */
+            C_A_MPa_per_C: number;
+            /** E A Mpa */
+            E_A_MPa: number;
+            /** E M Mpa */
+            E_M_MPa: number;
+            /** M F C */
+            M_f_C: number;
+            /** D Cm */
+            d_cm: number;
+            /** Eps L */
+            eps_L: number;
+            /**
+             * Law
+             * @enum {string}
+             */
+            law: "tanaka" | "liang_rogers";
+            /** Length Cm */
+            length_cm: number;
+            /** R0 Cm */
+            r0_cm: number;
+            /** Sigma0 Mpa */
+            sigma0_MPa: number;
+        } & {
+            [key: string]: unknown;
         };
         /**
          * WireProgramCreate
