@@ -12,6 +12,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from smalab.backend.api import schemas as s
+from smalab.backend.api.schemas.health import CalibrationHealth, StorageHealth
 from smalab.backend.api.state import Lab
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
@@ -19,6 +20,7 @@ from smalab.backend.errors import NotFound
 from smalab.backend.instrument import Instrument
 from smalab.backend.instrument.programs import stored_programs
 from smalab.backend.storage.index import RunRow, TrajectoryRow
+from smalab.backend.storage.space import MB, free_bytes
 from smalab.backend.trajectories import QUASI_STATIC_HEATING_RATE, QUASI_STATIC_STRAIN_RATE, Sampled
 
 PREVIEW_POINTS = 2000
@@ -30,9 +32,26 @@ def health_public(lab: Lab) -> s.HealthPublic:
     lease = lab.access.lease()
     h["lease"] = None
     h["viser_url"] = lab.view.url
+    h["storage"] = storage_health(lab.instrument, lab.settings.storage_min_free_mb)
+    h["calibration"] = CalibrationHealth(
+        version=lab.instrument.calibration_version, problem=lab.instrument.calibrations.problem
+    )
     if lease is not None:
         h["lease"] = {"holder": lease.holder, "expires_in_s": max(lease.expires - time.monotonic(), 0.0)}
     return s.HealthPublic(**h)
+
+
+def storage_health(inst: Instrument, min_free_mb: float) -> StorageHealth:
+    """Read-only while free space is below the margin (checked now: a disk full at start-up,
+    or one that filled since, or freed)."""
+    reason = inst.recorder.space_problem()
+    try:
+        free_mb: float | None = free_bytes(inst.storage) / MB
+    except OSError:
+        free_mb = None
+    return StorageHealth(
+        read_only=reason is not None, reason=reason, free_mb=free_mb, min_free_mb=min_free_mb
+    )
 
 
 def rig_public(inst: Instrument, period_ms: float) -> s.RigPublic:

@@ -1,6 +1,7 @@
 """Review findings against a real `smalab serve`: the emergency stop and reset answer with the
 state after the command (not before it); gains are numbers only (no `true` or `"5"` coerced);
-a body nested too deeply or not UTF-8 is a 422 on every JSON route, not a bare 400."""
+a body nested too deeply or not UTF-8 is a 422 on every JSON route, not a bare 400; health
+names the storage's and the calibration's state (their faults: tests/api/test_storage_api.py)."""
 
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ def test_estop_and_reset_answer_with_the_state_after_the_command(server: Server)
 
 
 def test_gains_are_numbers_only(server: Server) -> None:
-    before = server.http.get("/api/gains").json()
+    before = requested(server)
     for body in (
         {"paper": {"kp": True}},
         {"paper": {"kp": "5"}},
@@ -45,15 +46,20 @@ def test_gains_are_numbers_only(server: Server) -> None:
     ):
         r = server.http.patch("/api/gains", json=body)
         assert r.status_code == 422 and "valid number" in r.json()["detail"], (body, r.text)
-    assert server.http.get("/api/gains").json()["paper"] == before["paper"]
-    assert server.http.get("/api/gains").json()["model"] == before["model"]
+    assert requested(server) == before
     r = server.http.patch("/api/gains", json={"paper": {"kp": 56}})  # an integer is a number
     assert r.status_code == 200 and r.json()["paper"]["kp"] == 56.0
-    server.http.patch("/api/gains", json={"paper": {"kp": before["paper"]["kp"]}})
+    server.http.patch("/api/gains", json={"paper": {"kp": before["paper"]["kp"]}})  # as it was
+
+
+def requested(server: Server) -> dict[str, dict[str, float]]:
+    """The gains requested (the applied ones follow them at the next PWM period)."""
+    g = server.http.get("/api/gains").json()
+    return {"paper": g["paper"], "model": g["model"]}
 
 
 def test_a_body_nested_too_deeply_or_not_utf8_is_a_422_everywhere(server: Server) -> None:
-    before = server.http.get("/api/gains").json()
+    before = requested(server)
     deep = "[" * 100_000
     json_type = {"Content-Type": "application/json"}
     for method, path in (("PATCH", "/api/gains"), ("POST", "/api/runs"), ("PUT", "/api/calibration")):
@@ -61,4 +67,11 @@ def test_a_body_nested_too_deeply_or_not_utf8_is_a_422_everywhere(server: Server
         assert r.status_code == 422 and "nested too deeply" in r.json()["detail"], (path, r.text)
         r = server.http.request(method, path, content=b'{"paper": "\xff\xfe"}', headers=json_type)
         assert r.status_code == 422 and "UTF-8" in r.json()["detail"], (path, r.text)
-    assert server.http.get("/api/gains").json() == before
+    assert requested(server) == before
+
+
+def test_health_names_the_storage_and_the_calibration_state(server: Server) -> None:
+    h = server.http.get("/api/health").json()
+    assert h["storage"]["read_only"] is False and h["storage"]["reason"] is None
+    assert h["storage"]["free_mb"] > h["storage"]["min_free_mb"]
+    assert h["calibration"] == {"version": None, "problem": None}

@@ -169,6 +169,9 @@ def test_a_corrupt_calibration_does_not_stop_the_server(copy: Path) -> None:
         log = srv.log.read_text()
         assert f"Warning: calibration {bad} is not valid JSON" in log and "rig file's values" in log
         assert srv.http.get("/api/calibration").json()["version"] is None
+        health = srv.http.get("/api/health").json()["calibration"]  # said in health, by name
+        assert health["version"] is None and str(bad) in health["problem"], health
+        assert "rig file's values" in health["problem"]
         versions = srv.http.get("/api/calibration/versions")
         assert versions.status_code == 200, versions.text
         assert [v["version"] for v in versions.json()["data"]] == [1]
@@ -210,3 +213,6 @@ def test_start_up_on_a_full_disk_says_so_and_serves_read_only(
         assert "Traceback" not in log
         assert srv.http.get("/api/runs").json()["count"] == 1
         assert srv.http.get("/api/runs/1/data.csv").status_code == 200
+        storage = srv.http.get("/api/health").json()["storage"]  # said in health, by name
+        assert storage["read_only"] and "storage nearly full" in storage["reason"], storage
+        assert storage["free_mb"] < storage["min_free_mb"]

@@ -53,6 +53,23 @@ class LeasePublic(BaseModel):
     expires_in_s: float
 
 
+class StorageHealth(BaseModel):
+    read_only: bool = Field(
+        description="no new run may start (free space below the margin, e.g. a full disk at start-up); "
+        "stored runs are still served"
+    )
+    reason: str | None = Field(description="why, with the figures")
+    free_mb: float | None = Field(description="free space on the storage folder's file system, MB (10^6 B)")
+    min_free_mb: float = Field(description="the margin below which it is read-only, MB")
+
+
+class CalibrationHealth(BaseModel):
+    version: int | None = Field(description="the calibration in use (null: the rig file's values)")
+    problem: str | None = Field(
+        description="why the active calibration cannot be used (a bad file): the rig file's values are used"
+    )
+
+
 class HealthPublic(BaseModel):
     status: Literal["ok", "degraded"]
     version: str
@@ -65,7 +82,9 @@ class HealthPublic(BaseModel):
     run_id: int | None
     loop: LoopHealth
     lease: LeasePublic | None
-    viser_url: str | None = None
+    viser_url: str | None = Field(None, description="the 3D view: a path on this server (/view/)")
+    storage: StorageHealth
+    calibration: CalibrationHealth
     latest: dict[str, Any]
 
 

@@ -534,6 +534,19 @@ export interface components {
              */
             version: number | null;
         };
+        /** CalibrationHealth */
+        CalibrationHealth: {
+            /**
+             * Problem
+             * @description why the active calibration cannot be used (a bad file): the rig file's values are used
+             */
+            problem: string | null;
+            /**
+             * Version
+             * @description the calibration in use (null: the rig file's values)
+             */
+            version: number | null;
+        };
         /** CalibrationJobPublic */
         CalibrationJobPublic: {
             /** Duration S */
@@ -662,6 +675,7 @@ export interface components {
         };
         /** HealthPublic */
         HealthPublic: {
+            calibration: components["schemas"]["CalibrationHealth"];
             /** Driver */
             driver: string;
             /**
@@ -692,9 +706,13 @@ export interface components {
              * @enum {string}
              */
             status: "ok" | "degraded";
+            storage: components["schemas"]["StorageHealth"];
             /** Version */
             version: string;
-            /** Viser Url */
+            /**
+             * Viser Url
+             * @description the 3D view: a path on this server (/view/)
+             */
             viser_url?: string | null;
         };
         /** Lateness */
@@ -1248,6 +1266,29 @@ export interface components {
              * @description wall time the simulated clock fell behind since the loop started, s
              */
             slowed_s: number;
+        };
+        /** StorageHealth */
+        StorageHealth: {
+            /**
+             * Free Mb
+             * @description free space on the storage folder's file system, MB (10^6 B)
+             */
+            free_mb: number | null;
+            /**
+             * Min Free Mb
+             * @description the margin below which it is read-only, MB
+             */
+            min_free_mb: number;
+            /**
+             * Read Only
+             * @description no new run may start (free space below the margin, e.g. a full disk at start-up); stored runs are still served
+             */
+            read_only: boolean;
+            /**
+             * Reason
+             * @description why, with the figures
+             */
+            reason: string | null;
         };
         /**
          * ThermalCalibrationCreate
