@@ -22,6 +22,6 @@ ENV SMALAB_STORAGE_DIR=/data \
     SMALAB_HOST=0.0.0.0 \
     SMALAB_PANEL_DIR=/app/panel
 VOLUME ["/data"]
-EXPOSE 8000 8080
+EXPOSE 8000
 # Bound beyond loopback, the server refuses to start without SMALAB_AUTH_TOKEN.
 CMD ["smalab", "serve"]

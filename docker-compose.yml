@@ -3,8 +3,7 @@ services:
     build: .
     image: smalab-backend
     ports:
-      - "8000:8000"   # the API and the panel
-      - "8080:8080"   # the viser 3D view
+      - "8000:8000"   # the API, the panel and the 3D view (/view/; viser itself listens on loopback only)
     environment:
       SMALAB_AUTH_TOKEN: ${SMALAB_AUTH_TOKEN:?set SMALAB_AUTH_TOKEN (16+ characters) for a server beyond loopback}
       SMALAB_SIM_SPEED: ${SMALAB_SIM_SPEED:-1}

@@ -93,7 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
     srv.add_argument("--host", default=None, help="address to bind (default 127.0.0.1)")
     srv.add_argument("--port", type=int, default=None, help="API and panel port (default 8000)")
     srv.add_argument(
-        "--view-port", type=int, default=None, help="the 3D view's port (default 8080; SMALAB_VISER_PORT)"
+        "--view-port",
+        type=int,
+        default=None,
+        help="viser's own port, on 127.0.0.1 only (default 8080; SMALAB_VISER_PORT); browsers see the "
+        "3D view at /view/ on --port",
     )
     srv.add_argument(
         "--rig",

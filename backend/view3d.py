@@ -2,7 +2,8 @@
 
 Browsers reach it through the API's port (`api/viewproxy.py`: /view/), behind the same
 Host/Origin guard and token as the rest of the API; its own port is never bound beyond
-127.0.0.1, whatever address the API is served on.
+127.0.0.1, whatever address the API is served on, and answers only requests that carry the
+proxy's secret header (`proxy_only`).
 
 Each wire is drawn as a tube of its real size (mm) bent to the curvature the
 constitutive model predicts from the measured temperature (Eq. 1), coloured
@@ -16,11 +17,14 @@ second, never from the control loop. It can also replay a stored run.
 from __future__ import annotations
 
 import contextlib
+import hmac
 import io
 import logging
 import math
+import secrets
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +41,8 @@ log = logging.getLogger("smalab.view3d")
 
 LOOPBACK = "127.0.0.1"  # viser's own address, always: the API's port proxies it (/view/)
 PROXY_PATH = "/view/"  # where the API serves it
+PROXY_HEADER = "X-SMA-Lab-View"  # the proxy's proof: without it viser's own port answers 403
+_SERVE_PATCH = threading.Lock()
 
 RING = 12  # vertices around the tube
 SEGMENTS = 48  # along the wire
@@ -114,11 +120,52 @@ def drop_share_url(server: Any) -> None:
     server.request_share_url = _no_share_url
 
 
+def proxy_only(inner: Any, secret: str) -> Any:
+    """viser's `process_request`, wrapped: a request without the proxy's secret header is
+    refused (403) before viser sees it. Loopback is reachable by every local program and by
+    every browser tab on this machine (a WebSocket needs no CORS; a rebinding name reaches
+    HTTP): only the API's proxy, behind its Host/Origin guard and token, may use viser."""
+    from http import HTTPStatus
+
+    def process_request(connection: Any, request: Any) -> Any:
+        if not hmac.compare_digest(request.headers.get(PROXY_HEADER, "").encode(), secret.encode()):
+            return connection.respond(
+                HTTPStatus.FORBIDDEN, "the 3D view is served at /view/ on SMA Lab's API port\n"
+            )
+        return inner(connection, request) if inner is not None else None
+
+    return process_request
+
+
+@contextlib.contextmanager
+def guarded_viser_serve(secret: str) -> Iterator[list[bool]]:
+    """While viser starts its server (in its constructor), its `websockets.asyncio.server.serve`
+    passes every handshake through `proxy_only` first. viser gives no hook of its own for this;
+    the yielded list says whether the guard was installed (a later viser may start differently)."""
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+    installed: list[bool] = []
+
+    class serve(original):  # type: ignore[misc, valid-type]
+        def __init__(self, *args: Any, process_request: Any = None, **kwargs: Any) -> None:
+            installed.append(True)
+            super().__init__(*args, process_request=proxy_only(process_request, secret), **kwargs)
+
+    with _SERVE_PATCH:
+        ws_server.serve = serve  # type: ignore[misc]
+        try:
+            yield installed
+        finally:
+            ws_server.serve = original  # type: ignore[misc]
+
+
 class WireView:
     def __init__(self, rig: RigParams, wire: WireParams, port: int) -> None:
         self.rig = rig
         self.wire = wire
         self.port_asked = port
+        self.proxy_secret = secrets.token_urlsafe(32)  # sent by the API's proxy alone (PROXY_HEADER)
         self._latest: dict[str, Any] | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -135,8 +182,12 @@ class WireView:
     def start(self) -> None:
         import viser
 
-        with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner
-            self.server = viser.ViserServer(host=LOOPBACK, port=self.port_asked, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()), guarded_viser_serve(self.proxy_secret) as guarded:
+            self.server = viser.ViserServer(host=LOOPBACK, port=self.port_asked, verbose=False)  # banner
+        if not guarded:
+            log.error(
+                "viser started without the proxy-only guard: its loopback port is open to local clients"
+            )
         self.port = int(self.server.get_port())
         drop_share_url(self.server)
         self.server.gui.configure_theme(

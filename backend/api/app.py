@@ -82,7 +82,7 @@ def create_app(settings: Settings) -> FastAPI:
         await asyncio.to_thread(wire_view.start)
         inst.subscribe(wire_view.listener)
         assert wire_view.port is not None
-        view_proxy = ViewProxy(wire_view.port)  # browsers see it at /view/ on this port
+        view_proxy = ViewProxy(wire_view.port, wire_view.proxy_secret)  # browsers: /view/ on this port
         limit = TokenBucket(settings.preview_per_s, settings.preview_burst, time.monotonic)
         app.state.lab = Lab(settings, inst, hub, Access(settings), wire_view, limit, view_proxy)
         try:

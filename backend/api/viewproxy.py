@@ -25,6 +25,8 @@ from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 from websockets.typing import Subprotocol
 
+from smalab.backend.view3d import PROXY_HEADER
+
 log = logging.getLogger("smalab.viewproxy")
 
 VISER_PROTOCOL = "viser-v"
@@ -38,10 +40,13 @@ UNSENDABLE = frozenset({1005, 1006, 1015})  # close codes a peer reports but may
 class ViewProxy:
     """Relays HTTP and WebSocket traffic to viser on 127.0.0.1:`port`."""
 
-    def __init__(self, port: int, host: str = "127.0.0.1") -> None:
+    def __init__(self, port: int, secret: str, host: str = "127.0.0.1") -> None:
         self.http_base = f"http://{host}:{port}"
         self.ws_url = f"ws://{host}:{port}/"
-        self.client = httpx.AsyncClient(base_url=self.http_base, timeout=httpx.Timeout(30.0))
+        self.proof = {PROXY_HEADER: secret}  # viser's port answers nothing else (view3d.proxy_only)
+        self.client = httpx.AsyncClient(
+            base_url=self.http_base, timeout=httpx.Timeout(30.0), headers=self.proof
+        )
 
     async def aclose(self) -> None:
         await self.client.aclose()
@@ -74,6 +79,7 @@ class ViewProxy:
             upstream = await connect(
                 self.ws_url,
                 subprotocols=offered or None,
+                additional_headers=self.proof,
                 max_size=MAX_MESSAGE_BYTES,
                 compression=None,
                 open_timeout=10,

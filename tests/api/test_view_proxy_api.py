@@ -14,7 +14,7 @@ import pytest
 import viser
 from websockets.sync.client import connect
 
-from tests.server import Server
+from tests.server import Server, free_port
 
 TOKEN = "view-proxy-token-0123456789"
 VISER = f"viser-v{viser.__version__}"
@@ -65,8 +65,9 @@ def wide(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
 
 @pytest.fixture(scope="module")
 def local(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    """On loopback without a token: the view needs no sign-in, still the Host/Origin guard."""
-    with Server(tmp_path_factory.mktemp("local"), speed=5.0) as srv:
+    """On loopback without a token: the view needs no sign-in, still the Host/Origin guard.
+    viser's port from the command line (--view-port), over the environment's."""
+    with Server(tmp_path_factory.mktemp("local"), speed=5.0, args=("--view-port", str(free_port()))) as srv:
         yield srv
 
 
@@ -84,6 +85,18 @@ def test_the_view_port_is_on_loopback_only_when_served_beyond_it(wide: Server) -
         page = c.get("/view/", headers={"Authorization": f"Bearer {TOKEN}"})
         assert page.status_code == 200 and "<title>Viser</title>" in page.text
     assert first_message(f"ws://{address}:{wide.port}/view", subprotocols=[VISER, f"bearer.{TOKEN}"])
+
+
+def test_viser_s_own_port_answers_only_the_proxy(local: Server) -> None:
+    """Loopback is no protection from this machine's browser tabs (a WebSocket needs no CORS)
+    nor its programs: viser's own port refuses whatever lacks the proxy's secret header."""
+    port = int(local.args[local.args.index("--view-port") + 1])
+    r = httpx.get(f"http://127.0.0.1:{port}/", timeout=30)
+    assert r.status_code == 403 and "/view/" in r.text
+    direct = f"ws://127.0.0.1:{port}/"
+    assert first_message(direct) is None
+    assert first_message(direct, origin=f"http://127.0.0.1:{port}") is None
+    assert first_message(view_url(local), origin=local.url)  # the proxy still gets through
 
 
 def test_the_proxied_page_needs_the_token_or_the_sign_in_cookie(wide: Server) -> None:
@@ -137,6 +150,9 @@ def test_the_proxied_socket_refuses_a_wrong_host_origin_or_token(wide: Server) -
 
 def test_on_loopback_without_a_token_the_view_is_open_but_guarded(local: Server) -> None:
     url = view_url(local)
+    cli_port = int(local.args[local.args.index("--view-port") + 1])
+    assert reachable("127.0.0.1", cli_port)  # the command line's port, not SMALAB_VISER_PORT's
+    assert not reachable("127.0.0.1", int(local.env["SMALAB_VISER_PORT"]))
     with httpx.Client(base_url=local.url, timeout=30) as c:
         assert c.get("/view/").status_code == 200
         assert c.get("/view/", headers={"Host": "evil.example:8765"}).status_code == 403

@@ -30,7 +30,9 @@ def test_compose_file_is_valid() -> None:
     published = {
         str(port.get("target", port)) if isinstance(port, dict) else port for port in backend["ports"]
     }
-    assert any("8000" in str(x) for x in published) and any("8080" in str(x) for x in published)
+    assert any("8000" in str(x) for x in published)
+    # the 3D view is served through the API's port (/view/): viser's own port is never published
+    assert not any("8080" in str(x) for x in published), published
     assert any("/data" in str(v) for v in backend["volumes"])
     assert (ROOT / "Dockerfile").exists()
 
