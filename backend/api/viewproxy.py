@@ -1,7 +1,8 @@
 """The 3D view through the API's own port: viser listens on 127.0.0.1 only, and this relays it.
 
 - `GET /view/<path>` fetches viser's client files (one self-contained index.html in viser 1.x)
-  from its loopback port with httpx and streams them back as they are (gzip included).
+  from its loopback port with httpx, once, and answers them from memory (gzipped for clients
+  that take it); the page gets one small script (`QUIET_URL`, below).
 - The WebSocket at `/view` (viser's client connects to its page's URL without the trailing
   slash) is relayed frame by frame to viser's socket with `websockets`, both ways.
 
@@ -14,12 +15,12 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gzip
 import logging
 
 import httpx
-from starlette.background import BackgroundTask
 from starlette.requests import Request
-from starlette.responses import JSONResponse, Response, StreamingResponse
+from starlette.responses import JSONResponse, Response
 from starlette.websockets import WebSocket, WebSocketDisconnect
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
@@ -31,7 +32,15 @@ log = logging.getLogger("smalab.viewproxy")
 
 VISER_PROTOCOL = "viser-v"
 MAX_MESSAGE_BYTES = 50 * 1024 * 1024  # viser's own limit for one message
-PASSED_HEADERS = ("content-type", "content-encoding", "content-length", "last-modified", "etag")
+# viser's client, served under a path (/view/), is not at its "default server" and calls
+# history.replaceState with the same URL on every render of its socket component: a
+# same-document navigation each time (Playwright's clicks wait on them; a busy frame holds
+# them). This script, first in the page's head, lets through only a call that changes the URL.
+QUIET_URL = (
+    b"<script>(()=>{const r=history.replaceState.bind(history);"
+    b"history.replaceState=(s,t,u)=>{if(u!=null&&new URL(String(u),location.href).href===location.href)"
+    b"return;r(s,t,u);};})();</script>"
+)
 # Never framed by another site (the panel frames it from its own origin).
 FRAMING = {"x-frame-options": "SAMEORIGIN", "content-security-policy": "frame-ancestors 'self'"}
 UNSENDABLE = frozenset({1005, 1006, 1015})  # close codes a peer reports but may not send
@@ -44,6 +53,7 @@ class ViewProxy:
         self.http_base = f"http://{host}:{port}"
         self.ws_url = f"ws://{host}:{port}/"
         self.proof = {PROXY_HEADER: secret}  # viser's port answers nothing else (view3d.proxy_only)
+        self._files: dict[str, tuple[int, str, bytes, bytes]] = {}
         self.client = httpx.AsyncClient(
             base_url=self.http_base, timeout=httpx.Timeout(30.0), headers=self.proof
         )
@@ -52,24 +62,28 @@ class ViewProxy:
         await self.client.aclose()
 
     async def page(self, path: str, request: Request) -> Response:
-        """One of viser's client files, as viser serves it (the query is not passed on:
-        viser's server ignores it, and its client reads its own page URL)."""
-        # the client's own Accept-Encoding (httpx would otherwise offer its own list)
-        headers = {"accept-encoding": request.headers.get("accept-encoding", "identity")}
-        try:
-            upstream = await self.client.send(
-                self.client.build_request("GET", "/" + path, headers=headers), stream=True
-            )
-        except httpx.HTTPError as exc:
-            log.warning("3D view page %r: %s", path, exc)
-            return JSONResponse({"detail": "the 3D view is not running"}, status_code=503)
-        passed = {k: v for k, v in upstream.headers.items() if k.lower() in PASSED_HEADERS}
-        return StreamingResponse(
-            upstream.aiter_raw(),
-            status_code=upstream.status_code,
-            headers={**passed, **FRAMING, "cache-control": "private"},
-            background=BackgroundTask(upstream.aclose),
-        )
+        """One of viser's client files (the query is not passed on: viser's server ignores it,
+        and its client reads its own page URL). viser's files are fixed for its version, so each
+        is fetched once and kept in memory, gzipped for the clients that take it."""
+        cached = self._files.get(path)
+        if cached is None:
+            try:
+                upstream = await self.client.get("/" + path, headers={"accept-encoding": "identity"})
+            except httpx.HTTPError as exc:
+                log.warning("3D view page %r: %s", path, exc)
+                return JSONResponse({"detail": "the 3D view is not running"}, status_code=503)
+            body = upstream.content
+            ctype = upstream.headers.get("content-type", "application/octet-stream")
+            if upstream.status_code == 200 and ctype.startswith("text/html"):
+                body = body.replace(b"<head>", b"<head>" + QUIET_URL, 1)
+            cached = (upstream.status_code, ctype, body, gzip.compress(body, 6))
+            if upstream.status_code == 200:
+                self._files[path] = cached
+        status, ctype, plain, packed = cached
+        headers = {"content-type": ctype, **FRAMING, "cache-control": "private", "vary": "accept-encoding"}
+        if "gzip" in request.headers.get("accept-encoding", ""):
+            return Response(packed, status_code=status, headers={**headers, "content-encoding": "gzip"})
+        return Response(plain, status_code=status, headers=headers)
 
     async def relay(self, ws: WebSocket) -> None:
         """Open viser's socket with the client's viser subprotocol, accept the client's with

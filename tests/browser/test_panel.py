@@ -181,8 +181,14 @@ def test_open_an_old_run_and_replay_it_in_3d(page: Page, server: Server) -> None
     row.get_by_role("button", name="Open").click()
     expect(page.locator("#viewing")).to_contain_text(f"Showing run {run_id}")
     page.wait_for_function("Number(document.querySelector('#chart-temp').dataset.samples) > 9000")
-    row.get_by_role("button", name="Replay 3D").click()
-    deadline = time.monotonic() + 5
+    # On a loaded machine the panel's request can take seconds to leave the page: wait for its
+    # answer, then for the view's state (the replay itself lasts 4 s of wall time at 5x)
+    with page.expect_response(
+        lambda r: r.url.endswith(f"/api/runs/{run_id}/replay"), timeout=60000
+    ) as answer:
+        row.get_by_role("button", name="Replay 3D").click()
+    assert answer.value.status == 202
+    deadline = time.monotonic() + 30
     while server.http.get("/api/view").json()["replaying"] != run_id and time.monotonic() < deadline:
         time.sleep(0.05)
     assert server.http.get("/api/view").json()["replaying"] == run_id
