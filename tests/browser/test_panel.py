@@ -123,9 +123,9 @@ def test_polynomial_editor_shows_errors_before_a_run(page: Page) -> None:
 
 def test_the_3d_view_loads_and_its_wire_bends_during_a_run(page: Page, server: Server) -> None:
     frame = page.frame_locator("#view3d")
+    # through the API's own port (proxied), not viser's; framed once the panel knows the session
+    expect(page.locator("#view3d")).to_have_attribute("src", server.url + "/view/", timeout=60000)
     expect(frame.locator("body")).to_be_attached(timeout=15000)
-    src = page.locator("#view3d").get_attribute("src")
-    assert src == server.url + "/view/"  # through the API's own port (proxied), not viser's
     # viser's client in the frame opens its socket through the proxy too
     deadline = time.monotonic() + 120
     while server.http.get("/api/view").json()["clients"] < 1 and time.monotonic() < deadline:
@@ -178,7 +178,9 @@ def test_open_an_old_run_and_replay_it_in_3d(page: Page, server: Server) -> None
     assert server.wait_run(run_id)["state"] == "complete"
     row = page.locator("#runs tr", has=page.get_by_role("cell", name=str(run_id), exact=True))
     expect(row).to_contain_text("complete", timeout=10000)
-    row.get_by_role("button", name="Open").click()
+    # no_wait_after: the framed 3D view (viser, rendering in software here) keeps the page busy,
+    # and Playwright's wait for navigations after a click timed out on this loaded machine
+    row.get_by_role("button", name="Open").click(no_wait_after=True)
     expect(page.locator("#viewing")).to_contain_text(f"Showing run {run_id}")
     page.wait_for_function("Number(document.querySelector('#chart-temp').dataset.samples) > 9000")
     # On a loaded machine the panel's request can take seconds to leave the page: wait for its
@@ -186,7 +188,7 @@ def test_open_an_old_run_and_replay_it_in_3d(page: Page, server: Server) -> None
     with page.expect_response(
         lambda r: r.url.endswith(f"/api/runs/{run_id}/replay"), timeout=60000
     ) as answer:
-        row.get_by_role("button", name="Replay 3D").click()
+        row.get_by_role("button", name="Replay 3D").click(no_wait_after=True)
     assert answer.value.status == 202
     deadline = time.monotonic() + 30
     while server.http.get("/api/view").json()["replaying"] != run_id and time.monotonic() < deadline:
