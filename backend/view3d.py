@@ -1,4 +1,9 @@
-"""The 3D view: viser, in the backend process, on its own port.
+"""The 3D view: viser, in the backend process, on its own port on loopback only.
+
+Browsers reach it through the API's port (`api/viewproxy.py`: /view/), behind the same
+Host/Origin guard and token as the rest of the API; its own port is never bound beyond
+127.0.0.1, whatever address the API is served on, and answers only requests that carry the
+proxy's secret header (`proxy_only`).
 
 Each wire is drawn as a tube of its real size (mm) bent to the curvature the
 constitutive model predicts from the measured temperature (Eq. 1), coloured
@@ -12,11 +17,14 @@ second, never from the control loop. It can also replay a stored run.
 from __future__ import annotations
 
 import contextlib
+import hmac
 import io
 import logging
 import math
+import secrets
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,6 +38,11 @@ from smalab.sim import geometry
 from smalab.sim.params import RigParams, WireParams
 
 log = logging.getLogger("smalab.view3d")
+
+LOOPBACK = "127.0.0.1"  # viser's own address, always: the API's port proxies it (/view/)
+PROXY_PATH = "/view/"  # where the API serves it
+PROXY_HEADER = "X-SMA-Lab-View"  # the proxy's proof: without it viser's own port answers 403
+_SERVE_PATCH = threading.Lock()
 
 RING = 12  # vertices around the tube
 SEGMENTS = 48  # along the wire
@@ -93,12 +106,66 @@ def _no_share_url(*_: object, **__: object) -> None:
     return None
 
 
+def drop_share_url(server: Any) -> None:
+    """No share URL: on any client's request viser would tunnel the live scene through an
+    outside host (share.viser.studio). Its two handlers are taken off viser's message
+    dispatch (a message without a handler is ignored), and the method itself is replaced
+    in case anything else calls it."""
+    from viser import _messages
+
+    infra = server._websock_server  # viser's own message server: no public handle to it
+    for kind in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
+        if kind in infra._incoming_handlers:
+            infra.unregister_handler(kind)
+    server.request_share_url = _no_share_url
+
+
+def proxy_only(inner: Any, secret: str) -> Any:
+    """viser's `process_request`, wrapped: a request without the proxy's secret header is
+    refused (403) before viser sees it. Loopback is reachable by every local program and by
+    every browser tab on this machine (a WebSocket needs no CORS; a rebinding name reaches
+    HTTP): only the API's proxy, behind its Host/Origin guard and token, may use viser."""
+    from http import HTTPStatus
+
+    def process_request(connection: Any, request: Any) -> Any:
+        if not hmac.compare_digest(request.headers.get(PROXY_HEADER, "").encode(), secret.encode()):
+            return connection.respond(
+                HTTPStatus.FORBIDDEN, "the 3D view is served at /view/ on SMA Lab's API port\n"
+            )
+        return inner(connection, request) if inner is not None else None
+
+    return process_request
+
+
+@contextlib.contextmanager
+def guarded_viser_serve(secret: str) -> Iterator[list[bool]]:
+    """While viser starts its server (in its constructor), its `websockets.asyncio.server.serve`
+    passes every handshake through `proxy_only` first. viser gives no hook of its own for this;
+    the yielded list says whether the guard was installed (a later viser may start differently)."""
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+    installed: list[bool] = []
+
+    class serve(original):  # type: ignore[misc, valid-type]
+        def __init__(self, *args: Any, process_request: Any = None, **kwargs: Any) -> None:
+            installed.append(True)
+            super().__init__(*args, process_request=proxy_only(process_request, secret), **kwargs)
+
+    with _SERVE_PATCH:
+        ws_server.serve = serve  # type: ignore[misc]
+        try:
+            yield installed
+        finally:
+            ws_server.serve = original  # type: ignore[misc]
+
+
 class WireView:
-    def __init__(self, rig: RigParams, wire: WireParams, host: str, port: int) -> None:
+    def __init__(self, rig: RigParams, wire: WireParams, port: int) -> None:
         self.rig = rig
         self.wire = wire
-        self.host = host
         self.port_asked = port
+        self.proxy_secret = secrets.token_urlsafe(32)  # sent by the API's proxy alone (PROXY_HEADER)
         self._latest: dict[str, Any] | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -115,12 +182,14 @@ class WireView:
     def start(self) -> None:
         import viser
 
-        with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner
-            self.server = viser.ViserServer(host=self.host, port=self.port_asked, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()), guarded_viser_serve(self.proxy_secret) as guarded:
+            self.server = viser.ViserServer(host=LOOPBACK, port=self.port_asked, verbose=False)  # banner
+        if not guarded:
+            log.error(
+                "viser started without the proxy-only guard: its loopback port is open to local clients"
+            )
         self.port = int(self.server.get_port())
-        # No share URL: viser would tunnel the live scene through an outside host on any client's
-        # request. Its handler looks the method up on the server at call time, so this disables it.
-        self.server.request_share_url = _no_share_url
+        drop_share_url(self.server)
         self.server.gui.configure_theme(
             control_layout="collapsible", control_width="small", show_logo=False, show_share_button=False
         )
@@ -139,10 +208,8 @@ class WireView:
 
     @property
     def url(self) -> str | None:
-        if self.port is None:
-            return None
-        host = "127.0.0.1" if self.host in ("0.0.0.0", "::") else self.host
-        return f"http://{host}:{self.port}/"
+        """Where browsers find the view: a path on the API's own port (None until started)."""
+        return PROXY_PATH if self.port is not None else None
 
     # -- scene ---------------------------------------------------------------
     def _z(self, w: int) -> float:
@@ -282,6 +349,7 @@ class WireView:
         return {
             "url": self.url,
             "updates": self.updates,
+            "clients": len(self.server.get_clients()) if self.server is not None else 0,
             "replaying": self.replaying,
             "wires": [
                 {
