@@ -18,10 +18,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.control.feedforward import Eq13
+from smalab.hardware import registry
 from smalab.hardware.s626_driver import S626Config, S626Wire
 from smalab.hardware.serial_driver import SerialConfig
 from smalab.sim.params import EncoderParams, LoadParams, RigParams, RTDParams, ThermalParams, WireParams
@@ -154,9 +155,13 @@ class WireChannel(_Section):
     counter_channel: int | None = Field(None, ge=0, le=5)  # s626: the encoder's counter
 
 
+BUILT_IN_SECTIONS = ("sim", "serial", "s626")  # the built-in drivers' own sections
+
+
 class RigFile(_Section):
     name: str = Field("rig", min_length=1, max_length=80)
-    driver: Literal["sim", "serial", "s626"] = "sim"
+    # An entry-point name in the group smalab.drivers (docs/drivers.md): sim, serial, s626 or a lab's own.
+    driver: str = Field("sim", min_length=1, max_length=80)
     supply_current_A: float = Field(2.0, gt=0, le=20)
     period_ms: float = Field(200.0, ge=20.0, le=1000.0)
     loop_rate_hz: float = Field(500.0, ge=100.0, le=2000.0)
@@ -172,6 +177,14 @@ class RigFile(_Section):
     sim: SimSection | None = None
     serial: SerialSection | None = None
     s626: S626Section | None = None
+    driver_options: dict[str, Any] | None = None  # for a lab's own driver: passed to it as they are
+
+    @field_validator("driver")
+    @classmethod
+    def _installed(cls, name: str) -> str:
+        if name not in registry.installed():
+            raise registry.unknown(name)
+        return name
 
     @model_validator(mode="after")
     def _consistent(self) -> RigFile:
@@ -182,11 +195,15 @@ class RigFile(_Section):
             raise ValueError('driver "serial" needs a [serial] section with the device')
         if self.driver == "s626" and any(w.ai_channel is None for w in self.wires):
             raise ValueError('driver "s626": every [[wires]] entry needs ai_channel (the RTD input)')
-        for section in ("sim", "serial", "s626"):
+        for section in BUILT_IN_SECTIONS:
             if getattr(self, section) is not None and section != self.driver:
                 raise ValueError(
                     f'a [{section}] section is for driver "{section}"; this rig is "{self.driver}"'
                 )
+        if self.driver_options is not None and self.driver in BUILT_IN_SECTIONS:
+            raise ValueError(
+                f'[driver_options] is for a lab\'s own driver; driver "{self.driver}" takes [{self.driver}]'
+            )
         return self
 
 
@@ -195,7 +212,7 @@ class RigSpec:
     """A rig resolved for the instrument: what the loop and the controllers get."""
 
     name: str
-    driver: Literal["sim", "serial", "s626"]
+    driver: str  # its entry-point name (smalab.hardware.registry)
     source: str  # the file, or "built-in"
     file: RigFile
     rig: RigParams  # the simulated rig's truth; for hardware, its shape (wires, tick, current)
@@ -210,7 +227,31 @@ class RigSpec:
             return self.file.serial.device
         if self.file.s626 is not None:
             return self.file.s626.device
-        return None
+        device = self.options.get("device")
+        return device if isinstance(device, str) else None
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """A lab's own driver's [driver_options] (empty for the built-in drivers)."""
+        return dict(self.file.driver_options or {})
+
+    @property
+    def channels(self) -> tuple[int, ...]:
+        return tuple(w.channel for w in self.file.wires)
+
+    def driver_setup(self, watchdog_ms: float | None = None) -> registry.DriverSetup:
+        """What the loop process builds this rig's driver from (smalab.hardware.registry)."""
+        config = {"sim": self.rig, "serial": self.serial, "s626": self.s626}.get(self.driver)
+        return registry.DriverSetup(
+            name=self.driver,
+            channels=self.channels,
+            tick_s=self.rig.tick_s,
+            watchdog_ms=self.file.limits.watchdog_ms if watchdog_ms is None else watchdog_ms,
+            supply_current_A=self.file.supply_current_A,
+            seed=self.seed,
+            options=self.options,
+            config=config,
+        )
 
     @property
     def sim_speed(self) -> float:
@@ -292,7 +333,17 @@ def resolve(f: RigFile, source: str = "built-in") -> RigSpec:
             device=c.device,
             active_high=c.ssr_active_high,
         )
-    return RigSpec(f.name, f.driver, source, f, rig, model_wire, plant, serial, s626)
+    spec = RigSpec(f.name, f.driver, source, f, rig, model_wire, plant, serial, s626)
+    if f.driver not in BUILT_IN_SECTIONS:
+        # A lab's own driver is built once here (not opened) so that its options are
+        # refused in words when the file is read, not later in the loop process.
+        try:
+            registry.make(spec.driver_setup())
+        except ValueError:
+            raise
+        except Exception as exc:
+            raise ValueError(f'driver "{f.driver}": {type(exc).__name__}: {exc}') from exc
+    return spec
 
 
 # -- reading a file, with the line of each error ---------------------------

@@ -39,6 +39,7 @@ from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 from smalab.hardware.driver import Fault, Reading
+from smalab.hardware.registry import DriverSetup
 
 if TYPE_CHECKING:
     from smalab.hardware.driver import Driver
@@ -466,3 +467,10 @@ if TYPE_CHECKING:
 
     def _is_a_driver(d: S626Driver) -> Driver:  # mypy checks S626Driver against the protocol
         return d
+
+
+def from_setup(setup: DriverSetup) -> S626Driver:
+    """The entry point `s626` (smalab.hardware.registry): the card of the rig file's [s626]."""
+    if not isinstance(setup.config, S626Config):
+        raise ValueError("driver s626 without its configuration")
+    return S626Driver(setup.config, watchdog_ms=setup.watchdog_ms)

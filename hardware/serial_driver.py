@@ -19,6 +19,7 @@ from typing import Protocol
 
 from smalab.hardware import protocol as p
 from smalab.hardware.driver import Fault, Reading
+from smalab.hardware.registry import DriverSetup
 
 
 class Port(Protocol):
@@ -343,3 +344,10 @@ class SerialDriver:
     def lost(self) -> str | None:
         """Why contact with the board was lost, or None."""
         return self._lost
+
+
+def from_setup(setup: DriverSetup) -> SerialDriver:
+    """The entry point `serial` (smalab.hardware.registry): the board of the rig file's [serial]."""
+    if not isinstance(setup.config, SerialConfig):
+        raise ValueError("driver serial without its configuration (a [serial] section with the device)")
+    return SerialDriver(setup.config)

@@ -19,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 from smalab.hardware.driver import Fault, Reading
+from smalab.hardware.registry import DriverSetup
 from smalab.sim.params import RigParams
 from smalab.sim.rig import SimRig, conversion_ticks, encoder_counts
 
@@ -105,3 +106,10 @@ class SimDriver:
     def reset_watchdog(self) -> None:
         self._watchdog_tripped = False
         self._last_kick = self._clock()
+
+
+def from_setup(setup: DriverSetup) -> SimDriver:
+    """The entry point `sim` (smalab.hardware.registry): the simulated rig of the rig file."""
+    if not isinstance(setup.config, RigParams):
+        raise ValueError("the sim driver needs the simulated rig's parameters")
+    return SimDriver(setup.config, seed=setup.seed, watchdog_ms=setup.watchdog_ms)

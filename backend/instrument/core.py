@@ -131,6 +131,7 @@ class Instrument:
         s = self.settings
         return LoopConfig(
             rig=self.rig, driver=self.spec.driver, serial=self.spec.serial, s626=self.spec.s626,
+            channels=self.spec.channels, driver_options=self.spec.options,
             sim_speed=s.sim_speed, period_ms=s.period_ms,
             limits=SafetyLimits(max_temperature_C=s.max_temperature_C, duty_limit=s.duty_limit),
             seed=s.sim_seed, watchdog_ms=s.watchdog_ms, realtime=s.realtime,

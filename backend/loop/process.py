@@ -19,7 +19,7 @@ import time
 import traceback
 from dataclasses import asdict, dataclass, field
 from multiprocessing.connection import Connection
-from typing import Protocol, assert_never
+from typing import Any, Protocol, assert_never
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,7 +34,9 @@ from smalab.backend.loop.channel import EventChannel
 from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED, TelemetryRing
 from smalab.backend.loop.safety import SafetyLimits, SafetyMonitor
 from smalab.backend.loop.timing import Lateness, Pacer, SimClock, wait_until
+from smalab.hardware import registry
 from smalab.hardware.driver import Driver
+from smalab.hardware.registry import DriverSetup
 from smalab.hardware.s626_driver import S626Config
 from smalab.hardware.serial_driver import SerialConfig
 from smalab.sim.params import RigParams
@@ -50,6 +52,8 @@ class LoopConfig:
     driver: str = "sim"
     serial: SerialConfig | None = None  # driver "serial"
     s626: S626Config | None = None  # driver "s626"
+    channels: tuple[int, ...] = ()  # each wire's channel (empty: 0, 1, ...)
+    driver_options: dict[str, Any] = field(default_factory=dict)  # a lab's own driver's [driver_options]
     sim_speed: float = 1.0
     period_ms: float = 200.0
     limits: SafetyLimits = field(default_factory=SafetyLimits)
@@ -71,23 +75,19 @@ class LoopConfig:
 
 
 def make_driver(cfg: LoopConfig) -> Driver:
-    if cfg.driver == "sim":
-        from smalab.hardware.sim_driver import SimDriver
-
-        return SimDriver(cfg.rig, seed=cfg.seed, watchdog_ms=cfg.watchdog_ms)
-    if cfg.driver == "serial":
-        from smalab.hardware.serial_driver import SerialDriver
-
-        if cfg.serial is None:
-            raise ValueError("driver serial without its configuration")
-        return SerialDriver(cfg.serial)
-    if cfg.driver == "s626":
-        from smalab.hardware.s626_driver import S626Driver
-
-        if cfg.s626 is None:
-            raise ValueError("driver s626 without its configuration")
-        return S626Driver(cfg.s626, watchdog_ms=cfg.watchdog_ms)
-    raise ValueError(f"unknown driver {cfg.driver!r}")
+    """The rig's driver by its entry-point name (smalab.hardware.registry), built, not opened."""
+    builtin_config = {"sim": cfg.rig, "serial": cfg.serial, "s626": cfg.s626}.get(cfg.driver)
+    setup = DriverSetup(
+        name=cfg.driver,
+        channels=cfg.channels or tuple(range(cfg.rig.n_wires)),
+        tick_s=cfg.tick_s,
+        watchdog_ms=cfg.watchdog_ms,
+        supply_current_A=cfg.rig.current_A,
+        seed=cfg.seed,
+        options=cfg.driver_options,
+        config=builtin_config,
+    )
+    return registry.make(setup)
 
 
 class Loop:

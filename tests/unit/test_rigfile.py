@@ -45,7 +45,7 @@ def test_the_warm_room_differs_from_what_the_controller_assumes() -> None:
         ('name = "x"\n[thermal]\na2_per_s = -1\n', "line 3, thermal.a2_per_s: Input should be greater"),
         ("[[wires]]\nchannel = 0\n[[wires]]\nchannel = 1\nfoo = 1\n", "line 5, wires[1].foo: Extra inputs"),
         ('[[wires]]\nchannel = 0\n[[wires]]\nchannel = "a"\n', "line 4, wires[1].channel: Input should be"),
-        ('driver = "dac"\n', "line 1, driver: Input should be 'sim', 'serial' or 's626'"),
+        ('driver = "dac"\n', 'line 1, driver: no driver "dac" is installed; installed drivers: s626, serial'),
         ('driver = "serial"\n', 'driver "serial" needs a [serial] section'),
         ("\n[wire]\nA_s_C = 70\n", "line 2, wire: A_f_C (64.5) must be above A_s_C (70.0)"),
         ("name = \n", "not valid TOML"),
