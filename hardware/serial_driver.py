@@ -71,9 +71,15 @@ def open_pyserial(cfg: SerialConfig) -> Port:
     import serial  # pyserial, imported when this driver is chosen
 
     try:
-        # timeout=0 / write_timeout=0: never block the loop's tick.
-        port: Port = serial.Serial(cfg.device, cfg.baud, timeout=0, write_timeout=0)
+        # timeout=0 / write_timeout=0: never block the loop's tick. exclusive: a lock (flock) that a
+        # second SMA Lab, or any program opening the port exclusively, cannot take while we hold it.
+        port: Port = serial.Serial(cfg.device, cfg.baud, timeout=0, write_timeout=0, exclusive=True)
     except (serial.SerialException, OSError) as exc:
+        if "exclusively lock" in str(exc):
+            raise BoardError(
+                f"cannot open {cfg.device}: another program has it open (SMA Lab opens its board "
+                f"exclusively; is another smalab serve on it?): {exc}"
+            ) from exc
         raise BoardError(f"cannot open {cfg.device}: {exc}") from exc
     return port
 

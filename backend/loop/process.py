@@ -317,12 +317,15 @@ class Loop:
             self.driver.write(self.outputs)
 
 
+FIFO_PRIORITY = 10  # SCHED_FIFO priority: needs CAP_SYS_NICE or an rtprio limit >= this (docs/realtime.md)
+
+
 def _try_realtime(fifo: bool = True) -> dict[str, bool]:
     """SCHED_FIFO (when `fifo`) and mlockall where permitted; quietly carry on where not."""
     got = {"sched_fifo": False, "mlock": False}
     if fifo:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(FIFO_PRIORITY))
             got["sched_fifo"] = True
         except (OSError, AttributeError):
             pass

@@ -5,12 +5,15 @@ a scripted port checks every write and answers as the board would
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from smalab.hardware import protocol as p
 from smalab.hardware.driver import Fault
 from smalab.hardware.emulator import Board, ChannelReading
 from smalab.hardware.serial_driver import BoardError, SerialConfig, SerialDriver
+from tests.hardware.boards import board
 
 
 class Clock:
@@ -278,3 +281,24 @@ def test_reset_reconfigures_a_board_that_was_re_powered() -> None:
     driver.reset_watchdog()
     assert not port.script  # CONFIG, then RESET
     assert driver.read().faults == frozenset()
+
+
+def test_the_port_is_opened_exclusively_a_second_open_fails_in_words(tmp_path: Path) -> None:
+    """On the emulator's PTY through pyserial: while one driver has the board, a second
+    (another smalab serve, say) is refused, and the port is free again once closed."""
+    with board("emulator", tmp_path, "--channels", "1") as b:
+        first = SerialDriver(SerialConfig(device=b.device))
+        first.open()
+        try:
+            assert first.hello is not None
+            second = SerialDriver(SerialConfig(device=b.device))
+            with pytest.raises(BoardError) as err:
+                second.open()
+            assert f"cannot open {b.device}: another program has it open" in str(err.value)
+            assert first.lost is None  # the refused open left the first one's link alone
+        finally:
+            first.close()
+        third = SerialDriver(SerialConfig(device=b.device))
+        third.open()
+        assert third.hello is not None
+        third.close()
