@@ -43,7 +43,21 @@ from smalab.backend.instrument import Instrument
 from smalab.backend.settings import Settings
 from smalab.backend.view3d import WireView
 
-PANEL_DIR = Path(__file__).resolve().parents[2] / "frontend" / "dist"  # built by scripts/setup
+PANEL_DIR = Path(__file__).resolve().parents[2] / "frontend" / "dist"  # a checkout's, built by scripts/setup
+
+
+def packaged_panel_dir() -> Path:
+    """Where a wheel carries the built panel: smalab/panel (setup.py's build step puts it there)."""
+    import smalab
+
+    return Path(smalab.__file__).parent / "panel"
+
+
+def default_panel_dir() -> Path:
+    """The built panel: the installed package's own first, then the checkout's frontend/dist."""
+    packaged = packaged_panel_dir()
+    return packaged if (packaged / "index.html").exists() else PANEL_DIR
+
 
 ERRORS: dict[int | str, dict[str, Any]] = {
     code: {"model": s.Message, "description": text}
@@ -120,7 +134,7 @@ def create_app(settings: Settings) -> FastAPI:
         app.include_router(module.router)
     if settings.allow_test_commands:
         app.include_router(testing.router)
-    mount_panel(app, settings.panel_dir or PANEL_DIR)
+    mount_panel(app, settings.panel_dir or default_panel_dir())
     return app
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
+import pytest
+
 import smalab
 from smalab.backend import __version__
 
@@ -36,3 +38,14 @@ def test_the_folders_map_to_the_namespace() -> None:
 
 def test_import_smalab_gives_the_version() -> None:
     assert smalab.__version__ == __version__
+
+
+def test_the_server_serves_the_packaged_panel_first(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from smalab.backend.api import app
+
+    packaged = tmp_path / "panel"
+    monkeypatch.setattr(app, "packaged_panel_dir", lambda: packaged)
+    assert app.default_panel_dir() == app.PANEL_DIR  # no panel in the package: the checkout's
+    packaged.mkdir()
+    (packaged / "index.html").write_text("<title>SMA Lab</title>")
+    assert app.default_panel_dir() == packaged  # a wheel's own panel
