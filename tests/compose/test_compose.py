@@ -76,3 +76,21 @@ def test_compose_refuses_to_run_without_a_token() -> None:
     p = compose("config", token=None)
     assert p.returncode != 0
     assert "SMALAB_AUTH_TOKEN" in p.stderr
+
+
+def test_the_dockerfile_installs_the_lock_and_copies_what_exists() -> None:
+    """No engine here to build it: its instructions are checked against the tree instead."""
+    lines = [ln.strip() for ln in (ROOT / "Dockerfile").read_text().splitlines()]
+    froms = [ln.split()[1] for ln in lines if ln.startswith("FROM ")]
+    assert froms[0].startswith("node:22"), froms  # a supported Node LTS for the panel's build
+    assert froms[-1].startswith("python:3.11"), froms
+    for ln in lines:
+        if ln.startswith("COPY ") and "--from=" not in ln:
+            *sources, _dest = ln.split()[1:]
+            for src in sources:
+                assert (ROOT / src).exists(), f"Dockerfile: {ln!r}: no {src} in the tree"
+    runs = " ".join(ln for ln in lines if ln.startswith("RUN pip install"))
+    assert "--require-hashes -r requirements/lock-runtime.txt" in runs  # the pinned dependencies
+    assert "--no-deps ." in runs  # the project itself, resolving nothing again
+    ignored = (ROOT / ".dockerignore").read_text().split()
+    assert {".venv", "frontend/node_modules", "frontend/dist"} <= set(ignored)
