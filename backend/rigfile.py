@@ -239,14 +239,15 @@ class RigSpec:
     def channels(self) -> tuple[int, ...]:
         return tuple(w.channel for w in self.file.wires)
 
-    def driver_setup(self, watchdog_ms: float | None = None) -> registry.DriverSetup:
-        """What the loop process builds this rig's driver from (smalab.hardware.registry)."""
+    def driver_setup(self) -> registry.DriverSetup:
+        """What this rig's driver is built from (the loop process builds the same from its
+        LoopConfig: backend.loop.process.make_driver)."""
         config = {"sim": self.rig, "serial": self.serial, "s626": self.s626}.get(self.driver)
         return registry.DriverSetup(
             name=self.driver,
             channels=self.channels,
             tick_s=self.rig.tick_s,
-            watchdog_ms=self.file.limits.watchdog_ms if watchdog_ms is None else watchdog_ms,
+            watchdog_ms=self.file.limits.watchdog_ms,
             supply_current_A=self.file.supply_current_A,
             seed=self.seed,
             options=self.options,
