@@ -12,8 +12,6 @@ thermal.a2_per_s: Input should be greater than 0".
 
 from __future__ import annotations
 
-import re
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -22,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.control.feedforward import Eq13
+from smalab.backend.tomlfile import parse_toml
 from smalab.hardware import registry
 from smalab.hardware.s626_driver import S626Config, S626Wire
 from smalab.hardware.serial_driver import SerialConfig
@@ -347,70 +346,8 @@ def resolve(f: RigFile, source: str = "built-in") -> RigSpec:
     return spec
 
 
-# -- reading a file, with the line of each error ---------------------------
-
-_HEADER = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\" ]+?)\s*\]\]?\s*(#.*)?$")
-_KEY = re.compile(r"^\s*([A-Za-z0-9_\-\". ]+?)\s*=")
-
-
-def _key_lines(text: str) -> dict[tuple[str | int, ...], int]:
-    """Where each key and table sits: (path...) -> 1-based line. Array-of-tables
-    entries get their index, so ("wires", 1, "channel") is the second entry's key."""
-    lines: dict[tuple[str | int, ...], int] = {}
-    counts: dict[tuple[str, ...], int] = {}
-    table: tuple[str | int, ...] = ()
-    for no, line in enumerate(text.splitlines(), start=1):
-        head = _HEADER.match(line)
-        if head:
-            parts = tuple(part.strip().strip('"') for part in head.group(2).split("."))
-            if head.group(1) == "[[":
-                idx = counts.get(parts, 0)
-                counts[parts] = idx + 1
-                table = (*parts, idx)
-                lines.setdefault(parts, no)
-            else:
-                # a sub-table of the latest array entry: [wires.x] after [[wires]]
-                base: tuple[str | int, ...] = parts
-                if parts[:1] and (parts[0],) in counts and len(parts) > 1:
-                    base = (parts[0], counts[(parts[0],)] - 1, *parts[1:])
-                table = base
-            lines[table] = no
-            continue
-        key = _KEY.match(line)
-        if key:
-            parts = tuple(part.strip().strip('"') for part in key.group(1).split("."))
-            for n in range(1, len(parts) + 1):  # a dotted key also places its tables
-                lines.setdefault((*table, *parts[:n]), no)
-    return lines
-
-
-def _locate(loc: tuple[str | int, ...], lines: dict[tuple[str | int, ...], int]) -> int | None:
-    for n in range(len(loc), 0, -1):
-        if loc[:n] in lines:
-            return lines[loc[:n]]
-    return None
-
-
 def parse_rig_file(text: str, source: str = "<rig file>") -> RigFile:
-    try:
-        data: dict[str, Any] = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise RigFileError(f"{source}: not valid TOML: {exc}") from None
-    try:
-        return RigFile.model_validate(data)
-    except ValidationError as exc:
-        lines = _key_lines(text)
-        msgs = []
-        for err in exc.errors():
-            loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and x.startswith("function-")))
-            where = _locate(loc, lines)
-            field = (
-                "".join(f"[{x}]" if isinstance(x, int) else f".{x}" for x in loc).lstrip(".") or "(top level)"
-            )
-            at = f"line {where}, " if where is not None else ""
-            msg = err["msg"].removeprefix("Value error, ")
-            msgs.append(f"{source} {at}{field}: {msg}")
-        raise RigFileError("; ".join(msgs)) from None
+    return parse_toml(text, source, RigFile, RigFileError)
 
 
 def load_rig_file(path: Path) -> RigSpec:

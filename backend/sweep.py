@@ -28,20 +28,20 @@ from __future__ import annotations
 import csv
 import json
 import math
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from smalab.backend.batch import Member, MemberResult
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.headless import RunSetup
-from smalab.backend.rigfile import RigFileError, _key_lines, _locate, load_rig_file
+from smalab.backend.rigfile import RigFileError, load_rig_file
 from smalab.backend.sweep_runners import LocalRunner, Runner
+from smalab.backend.tomlfile import key_lines, locate, parse_toml
 from smalab.backend.trajectories import Sampled, TrajectoryError, parse_csv, parse_json, sample
 from smalab.backend.tuning import Uncertainty, draw_rigs
 
@@ -137,24 +137,7 @@ class Study:
 
 
 def parse_study(text: str, source: str = "<study>") -> StudyFile:
-    try:
-        data: dict[str, Any] = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{source}: not valid TOML: {exc}") from None
-    try:
-        return StudyFile.model_validate(data)
-    except ValidationError as exc:
-        lines = _key_lines(text)
-        msgs = []
-        for err in exc.errors():
-            loc = tuple(x for x in err["loc"] if not (isinstance(x, str) and x.startswith("function-")))
-            where = _locate(loc, lines)
-            field = (
-                "".join(f"[{x}]" if isinstance(x, int) else f".{x}" for x in loc).lstrip(".") or "(top level)"
-            )
-            at = f"line {where}, " if where is not None else ""
-            msgs.append(f"{source} {at}{field}: {err['msg'].removeprefix('Value error, ')}")
-        raise StudyError("; ".join(msgs)) from None
+    return parse_toml(text, source, StudyFile, StudyError)
 
 
 def _load_trajectory(path: Path, setup: RunSetup, where: str) -> Sampled:
@@ -184,15 +167,15 @@ def load_study(path: Path) -> Study:
     except (OSError, UnicodeDecodeError) as exc:
         raise StudyError(f"{path}: cannot read: {exc}") from None
     f = parse_study(text, str(path))
-    lines = _key_lines(text)
+    lines = key_lines(text)
     base = RunSetup(controller=f.controller)
     if f.rig is not None:
         try:
             spec = load_rig_file((path.parent / f.rig).resolve())
         except RigFileError as exc:
-            raise StudyError(f"{path} line {_locate(('rig',), lines)}, rig: {exc}") from None
+            raise StudyError(f"{path} line {locate(('rig',), lines)}, rig: {exc}") from None
         if spec.driver != "sim":
-            raise StudyError(f"{path} line {_locate(('rig',), lines)}, rig: {f.rig} is not a simulated rig")
+            raise StudyError(f"{path} line {locate(('rig',), lines)}, rig: {f.rig} is not a simulated rig")
         base = replace(base, rig=spec.rig, model_wire=spec.model_wire, plant=spec.plant)
     n = len(f.gains) * len(f.trajectories) * len(f.seeds) * max(1, f.plant_draws) * len(f.period_ms)
     if n > MAX_RUNS:
@@ -208,7 +191,7 @@ def load_study(path: Path) -> Study:
             _load_trajectory(
                 (path.parent / t).resolve(),
                 setup0,
-                f"{path} line {_locate(('trajectories',), lines)}, trajectories[{i}]",
+                f"{path} line {locate(('trajectories',), lines)}, trajectories[{i}]",
             )
             for i, t in enumerate(f.trajectories)
         ]
@@ -218,7 +201,7 @@ def load_study(path: Path) -> Study:
                 mg = replace(ModelGains(), **g.values()) if f.controller == "model" else None
             except ValueError as exc:
                 raise StudyError(
-                    f"{path} line {_locate(('gains',), lines)}, gains ({g.name}): {exc}"
+                    f"{path} line {locate(('gains',), lines)}, gains ({g.name}): {exc}"
                 ) from None
             for ref in refs:
                 for seed in f.seeds:
