@@ -281,10 +281,15 @@ async function refreshTrajectories(): Promise<void> {
   const list = await api.trajectories();
   state.trajectories = list.data;
   const sel = select("trajectories");
+  // Until one is chosen the list shows a placeholder, so what it shows is what is selected
+  // (choosing the shown first trajectory would otherwise fire no change).
+  const none = new Option("choose a trajectory…", "");
+  none.disabled = true;
   sel.replaceChildren(
+    ...(state.selected ? [] : [none]),
     ...list.data.map((t) => new Option(`#${t.id} ${t.name ?? t.kind} (${t.duration_s} s)`, String(t.id))),
   );
-  if (state.selected) sel.value = String(state.selected.id);
+  sel.value = state.selected ? String(state.selected.id) : "";
   showWirePrograms();
 }
 

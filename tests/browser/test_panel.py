@@ -196,3 +196,22 @@ def test_open_an_old_run_and_replay_it_in_3d(page: Page, server: Server) -> None
     assert server.http.get("/api/view").json()["replaying"] == run_id
     page.get_by_role("button", name="Back to live").click()
     expect(page.locator("#viewing")).to_have_text("")
+
+
+def test_after_a_reload_the_list_shows_what_is_selected(page: Page, server: Server, tmp_path: Path) -> None:
+    """After a reload the list showed #1 while the panel said "Selected trajectory: none" and
+    Start was off; choosing the shown option fired nothing (issue 14 §1)."""
+    f = tmp_path / "poly.json"
+    f.write_text(json.dumps(POLY))
+    page.get_by_label("Trajectory file").set_input_files(str(f))
+    expect(page.locator("#selected")).to_contain_text("rising polynomial")
+    page.reload()
+    page.wait_for_function("document.querySelector('#trajectories').options.length > 1")
+    expect(page.locator("#trajectories")).to_have_value("")
+    expect(page.locator("#trajectories option:checked")).to_have_text("choose a trajectory…")
+    expect(page.get_by_role("button", name="Start", exact=True)).to_be_disabled()
+    first = page.locator("#trajectories option:not([disabled])").first.get_attribute("value")
+    assert first
+    page.locator("#trajectories").select_option(first)
+    expect(page.locator("#selected")).not_to_contain_text("none")
+    expect(page.get_by_role("button", name="Start", exact=True)).to_be_enabled()
