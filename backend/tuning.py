@@ -44,6 +44,7 @@ Objective = Literal["rms", "rms+energy", "max"]
 OBJECTIVES: tuple[Objective, ...] = ("rms", "rms+energy", "max")
 PENALTY_C = 5.0  # a run with no figure counts as this RMS, °C
 ENERGY_WEIGHT_C_PER_W = 0.05  # rms+energy: °C of RMS worth one watt of mean heating power
+CHUNK_RUNS = 256  # runs per batch call: bounds a generation's memory; a stop acts between chunks
 
 # The gains searched and their bounds (the rule constants stay as they are).
 SPACES: dict[ControllerName, tuple[tuple[str, float, float], ...]] = {
@@ -236,10 +237,19 @@ class _Evaluator:
         return out
 
     def values(
-        self, gains: Sequence[PaperGains | ModelGains]
+        self, gains: Sequence[PaperGains | ModelGains], should_stop: Callable[[], bool] | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(RMS °C, mean heating power W), each shaped (gain sets, trajectories, draws)."""
-        results = self.runner.run(self.members(gains))
+        """(RMS °C, mean heating power W), each shaped (gain sets, trajectories, draws).
+
+        The runs go to the runner CHUNK_RUNS at a time: a generation of many gain sets x
+        trajectories x draws never holds more than one chunk's batch in memory, and a stop
+        acts between chunks (raising _Stopped), not only after a whole generation."""
+        members = self.members(gains)
+        results: list[MemberResult] = []
+        for i in range(0, len(members), CHUNK_RUNS):
+            if should_stop is not None and should_stop():
+                raise _Stopped
+            results.extend(self.runner.run(members[i : i + CHUNK_RUNS]))
         shape = (len(gains), len(self.refs), len(self.rigs))
         rms = np.array([_rms(r) for r in results]).reshape(shape)
         power = np.array([r.energy_J[0] / r.duration_s if r.duration_s > 0 else 0.0 for r in results])
@@ -267,6 +277,10 @@ class _Evaluator:
         return Figures(float(np.median(mean_over_traj)), float(np.max(mean_over_traj)), per)
 
 
+class _Stopped(Exception):
+    """Raised between chunks of a generation when the job is asked to stop."""
+
+
 def _rms(r: MemberResult) -> float:
     if r.error is not None or not r.metrics:
         return PENALTY_C
@@ -292,14 +306,17 @@ def tune(
     generations = max(0, math.ceil(req.budget / (popsize * dims)) - 1)  # at least the budget
     x0 = np.clip(vector_from_gains(req.controller, base), [b[0] for b in bounds], [b[1] for b in bounds])
     state = {"evals": 0, "best": math.inf, "stopped": False}
+    best_x = x0.copy()  # the best vector evaluated so far (the result if a stop cuts a generation)
     curve: list[tuple[int, float]] = []
 
     def objective(x: NDArray[np.float64], /) -> NDArray[np.float64]:
         cols = x.T if x.ndim == 2 else x[None, :]
         gains = [gains_from_vector(req.controller, c, base) for c in cols]
-        score = ev.score(*ev.values(gains))
+        score = ev.score(*ev.values(gains, should_stop))
         state["evals"] += len(gains)
-        state["best"] = min(float(state["best"]), float(score.min()))
+        if float(score.min()) < float(state["best"]):
+            state["best"] = float(score.min())
+            best_x[:] = cols[int(np.argmin(score))]
         curve.append((int(state["evals"]), float(state["best"])))
         if progress is not None:
             progress(int(state["evals"]), req.budget, float(state["best"]))
@@ -312,21 +329,25 @@ def tune(
         return bool(state["evals"] >= req.budget)
 
     started = time.perf_counter()
-    res = differential_evolution(
-        objective,  # type: ignore[arg-type]  # vectorized: (dims, S) in, (S,) out
-        bounds,  # type: ignore[arg-type]
-        x0=x0,
-        popsize=popsize,
-        maxiter=generations,
-        seed=req.seed,
-        vectorized=True,
-        updating="deferred",
-        polish=False,
-        tol=0.0,
-        init="latinhypercube",
-        callback=callback,  # type: ignore[arg-type]  # True stops the search (scipy >= 1.12)
-    )
-    found = gains_from_vector(req.controller, res.x, base)
+    try:
+        res_x = differential_evolution(
+            objective,  # type: ignore[arg-type]  # vectorized: (dims, S) in, (S,) out
+            bounds,  # type: ignore[arg-type]
+            x0=x0,
+            popsize=popsize,
+            maxiter=generations,
+            seed=req.seed,
+            vectorized=True,
+            updating="deferred",
+            polish=False,
+            tol=0.0,
+            init="latinhypercube",
+            callback=callback,  # type: ignore[arg-type]  # True stops the search (scipy >= 1.12)
+        ).x
+    except _Stopped:
+        state["stopped"] = True
+        res_x = best_x
+    found = gains_from_vector(req.controller, res_x, base)
     # The found and the current gains on the same draws and seeds, searched and held out.
     rms, power = ev.values([found, base])
     scores = ev.score(rms, power)

@@ -49,7 +49,13 @@ def checked(meta: dict[str, Any]) -> dict[str, Any]:
         raise Invalid(f"metadata.tags: {len(tags)} tags, at most {MAX_TAGS}")
     if "tags" in meta:
         meta = {**meta, "tags": list(dict.fromkeys(t.strip() for t in tags))}
-    size = len(json.dumps(meta, ensure_ascii=False).encode())
+    try:
+        # allow_nan=False: NaN and Infinity are not JSON; they would be stored as null.
+        size = len(json.dumps(meta, ensure_ascii=False, allow_nan=False).encode())
+    except UnicodeEncodeError:  # a ValueError too: first
+        raise Invalid("metadata: text must be valid Unicode (no lone surrogates such as \\ud800)") from None
+    except ValueError:
+        raise Invalid("metadata: numbers must be finite (no NaN or Infinity)") from None
     if size > MAX_BYTES:
         raise Invalid(f"metadata: {size} bytes of JSON, over the {MAX_BYTES} byte limit")
     return meta

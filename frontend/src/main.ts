@@ -95,7 +95,9 @@ function showError(err: unknown): void {
   el.hidden = false;
 }
 function clearError(): void {
-  $("errors").hidden = true;
+  const el = $("errors");
+  el.hidden = true;
+  el.textContent = ""; // hidden is not enough: a screen reader or a test reads it
 }
 async function act<T>(what: () => Promise<T>): Promise<T | undefined> {
   try {

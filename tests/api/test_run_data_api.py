@@ -103,6 +103,16 @@ def test_metadata_over_the_bound_or_unknown_is_422_and_creates_nothing(server: S
     assert server.http.get("/api/runs").json()["count"] == before
     r = server.http.patch("/api/runs/999999", json={"notes": "x"})
     assert r.status_code == 404
+    # NaN was stored as null, and a lone surrogate in a free-form key was a 500 (attack review).
+    headers = {"Content-Type": "application/json", "X-SMA-Lab": "1"}
+    for body, words in (
+        (b'{"metadata": {"extra": {"x": NaN}}}', "finite"),
+        (b'{"metadata": {"extra": {"\\ud800": "x"}}}', "Unicode"),
+    ):
+        content = body.replace(b"{", b'{"trajectory_id": %d, ' % traj["id"], 1)
+        bad = server.http.post("/api/runs", content=content, headers=headers)
+        assert bad.status_code == 422 and words in bad.json()["detail"], bad.text
+    assert server.http.get("/api/runs").json()["count"] == before
 
 
 def dataset_offsets(path: Path) -> dict[str, tuple[int | None, str]]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
@@ -104,3 +105,31 @@ def test_smalab_tune_prints_the_gains_and_saves_a_preset(
     assert saved["provenance"]["objective"] == "rms+energy" and saved["provenance"]["budget"] == 8
     assert main(["tune", str(short), "--budget", "0"]) == 2
     assert "budget must be" in capsys.readouterr().err
+
+
+def test_a_stop_acts_within_a_generation_and_its_batches_are_bounded() -> None:
+    """A first generation of many gain sets x trajectories x draws went to the batch simulator
+    as one call: memory grew without bound and a stop waited for the whole generation."""
+    from smalab.backend import tuning
+    from smalab.backend.batch import Member, MemberResult
+    from smalab.backend.sweep_runners import LocalRunner
+
+    class Counting(LocalRunner):
+        def __init__(self) -> None:
+            super().__init__()
+            self.calls: list[int] = []
+
+        def run(self, members: Sequence[Member], *, tables: bool = False) -> list[MemberResult]:
+            self.calls.append(len(members))
+            return super().run(members, tables=tables)
+
+    ref = sample(parse_json({"kind": "steps", "steps": [{"T_C": 40, "hold_s": 4}]}), RunSetup().limits())
+    runner = Counting()
+    # The first generation: 15 x 4 gain sets x 16 draws = 960 runs, four chunks.
+    req = TuneRequest((ref,), controller="paper", budget=4000, robust=16, seed=1)
+    # Stop once two chunks of the first generation have run.
+    res = tune(req, runner, should_stop=lambda: len(runner.calls) >= 2)
+    assert res.stopped and res.evaluations == 0  # no generation finished
+    assert max(runner.calls) <= tuning.CHUNK_RUNS
+    assert runner.calls[:2] == [tuning.CHUNK_RUNS, tuning.CHUNK_RUNS]
+    assert res.found.median_C > 0  # the result is the current (x0) gains, evaluated
