@@ -38,6 +38,7 @@ from smalab.backend.storage.provenance import iso_time, versions
 from smalab.backend.storage.space import shortage
 
 log = logging.getLogger("smalab")
+MIRROR_RETRY_S = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2)  # s between tries of a locked metadata write
 
 FLUSH_S = 0.5  # the run file is flushed at least this often
 
@@ -156,10 +157,18 @@ class Recorder:
         run = self.index.run(rid)
         if run is None:
             return
-        try:
-            runfile.set_attrs(path, {"metadata": run.metadata}, "writing its metadata")
-        except StorageError as exc:
-            log.error("run %s: metadata kept in the index only: %s", rid, exc)
+        # A reader elsewhere (h5py in a notebook, a test polling) holding the file open makes
+        # HDF5's file lock refuse the write for a moment: try again for about 6 s before
+        # leaving the metadata in the index only.
+        for wait_s in (*MIRROR_RETRY_S, None):
+            try:
+                runfile.set_attrs(path, {"metadata": run.metadata}, "writing its metadata")
+                return
+            except StorageError as exc:
+                if wait_s is None or "unable to lock file" not in str(exc):
+                    log.error("run %s: metadata kept in the index only: %s", rid, exc)
+                    return
+                time.sleep(wait_s)
 
     def append(self, rows: NDArray[np.void]) -> None:
         """Rows from the ring: each to its run's file (or held until its run starts)."""

@@ -22,6 +22,7 @@ from nexusformat.nexus import nxload
 
 import smalab
 from smalab.backend.storage import runfile
+from smalab.backend.storage.errors import CorruptRunFile
 from smalab.client import Lab, LabError
 from tests.server import Server
 
@@ -152,8 +153,15 @@ def test_metadata_edited_during_and_after_a_run_reaches_the_file_not_its_data(se
 
 def wait_attr(path: Path, ok: Any, timeout_s: float = 30.0) -> None:
     end = time.monotonic() + timeout_s
+    meta: Any = None
     while time.monotonic() < end:
-        meta = json.loads(runfile.read_attrs(path).get("metadata", "{}"))
+        try:
+            meta = json.loads(runfile.read_attrs(path).get("metadata", "{}"))
+        except CorruptRunFile as exc:  # the server has it open to write (HDF5's file lock): again
+            if "unable to lock file" not in str(exc):
+                raise
+            time.sleep(0.1)
+            continue
         if ok(meta):
             return
         time.sleep(0.1)

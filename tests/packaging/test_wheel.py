@@ -18,9 +18,8 @@ from pathlib import Path
 
 import httpx
 import pytest
-from playwright.sync_api import expect, sync_playwright
+from playwright.sync_api import Browser, expect
 
-from tests.browser.conftest import ARGS, CHROMIUM
 from tests.server import free_port
 
 pytestmark = [pytest.mark.packaging, pytest.mark.timeout(900)]
@@ -127,22 +126,20 @@ def test_the_installed_package_is_the_one_served(venv: Path) -> None:
     assert Path(panel) == Path(where).parent / "panel"
 
 
-def test_the_installed_wheel_serves_the_panel_in_chromium(served: str) -> None:
+def test_the_installed_wheel_serves_the_panel_in_chromium(served: str, browser: Browser) -> None:
     page_html = httpx.get(served + "/", timeout=10).text
     assert "The panel is not built" not in page_html
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
-        try:
-            ctx = browser.new_context()
-            ctx.add_init_script("localStorage.setItem('smalab.show3d', 'off')")
-            page = ctx.new_page()
-            errors: list[str] = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(served + "/")
-            expect(page).to_have_title("SMA Lab", timeout=15000)
-            expect(page.get_by_text("connected", exact=True)).to_be_visible(timeout=30000)
-            health = page.evaluate("fetch('/api/health').then(r => r.json())")
-            assert health["status"] == "ok" and health["driver"] == "sim", health
-            assert not errors, errors
-        finally:
-            browser.close()
+    ctx = browser.new_context()
+    try:
+        ctx.add_init_script("localStorage.setItem('smalab.show3d', 'off')")
+        page = ctx.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(served + "/")
+        expect(page).to_have_title("SMA Lab", timeout=15000)
+        expect(page.get_by_text("connected", exact=True)).to_be_visible(timeout=30000)
+        health = page.evaluate("fetch('/api/health').then(r => r.json())")
+        assert health["status"] == "ok" and health["driver"] == "sim", health
+        assert not errors, errors
+    finally:
+        ctx.close()
