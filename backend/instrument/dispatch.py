@@ -66,7 +66,6 @@ class EventDispatch:
                 rec.event(None, ev.record(), always=True)
                 self.start_next()
             case m.RunStarted():
-                self.gains.run_started()
                 claim = self.queue.started(ev.run_id)
                 if claim is not None:
                     rec.start(claim.run_id, claim.path, claim.attrs, ev.tick, claim.duration_s)
@@ -75,6 +74,7 @@ class EventDispatch:
                 rec.preheat_done(ev.run_id, ev.start_s)
                 rec.event(ev.run_id, ev.record())
             case m.RunEnded():
+                self.gains.run_ended()
                 rec.event(ev.run_id, ev.record())
                 rec.ended(ev.run_id, ev.tick, ev.state, ev.reason)
             case m.GainsApplied():

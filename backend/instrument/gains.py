@@ -69,8 +69,10 @@ class GainsBook:
             self._pending[req.request_id] = req
             return req
 
-    def run_started(self) -> None:
-        """A new run's programs start from its own gains: no wire's change carries over."""
+    def run_ended(self) -> None:
+        """One wire's changes end with their run: the next run's programs start from its own
+        gains. (Cleared at the end, not at the loop's report of the start: a change accepted
+        between the run's start and that report was wiped, and the next merged over it.)"""
         with self._lock:
             self._wire.clear()
 

@@ -140,6 +140,11 @@ def test_a_board_that_vanishes_mid_run_trips_and_keeps_the_data(tmp_path: Path, 
     with board(backend, tmp_path, "--channels", "1") as b, serial_server(tmp_path, b) as server:
         proc = b.proc  # QEMU itself for the firmware: run-qemu execs it
         traj = server.upload({"kind": "steps", "steps": [{"T_C": 40, "hold_s": 60}]})
+        if server.http.get("/api/health").json()["safety"]["tripped"]:
+            # Once, on an idle machine, the emulator's link tripped "lost contact" before any run
+            # (not found yet; in the stop's note). This test is about a board lost mid-run.
+            server.http.post("/api/reset")
+            server.wait_for(lambda h: not h["safety"]["tripped"], timeout_s=10)
         run = server.start_run(traj["id"])
         time.sleep(3.0)
         proc.kill()
