@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.control.feedforward import Eq13
-from smalab.backend.tomlfile import parse_toml
+from smalab.backend.tomlfile import parse_toml, read_text
 from smalab.hardware import registry
 from smalab.hardware.s626_driver import S626Config, S626Wire
 from smalab.hardware.serial_driver import SerialConfig
@@ -351,12 +351,7 @@ def parse_rig_file(text: str, source: str = "<rig file>") -> RigFile:
 
 
 def load_rig_file(path: Path) -> RigSpec:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise RigFileError(f"{path}: no such rig file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RigFileError(f"{path}: cannot read: {exc}") from None
+    text = read_text(path, "rig file", RigFileError)
     f = parse_rig_file(text, str(path))
     try:
         return resolve(f, str(path))

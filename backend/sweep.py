@@ -41,7 +41,7 @@ from smalab.backend.control.paper import PaperGains
 from smalab.backend.headless import RunSetup
 from smalab.backend.rigfile import RigFileError, load_rig_file
 from smalab.backend.sweep_runners import LocalRunner, Runner
-from smalab.backend.tomlfile import key_lines, locate, parse_toml
+from smalab.backend.tomlfile import key_lines, locate, parse_toml, read_text
 from smalab.backend.trajectories import Sampled, TrajectoryError, parse_csv, parse_json, sample
 from smalab.backend.tuning import Uncertainty, draw_rigs
 
@@ -160,12 +160,7 @@ def _load_trajectory(path: Path, setup: RunSetup, where: str) -> Sampled:
 
 
 def load_study(path: Path) -> Study:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise StudyError(f"{path}: no such study file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StudyError(f"{path}: cannot read: {exc}") from None
+    text = read_text(path, "study file", StudyError)
     f = parse_study(text, str(path))
     lines = key_lines(text)
     base = RunSetup(controller=f.controller)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import re
 import tomllib
+from pathlib import Path
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
@@ -54,6 +55,16 @@ def locate(loc: tuple[str | int, ...], lines: dict[tuple[str | int, ...], int]) 
         if loc[:n] in lines:
             return lines[loc[:n]]
     return None
+
+
+def read_text(path: Path, what: str, error: type[Exception]) -> str:
+    """The file's text, or `error` saying it is missing ("no such <what>") or unreadable."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot read: {exc}") from None
 
 
 def parse_toml(text: str, source: str, model: type[M], error: type[Exception]) -> M:

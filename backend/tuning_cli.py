@@ -59,13 +59,11 @@ def add_parsers(sub: Any) -> None:
 
 def _setup_for(args: argparse.Namespace) -> tuple[Any, Any, int | None]:
     """(RunSetup, Uncertainty, calibration version) from --rig and --storage."""
-    from smalab.backend.calibration.store import CalibrationStore, slug
+    from smalab.backend.calibration.store import CalibrationStore, plant_with_thermal, slug
     from smalab.backend.control.controllers import PlantKnowledge
-    from smalab.backend.control.feedforward import Eq13
     from smalab.backend.headless import RunSetup
     from smalab.backend.rigfile import RigFileError, builtin_rig, load_rig_file
     from smalab.backend.tuning import Uncertainty
-    from smalab.sim.params import ThermalParams
 
     try:
         spec = load_rig_file(args.rig) if args.rig is not None else builtin_rig("sim")
@@ -81,13 +79,7 @@ def _setup_for(args: argparse.Namespace) -> tuple[Any, Any, int | None]:
         record = store.get(version) if version is not None else None
         th = (record or {}).get("thermal")
         if th is not None:
-            plant = replace(
-                plant,
-                ambient_C=th["ambient_C"],
-                sensor_lag_s=th["lag_s"],
-                thermal=ThermalParams(**th["params"]),
-                eq13=Eq13(th["eq13_slope_A2_per_C"], th["eq13_intercept_A2"]),
-            )
+            plant = plant_with_thermal(plant, th)
             unc = Uncertainty.from_calibration(th, version)
         else:
             version = None

@@ -18,13 +18,29 @@ import math
 import os
 import re
 import time
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from smalab.backend.control.controllers import PlantKnowledge
+from smalab.backend.control.feedforward import Eq13
+from smalab.sim.params import ThermalParams
+
 log = logging.getLogger("smalab")
+
+
+def plant_with_thermal(plant: PlantKnowledge, thermal: dict[str, Any]) -> PlantKnowledge:
+    """What the controllers know once a stored thermal fit (a record's "thermal") is in use:
+    its room, RTD lag, Eqs. 11-12 parameters and Eq. 13 line over the rig file's."""
+    return replace(
+        plant,
+        ambient_C=thermal["ambient_C"],
+        sensor_lag_s=thermal["lag_s"],
+        thermal=ThermalParams(**thermal["params"]),
+        eq13=Eq13(thermal["eq13_slope_A2_per_C"], thermal["eq13_intercept_A2"]),
+    )
 
 
 def jsonable(value: Any) -> Any:

@@ -10,7 +10,7 @@ import math
 import shutil
 import threading
 from collections.abc import Callable
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +27,8 @@ from smalab.backend.calibration.experiment import (
     thermal_plan,
 )
 from smalab.backend.calibration.figures import constitutive_figure, thermal_figures
-from smalab.backend.calibration.store import CalibrationStore, jsonable, slug
+from smalab.backend.calibration.store import CalibrationStore, jsonable, plant_with_thermal, slug
 from smalab.backend.calibration.thermal_fit import to_thermal_params
-from smalab.backend.control.feedforward import Eq13
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.errors import Conflict, Invalid, NotFound
@@ -81,13 +80,7 @@ class CalibrationService:
         if record is not None:
             th = record.get("thermal")
             if th is not None:
-                plant = replace(
-                    base,
-                    ambient_C=th["ambient_C"],
-                    sensor_lag_s=th["lag_s"],
-                    thermal=ThermalParams(**th["params"]),
-                    eq13=Eq13(th["eq13_slope_A2_per_C"], th["eq13_intercept_A2"]),
-                )
+                plant = plant_with_thermal(base, th)
             con = record.get("constitutive")
             if con is not None:
                 wire = WireParams(**con["wire"])
