@@ -7,7 +7,7 @@ call these, so a wire's strain means the same everywhere:
   and the rig's load (sim.constitutive, Eqs. 3-6);
 - encoder strain: the strain the encoder's angle implies (Eq. 2, then Eq. 1);
 - stress: force sensing (backend.calibration.force) inverts the two above,
-  on their means over a PWM period (api.telemetry.StressSensor live, over
+  on their means over a PWM period (api.telemetry_batch.StressSensor live, over
   the last period; `stress` here for a whole run's file, period by period).
 """
 

@@ -40,7 +40,8 @@ from smalab.backend.api.routers import (
     view,
 )
 from smalab.backend.api.state import Lab
-from smalab.backend.api.telemetry import Sensing, TelemetryHub
+from smalab.backend.api.telemetry import TelemetryHub
+from smalab.backend.api.telemetry_batch import Sensing
 from smalab.backend.api.viewproxy import ViewProxy
 from smalab.backend.instrument import Instrument
 from smalab.backend.settings import Settings

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from smalab.backend.api.app import create_app
-from smalab.backend.api.telemetry import WS_MESSAGE_ADAPTER
+from smalab.backend.api.ws_messages import WS_MESSAGE_ADAPTER
 from smalab.backend.settings import Settings
 
 

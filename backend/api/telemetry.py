@@ -16,7 +16,7 @@ loses them, and the age bound already keeps what each gets fresh. Run and
 safety events are never skipped.
 
 The messages are in `ws_messages`, a batch's building (and force sensing) in
-`telemetry_batch`; the names other modules use are re-exported here.
+`telemetry_batch`; other modules import them from there.
 """
 
 from __future__ import annotations
@@ -30,22 +30,10 @@ from collections.abc import Callable
 
 from fastapi import WebSocket
 
-from smalab.backend.api.telemetry_batch import MovingMean, Sensing, StressSensor, telemetry_message
-from smalab.backend.api.ws_messages import WS_MESSAGE_ADAPTER, StatusMessage, WsMessage, event_message
+from smalab.backend.api.telemetry_batch import Sensing, StressSensor, telemetry_message
+from smalab.backend.api.ws_messages import StatusMessage, event_message
 from smalab.backend.instrument.listeners import Notification, Telemetry
 from smalab.sim.params import RigParams, WireParams
-
-__all__ = [
-    "PER_MESSAGE_DEFLATE",
-    "WS_MESSAGE_ADAPTER",
-    "MovingMean",
-    "Sensing",
-    "StatusMessage",
-    "StressSensor",
-    "TelemetryHub",
-    "WsMessage",
-    "telemetry_message",
-]
 
 CLIENT_QUEUE = 64  # batches: about 1.3 s of telemetry
 CLIENT_BYTES = 8 << 20  # queued text per client

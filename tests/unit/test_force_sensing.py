@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smalab.backend.api.telemetry import MovingMean, Sensing, StressSensor
+from smalab.backend.api.telemetry_batch import MovingMean, Sensing, StressSensor
 from smalab.sim.params import LoadParams, RigParams, WireParams
 from smalab.sim.rig import SimRig
 

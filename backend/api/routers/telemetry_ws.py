@@ -6,7 +6,7 @@ from fastapi import APIRouter, WebSocket
 
 from smalab.backend.api.deps import lab
 from smalab.backend.api.presenters import health_public
-from smalab.backend.api.telemetry import StatusMessage
+from smalab.backend.api.ws_messages import StatusMessage
 
 router = APIRouter()
 PROTOCOL = "smalab"
