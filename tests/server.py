@@ -19,6 +19,27 @@ import httpx
 from websockets.sync.client import ClientConnection, connect
 
 
+def wait_file_metadata(path: Path, ok: Any, timeout_s: float = 30.0) -> dict[str, Any]:
+    """The run file's metadata attribute once ok(metadata) holds. While the server has the
+    file open to write it (HDF5's file lock) a read is refused: that is tried again."""
+    from smalab.backend.storage import runfile
+    from smalab.backend.storage.errors import CorruptRunFile
+
+    end = time.monotonic() + timeout_s
+    meta: Any = None
+    while time.monotonic() < end:
+        try:
+            meta = json.loads(runfile.read_attrs(path).get("metadata", "{}"))
+        except CorruptRunFile as exc:
+            if "unable to lock file" not in str(exc):
+                raise
+        else:
+            if ok(meta):
+                return dict(meta)
+        time.sleep(0.1)
+    raise AssertionError(f"{path}: metadata {meta}")
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

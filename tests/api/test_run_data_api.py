@@ -22,9 +22,8 @@ from nexusformat.nexus import nxload
 
 import smalab
 from smalab.backend.storage import runfile
-from smalab.backend.storage.errors import CorruptRunFile
 from smalab.client import Lab, LabError
-from tests.server import Server
+from tests.server import Server, wait_file_metadata
 
 pytestmark = pytest.mark.timeout(900)  # a real server; the machine may be busy
 
@@ -140,32 +139,15 @@ def test_metadata_edited_during_and_after_a_run_reaches_the_file_not_its_data(se
     run = server.wait_run(rid, WAIT_S)
     assert run["state"] == "stopped"
     path = Path(server.storage) / "runs" / f"run-{rid:06d}.h5"
-    wait_attr(path, lambda m: m.get("notes") == "during")
+    wait_file_metadata(path, lambda m: m.get("notes") == "during")
     before = dataset_offsets(path)
     r = server.http.patch(f"/api/runs/{rid}", json={"notes": None, "wire_id": "spool 7", "extra": {"k": 1}})
     assert r.status_code == 200, r.text
     meta = r.json()["metadata"]
     assert "notes" not in meta and meta["wire_id"] == "spool 7" and meta["sample"] == "W4"
-    wait_attr(path, lambda m: m.get("wire_id") == "spool 7" and "notes" not in m)
+    wait_file_metadata(path, lambda m: m.get("wire_id") == "spool 7" and "notes" not in m)
     assert dataset_offsets(path) == before  # attributes only: the data sets did not move or change
     assert server.http.get(f"/api/runs/{rid}").json()["metadata"] == meta
-
-
-def wait_attr(path: Path, ok: Any, timeout_s: float = 30.0) -> None:
-    end = time.monotonic() + timeout_s
-    meta: Any = None
-    while time.monotonic() < end:
-        try:
-            meta = json.loads(runfile.read_attrs(path).get("metadata", "{}"))
-        except CorruptRunFile as exc:  # the server has it open to write (HDF5's file lock): again
-            if "unable to lock file" not in str(exc):
-                raise
-            time.sleep(0.1)
-            continue
-        if ok(meta):
-            return
-        time.sleep(0.1)
-    raise AssertionError(f"{path}: metadata {meta}")
 
 
 def test_runs_are_searched_by_text_and_tag(server: Server) -> None:

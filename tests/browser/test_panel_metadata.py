@@ -12,9 +12,8 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Browser, Page, expect
 
-from smalab.backend.storage import runfile
 from tests.browser.conftest import ROOT, panel_page
-from tests.server import Server
+from tests.server import Server, wait_file_metadata
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -69,7 +68,4 @@ def test_metadata_set_at_start_and_edited_in_the_runs_table(
     meta = server.http.get(f"/api/runs/{rid}").json()["metadata"]
     assert meta == {"operator": "Bo", "notes": "from the panel", "tags": ["ramp", "first"]}
     path = Path(server.storage) / "runs" / f"run-{rid:06d}.h5"
-    end = time.monotonic() + 30
-    while json.loads(runfile.read_attrs(path)["metadata"]) != meta and time.monotonic() < end:
-        time.sleep(0.1)
-    assert json.loads(runfile.read_attrs(path)["metadata"]) == meta
+    wait_file_metadata(path, lambda m: m == meta)
