@@ -194,6 +194,7 @@ class Instrument:
         wires: Sequence[WireProgram] | None = None,
         purpose: str = "run",
         job: dict[str, Any] | None = None,
+        metadata: dict[str, Any] | None = None,
     ) -> RunRow:
         """Queue a run (started at once if the rig is free): one program per wire
         (`wires`; wires not named are held off), or the shorthand: `trajectory_id`
@@ -209,8 +210,9 @@ class Instrument:
             if problem is not None:
                 raise Conflict(f"{problem}: free some space first")
             rid = self.queue.create(
-                wires, paper or self.paper_gains, model or self.model_gains, seed, preheat, purpose, job
-            )
+                wires, paper or self.paper_gains, model or self.model_gains, seed, preheat, purpose, job,
+                metadata=metadata,
+            )  # fmt: skip
             self._start_next()
         run = self.index.run(rid)
         assert run is not None

@@ -74,15 +74,17 @@ class RunQueue:
         preheat: bool,
         purpose: str = "run",
         job: dict[str, Any] | None = None,
+        metadata: dict[str, Any] | None = None,
     ) -> int:
-        """Check and queue a run (raises NotFound / Invalid, changing nothing)."""
+        """Check and queue a run (raises NotFound / Invalid, changing nothing); its metadata
+        (checked) is in the index with it, so no reader ever sees the run without it."""
         stored, refs = pg.resolve(programs, self.n_wires, self.index.trajectory, self._sampled, self.limits)
         first = next(p for p in stored if p["trajectory"] is not None)
         duration = max(r.duration_s for r in refs if r is not None)
         gains = {"paper": asdict(paper), "model": asdict(model)}
         return self.index.add_run(
             first["trajectory_id"] or 0, first["controller"], seed, preheat, duration, gains,
-            self.path_for, purpose, job, wires=stored,
+            self.path_for, purpose, job, wires=stored, metadata=metadata,
         )  # fmt: skip
 
     def start_next(self, busy: bool) -> None:

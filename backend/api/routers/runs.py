@@ -36,11 +36,9 @@ def post_run(body: s.RunCreate, inst: InstrumentDep) -> s.RunPublic:
         ]  # fmt: skip
     given = body.metadata.model_dump(exclude_none=True) if body.metadata is not None else {}
     meta = metadata.checked(metadata.over_defaults(inst.settings.run_metadata, given))  # 422 before anything
-    run = inst.create_run(
-        body.trajectory_id, body.controller, paper, model, body.seed, body.preheat, wires=wires
+    run = inst.create_run(  # the metadata in the index with the run, and in its file from its start
+        body.trajectory_id, body.controller, paper, model, body.seed, body.preheat, wires=wires, metadata=meta
     )
-    if meta:  # in the index at once; in the file from its start, or at its close if it started first
-        run = inst.recorder.set_metadata(run.id, meta)
     return run_public(run, inst.rig.n_wires)
 
 
