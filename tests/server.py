@@ -159,12 +159,13 @@ class Server:
 
     def wait_for(self, predicate: Any, timeout_s: float = 20.0) -> dict[str, Any]:
         end = time.monotonic() + timeout_s
+        h: dict[str, Any] = {}
         while time.monotonic() < end:
             h = self.http.get("/api/health").json()
             if predicate(h):
                 return dict(h)
             time.sleep(0.05)
-        raise TimeoutError("condition not met")
+        raise TimeoutError(f"condition not met in {timeout_s} s; the last health: {h}")
 
 
 @contextlib.contextmanager

@@ -87,8 +87,15 @@ class SafetyMonitor:
                 )
             if outputs[w]:
                 self._heated_since_change[w] = True
-        if reading.conversion != self._last_conv:
-            dt_conv = (tick - self._last_conv_tick) * self.tick_s if self._last_conv is not None else 0.0
+        if self._last_conv is None:
+            # The conversion a monitor is born with may be held from before a reset (a board
+            # that froze and resumed, its wire cooled meanwhile): no baseline for the rate; the
+            # first conversion that arrives during the monitor's life is.
+            self._last_conv = reading.conversion
+            self._last_conv_tick = tick
+            self._same_since = [tick] * self.n
+        elif reading.conversion != self._last_conv:
+            dt_conv = (tick - self._last_conv_tick) * self.tick_s
             for w in range(self.n):
                 T = reading.T_C[w]
                 last = self._last_T[w]

@@ -49,8 +49,18 @@ class TestSafety:
 
     def test_implausible_rate(self) -> None:
         s = self.mon()
-        assert s.check(0, reading(40.0, 0), [False]) is None
-        assert "°C/s" in (s.check(10, reading(42.0, 1), [False]) or "")  # 2 °C in 20 ms = 100 °C/s
+        assert s.check(0, reading(40.0, 0), [False]) is None  # held from before: no baseline
+        assert s.check(10, reading(40.0, 1), [False]) is None
+        assert "°C/s" in (s.check(20, reading(42.0, 2), [False]) or "")  # 2 °C in 20 ms = 100 °C/s
+
+    def test_the_reading_held_at_a_reset_is_no_rate_baseline(self) -> None:
+        """A board frozen mid-run and resumed: the sample held from before the freeze, then
+        the wire as it cooled meanwhile; the monitor made at the reset must not see a rate."""
+        s = self.mon()
+        assert s.check(4000, reading(26.0, 100), [False]) is None  # the held, pre-freeze sample
+        assert s.check(4003, reading(23.9, 101), [False]) is None  # 2.1 °C "in 6 ms": not a rate
+        assert s.check(4013, reading(23.9, 102), [False]) is None
+        assert "°C/s" in (s.check(4023, reading(26.0, 103), [False]) or "")
 
     def test_stuck_only_while_heated(self) -> None:
         s = self.mon(stuck_s=1.0)
