@@ -46,6 +46,14 @@ def test_gains_are_numbers_only(server: Server) -> None:
     ):
         r = server.http.patch("/api/gains", json=body)
         assert r.status_code == 422 and "valid number" in r.json()["detail"], (body, r.text)
+    for body in ({"wire": True, "paper": {"kp": 55}}, {"wire": "0", "paper": {"kp": 55}}):
+        r = server.http.patch("/api/gains", json=body)  # a wire is an integer, never coerced
+        assert r.status_code == 422 and "wire" in r.json()["detail"], (body, r.text)
+    runs = server.http.get("/api/runs").json()
+    for run in ({"trajectory_id": True}, {"trajectory_id": 1, "seed": True}, {"wires": [{"wire": True}]}):
+        r = server.http.post("/api/runs", json=run)  # ids and seeds are integers, never coerced
+        assert r.status_code == 422, (run, r.text)
+    assert server.http.get("/api/runs").json() == runs  # nothing started or queued
     assert requested(server) == before
     r = server.http.patch("/api/gains", json={"paper": {"kp": 56}})  # an integer is a number
     assert r.status_code == 200 and r.json()["paper"]["kp"] == 56.0

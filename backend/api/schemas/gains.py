@@ -86,5 +86,9 @@ class GainsPatch(GainsUpdate):
         json_schema_extra={"examples": [{"paper": {"kp": 60}}, {"wire": 1, "model": {"lead_s": 0.25}}]},
     )
     wire: int | None = Field(
-        None, ge=0, le=63, description="only this wire's program in the running run; null: every wire"
+        None,
+        ge=0,
+        le=63,
+        strict=True,  # `true` is not wire 1
+        description="only this wire's program in the running run; null: every wire",
     )

@@ -13,8 +13,10 @@ from smalab.backend.api.schemas.gains import GainsUpdate
 class WireProgramCreate(_In):
     """One wire's program: a trajectory (null: held off), its controller, its gains."""
 
-    wire: int = Field(ge=0, le=63)
-    trajectory_id: int | None = Field(None, ge=1, le=MAX_ID, description="null: the wire is held off")
+    wire: int = Field(ge=0, le=63, strict=True)  # `true` is not wire 1
+    trajectory_id: int | None = Field(
+        None, ge=1, le=MAX_ID, strict=True, description="null: the wire is held off"
+    )
     controller: Literal["paper", "model"] = "paper"
     gains: GainsUpdate | None = Field(None, description="this wire's, over the run's")
 
@@ -51,11 +53,15 @@ class RunCreate(_In):
             ]
         },
     )  # fmt: skip
-    trajectory_id: int | None = Field(None, ge=1, le=MAX_ID, description="the shorthand: on every wire")
+    trajectory_id: int | None = Field(
+        None, ge=1, le=MAX_ID, strict=True, description="the shorthand: on every wire"
+    )
     wires: list[WireProgramCreate] | None = Field(None, min_length=1, max_length=64)
     controller: Literal["paper", "model"] = "paper"
     gains: GainsUpdate | None = Field(None, description="for this run only; the rest as in force")
-    seed: int | None = Field(None, ge=0, le=2**32 - 1, description="sim: start from a rig at rest with it")
+    seed: int | None = Field(
+        None, ge=0, le=2**32 - 1, strict=True, description="sim: start from a rig at rest with it"
+    )
     preheat: bool = Field(False, description="hold the first value until reached (+10 s), then start")
     metadata: RunMetadata | None = Field(None, description="over the server's defaults (serve --meta)")
 
