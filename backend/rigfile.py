@@ -49,7 +49,11 @@ class WireSection(_Section):
     C_A_MPa_per_C: float = Field(30.0, gt=0)
     A_s_C: float = 39.5
     A_f_C: float = 64.5
-    M_f_C: float = 34.5
+    M_f_C: float = 28.0  # the cooling transformation (docs/joints.md): M_f < M_s
+    M_s_C: float = 37.0
+    C_M_MPa_per_C: float = Field(8.0, gt=0)
+    sigma_s_cr_MPa: float = Field(100.0, gt=0)  # detwinning starts (Brinson 1993), MPa
+    sigma_f_cr_MPa: float = Field(170.0, gt=0)  # and ends
     eps_L: float = Field(0.0195, gt=0, lt=0.1)
     d_cm: float = Field(0.05334, gt=0)
     r0_cm: float = Field(1.37, gt=0)
@@ -60,6 +64,12 @@ class WireSection(_Section):
     def _order(self) -> WireSection:
         if self.A_f_C <= self.A_s_C:
             raise ValueError(f"A_f_C ({self.A_f_C}) must be above A_s_C ({self.A_s_C})")
+        if self.M_s_C <= self.M_f_C:
+            raise ValueError(f"M_s_C ({self.M_s_C}) must be above M_f_C ({self.M_f_C})")
+        if self.sigma_f_cr_MPa <= self.sigma_s_cr_MPa:
+            raise ValueError(
+                f"sigma_f_cr_MPa ({self.sigma_f_cr_MPa}) must be above sigma_s_cr_MPa ({self.sigma_s_cr_MPa})"
+            )
         return self
 
     def params(self) -> WireParams:

@@ -22,9 +22,16 @@ class WireParams:
     C_A_MPa_per_C: float = 30.0  # stress influence coefficient, 30 MPa/°C
     A_s_C: float = 39.5  # austenite start, °C
     A_f_C: float = 64.5  # austenite finish, °C
-    # Not in Table 1: the wire counts as back in martensite below M_f on cooling.
-    # The paper gives no M_s/M_f; A_s - 5 °C is a placeholder to set from a DSC run.
-    M_f_C: float = 34.5
+    # Not in Table 1 (choices, docs/joints.md "The wire"): the cooling transformation
+    # runs from M_s down to M_f (the wire counts as back in martensite below M_f);
+    # M_f sits 6 °C above the 22 °C room so that passive cooling reaches it.
+    M_f_C: float = 28.0
+    M_s_C: float = 37.0
+    # Brinson 1993 (Table 1 there): martensite's stress influence coefficient and the
+    # critical stresses between which twinned martensite detwins (outer-fibre, MPa).
+    C_M_MPa_per_C: float = 8.0
+    sigma_s_cr_MPa: float = 100.0
+    sigma_f_cr_MPa: float = 170.0
     eps_L: float = 0.0195  # maximum recoverable strain (straight wire), 1
     sigma0_MPa: float = 0.0  # stress of the reference state (straight, martensite)
     d_cm: float = 0.05334  # wire diameter, cm
@@ -39,6 +46,10 @@ class WireParams:
                 raise ValueError(f"wire {name} must be finite and > 0, got {value}")
         if not self.A_f_C > self.A_s_C:
             raise ValueError(f"wire A_f_C ({self.A_f_C}) must exceed A_s_C ({self.A_s_C})")
+        if not self.M_s_C > self.M_f_C:
+            raise ValueError(f"wire M_s_C ({self.M_s_C}) must exceed M_f_C ({self.M_f_C})")
+        if not (self.C_M_MPa_per_C > 0 and self.sigma_f_cr_MPa > self.sigma_s_cr_MPa > 0):
+            raise ValueError("wire C_M_MPa_per_C must be > 0 and 0 < sigma_s_cr_MPa < sigma_f_cr_MPa")
         if self.law not in ("tanaka", "liang_rogers"):
             raise ValueError(f"wire law must be 'tanaka' or 'liang_rogers', got {self.law!r}")
 
@@ -49,6 +60,7 @@ class WireParams:
             A_s_C=self.A_s_C + offset_C,
             A_f_C=self.A_f_C + offset_C,
             M_f_C=self.M_f_C + offset_C,
+            M_s_C=self.M_s_C + offset_C,
         )
 
 
