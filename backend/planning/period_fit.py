@@ -1,0 +1,81 @@
+"""Whether the heated wires of several joints fit one PWM period (one supply, section 2.5).
+
+At each plan step every heated wire needs the width whose power holds its
+programmed temperature and climbs at the programmed rate: a1(x) R x =
+a2 (T - T_amb) + dT/dt (Eqs. 8, 11, 12 inverted), width = P x / I^2. The
+windows are laid one after another in whole ticks (backend/control/schedule.py),
+so the ticks, each width rounded up, must fit the period.
+
+Refused with the time, the joints and the widths. The nearest feasible
+version: where only the rounding overflows, the shortest longer period
+that fits (the paper's suggestion); where the widths themselves add up to
+more than the period, no period helps (the duty is what heats), and the
+supply current that fits is named instead (x = duty I^2 stays, so
+I >= sqrt(sum x)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smalab.backend.planning.planner import JointPlan, PlanRefused, PlantLimits
+from smalab.sim import thermal
+
+
+def widths_ms(plan: JointPlan, plant: PlantLimits, period_ms: float) -> np.ndarray:
+    """(n, 2): each wire's width at each plan step, ms (0 where it is off)."""
+    T = plan.T_ref_C
+    dt = float(plan.t_s[1] - plan.t_s[0]) if len(plan.t_s) > 1 else 0.2
+    rate = np.vstack([np.zeros((1, 2)), np.diff(np.nan_to_num(T, nan=plant.ambient_C), axis=0) / dt])
+    rate = np.where(np.isnan(T), 0.0, np.maximum(rate, 0.0))
+    I2 = plant.current_A**2
+    rise = plant.thermal.a2_per_s * (np.nan_to_num(T, nan=plant.ambient_C) - plant.ambient_C) + rate
+    rise = np.maximum(rise / plant.thermal.a2_per_s, 0.0)
+    x = np.array([[thermal.power_for_rise_fast(float(r), plant.thermal, I2) for r in row] for row in rise])
+    return np.where(np.isnan(T), 0.0, x / I2 * period_ms)
+
+
+def check_period(plans: list[JointPlan], plant: PlantLimits, period_ms: float, tick_ms: float = 2.0) -> None:
+    """Refuse (PlanRefused) a set of joint plans whose widths do not fit one period."""
+    if not plans:
+        return
+    n = max(len(p.t_s) for p in plans)
+    per = []
+    for p in plans:
+        w = widths_ms(p, plant, period_ms)
+        per.append(np.vstack([w, np.zeros((n - len(w), 2))]))
+    W = np.stack(per)  # (joints, n, 2)
+    ticks = np.ceil(W / tick_ms - 1e-9).sum(axis=(0, 2))
+    over = np.flatnonzero(ticks * tick_ms > period_ms + 1e-9)
+    if over.size == 0:
+        return
+    k = int(over[0])
+    t = k * float(plans[0].t_s[1] - plans[0].t_s[0]) if len(plans[0].t_s) > 1 else 0.0
+    parts = ", ".join(
+        f"joint {p.joint} wire {w} {W[j, k, w]:.0f} ms"
+        for j, p in enumerate(plans)
+        for w in (0, 1)
+        if W[j, k, w] > 0
+    )
+    exact = float(W[:, k, :].sum())
+    if exact <= period_ms:
+        P = period_ms
+        while P <= 1000.0:
+            P += tick_ms
+            if float(np.ceil(W[:, k, :] * (P / period_ms) / tick_ms - 1e-9).sum()) * tick_ms <= P:
+                break
+        fix = f"a period of {P:.0f} ms fits them (the rounding to {tick_ms:g} ms ticks is what overflows)"
+    else:
+        x_sum = exact / period_ms * plant.current_A**2
+        fix = (
+            f"no period fits (they need {exact / period_ms:.0%} of any period); "
+            f"a supply of {math.sqrt(x_sum):.2f} A would"
+        )
+    raise PlanRefused(
+        f"at t = {t:.1f} s the heated wires need {exact:.0f} ms of the {period_ms:.0f} ms period "
+        f"({parts}): {fix}",
+        t,
+        None,
+    )

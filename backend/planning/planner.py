@@ -1,0 +1,395 @@
+"""The joint planner: a joint-angle trajectory -> each wire's temperature program.
+
+Pure: the joint's quasi-static model (sim/joint_model.py, the hysteretic wires
+of sim/hysteresis.py) is run forward along the reference, as the plan would
+drive it. A one-way wire moves the joint only toward itself and only while it
+heats, so each monotone run of the reference belongs to one wire and the
+fewest switches are the reference's reversals (the paper, section 1:
+"minimum number of switching ... can be given as a constraint").
+
+At a reversal the paper's rule (backend/control/joint.py) holds: the heated
+wire is switched off and its antagonist is heated only once it has cooled
+below its M_f (or the early-switch threshold). The planner looks ahead: during
+the hold before a reversal it starts that cooling early enough for the
+antagonist to be preheated to just below where it starts to move the joint
+(at the quasi-static 1.6 °C/s, section 3.2) when the reference reverses.
+Passive cooling is Eq. 8 with no input: T_amb + (T - T_amb) exp(-a2 t).
+
+Refused, with the time and the reason in words, and the nearest feasible
+version (`PlanRefused.nearest`): an angle outside the joint's reach (nearest:
+clipped), a reversal sooner than the cooling allows (nearest: the reference
+held at each reversal as long as it needs, i.e. time-stretched).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smalab.backend.control.joint import SwitchRule
+from smalab.backend.planning.angle_trajectory import SampledAngle
+from smalab.sim import joint_model, thermal
+from smalab.sim.joint_model import JointParams, JointState
+from smalab.sim.params import ThermalParams
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PlantLimits:
+    """What the planner knows of the thermal plant and the supply."""
+
+    ambient_C: float = 22.0
+    current_A: float = 2.0
+    duty_max: float = 0.9
+    thermal: ThermalParams = field(default_factory=ThermalParams)
+
+    @property
+    def hottest_C(self) -> float:
+        """The steady temperature at the widest duty (Eq. 11), °C."""
+        return self.ambient_C + float(thermal.steady_rise(self.duty_max * self.current_A**2, self.thermal))
+
+    def cooling_time_s(self, T_C: float, below_C: float) -> float:
+        """Passive cooling (Eq. 8, no input) from T to `below_C`, s (inf if never)."""
+        if T_C <= below_C:
+            return 0.0
+        if below_C <= self.ambient_C:
+            return math.inf
+        return math.log((T_C - self.ambient_C) / (below_C - self.ambient_C)) / self.thermal.a2_per_s
+
+    def cooled(self, T_C: float, dt_s: float) -> float:
+        return self.ambient_C + (T_C - self.ambient_C) * math.exp(-self.thermal.a2_per_s * dt_s)
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    rule: SwitchRule = field(default_factory=SwitchRule)
+    max_rate_C_per_s: float = 1.6  # quasi-static heating (section 3.2)
+    max_temperature_C: float = 80.0  # the planner's ceiling, °C (the rig trips at 90)
+    dt_s: float = 0.2  # plan resolution: one PWM period, s
+    tol_deg: float = 0.05  # reference changes smaller than this are holds
+    march_C: float = 0.1  # temperature step of the quasi-static march, °C
+    preheat_margin_C: float = 1.0  # preheat the antagonist to this much below where it moves the joint
+    lookahead_margin_s: float = 2.0  # start a reversal's cooling this much earlier than the estimate, s
+    stretch: bool = False  # plan the time-stretched version instead of refusing
+
+
+@dataclass(frozen=True)
+class Switch:
+    t_s: float
+    to_wire: int
+
+
+@dataclass(frozen=True)
+class Wait:
+    start_s: float
+    end_s: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class JointPlan:
+    joint: int
+    t_s: Array  # plan times, s (one per dt_s)
+    clock_s: Array  # the trajectory's own time at each plan time (behind t_s where stretched)
+    angle_ref_deg: Array
+    angle_plan_deg: Array  # what the model predicts the joint does under this plan
+    T_ref_C: Array  # (n, 2): each wire's temperature program, NaN where it is off
+    switches: tuple[Switch, ...]
+    waits: tuple[Wait, ...]
+    min_switches: int
+    stretched_s: float
+    warnings: tuple[str, ...]
+
+    @property
+    def execution_s(self) -> float:
+        return float(self.t_s[-1]) if len(self.t_s) else 0.0
+
+    @property
+    def peak_C(self) -> tuple[float, float]:
+        T = np.nan_to_num(self.T_ref_C, nan=-math.inf)
+        return float(T[:, 0].max()), float(T[:, 1].max())
+
+
+class PlanRefused(ValueError):
+    """A trajectory the joint cannot follow: the time, the reason, and the nearest feasible version."""
+
+    def __init__(self, message: str, t_s: float, nearest: JointPlan | None) -> None:
+        super().__init__(message)
+        self.t_s = t_s
+        self.nearest = nearest
+
+
+def moves(ref: SampledAngle, start_deg: float, tol_deg: float) -> list[tuple[float, int]]:
+    """(time, side) of each sample that moves the reference: side 0 up (wire a), 1 down."""
+    out = []
+    prev = start_deg
+    for t, a in zip(ref.t_s, ref.angle_deg, strict=True):
+        if abs(a - prev) > tol_deg:
+            out.append((float(t), 0 if a > prev else 1))
+            prev = float(a)
+    return out
+
+
+def reversals(mv: list[tuple[float, int]]) -> list[tuple[float, int]]:
+    """The moves whose direction differs from the one before: each needs a switch."""
+    return [m for i, m in enumerate(mv) if i > 0 and m[1] != mv[i - 1][1]]
+
+
+def _wire_T(side: int, T_active: float, T_other: float) -> tuple[float, float]:
+    return (T_active, T_other) if side == 0 else (T_other, T_active)
+
+
+def _reached(angle_deg: float, target_deg: float, side: int, tol: float) -> bool:
+    return angle_deg >= target_deg - tol if side == 0 else angle_deg <= target_deg + tol
+
+
+def march(
+    state: JointState,
+    side: int,
+    T_act: float,
+    T_other: float,
+    target_deg: float,
+    T_top: float,
+    p: JointParams,
+    o: PlannerOptions,
+) -> tuple[JointState, float]:
+    """Heat the active wire from T_act toward the temperature that brings the joint to target (<= T_top)."""
+    st = joint_model.equilibrium(state, *_wire_T(side, T_act, T_other), p)
+    T = T_act
+    while not _reached(st.angle_deg, target_deg, side, o.tol_deg) and T < T_top - 1e-12:
+        Tn = min(T + o.march_C, T_top)
+        sn = joint_model.equilibrium(st, *_wire_T(side, Tn, T_other), p)
+        if _reached(sn.angle_deg, target_deg, side, 0.0):
+            span = sn.angle_deg - st.angle_deg
+            Ti = T + (Tn - T) * ((target_deg - st.angle_deg) / span if span != 0.0 else 1.0)
+            return joint_model.equilibrium(st, *_wire_T(side, Ti, T_other), p), Ti
+        st, T = sn, Tn
+    return st, T
+
+
+def move_threshold_C(
+    state: JointState, side: int, T_other: float, p: JointParams, o: PlannerOptions
+) -> float:
+    """The temperature at which wire `side`, heated from cold, starts to move the joint (0.05°)."""
+    st = joint_model.equilibrium(state, *_wire_T(side, 22.0, T_other), p)
+    start, T = st.angle_deg, 22.0
+    while T < 150.0:
+        T += 0.25
+        st = joint_model.equilibrium(st, *_wire_T(side, T, T_other), p)
+        if abs(st.angle_deg - start) > 0.05:
+            return T
+    return math.inf
+
+
+@lru_cache(maxsize=32)
+def reach_deg(p: JointParams, T_top_C: float) -> tuple[float, float]:
+    """The joint's reach: each wire heated to T_top against the other cold (from assembly), deg."""
+    out = []
+    for side in (0, 1):
+        st = joint_model.assembled(p)
+        for T in np.arange(22.0, T_top_C + 1e-9, 0.5):
+            st = joint_model.equilibrium(st, *_wire_T(side, float(T), 22.0), p)
+        out.append(st.angle_deg)
+    return out[1], out[0]
+
+
+def plan_joint(
+    ref: SampledAngle, p: JointParams, plant: PlantLimits, o: PlannerOptions | None = None
+) -> JointPlan:
+    """The plan for one joint (raises PlanRefused)."""
+    o = o or PlannerOptions()
+    T_top = min(o.max_temperature_C, plant.hottest_C - 2.0)
+    lo, hi = reach_deg(p, T_top)
+    outside = np.flatnonzero((ref.angle_deg < lo) | (ref.angle_deg > hi))
+    if outside.size:
+        i = int(outside[0])
+        clipped = replace(ref, angle_deg=np.clip(ref.angle_deg, lo, hi))
+        nearest = None
+        try:
+            nearest = plan_joint(clipped, p, plant, o)
+        except PlanRefused as exc:
+            nearest = exc.nearest
+        raise PlanRefused(
+            f"at t = {ref.t_s[i]:.1f} s joint {ref.joint}'s angle {ref.angle_deg[i]:.1f}° is outside "
+            f"its reach {lo:.1f} … {hi:.1f}° (one wire at {T_top:.0f} °C against the other cold); "
+            "nearest: the angles clipped",
+            float(ref.t_s[i]),
+            nearest,
+        )
+    plan, first_late = _run(ref, p, plant, o, T_top)
+    if first_late is not None and not o.stretch:
+        nearest = _run(ref, p, plant, replace(o, stretch=True), T_top)[0]
+        t_late, why = first_late
+        raise PlanRefused(
+            f"at t = {t_late:.1f} s joint {ref.joint}'s angle reverses sooner than the cooling allows: "
+            f"{why}; "
+            f"nearest: the same trajectory held {plan.stretched_s:.1f} s longer at its reversals "
+            f"({nearest.execution_s:.1f} s in all)",
+            t_late,
+            nearest,
+        )
+    return plan
+
+
+def _run(
+    ref: SampledAngle, p: JointParams, plant: PlantLimits, o: PlannerOptions, T_top: float
+) -> tuple[JointPlan, tuple[float, str] | None]:
+    mv = moves(ref, 0.0, o.tol_deg)
+    rev = reversals(mv)
+    mv_t = [m[0] for m in mv]
+    thr = o.rule.thresholds_C((p.wire_a.M_f_C, p.wire_b.M_f_C))
+    dt = o.dt_s
+    state = joint_model.assembled(p)
+    T = [plant.ambient_C, plant.ambient_C]
+    active: int | None = None
+    phase = "follow"
+    pending = 0
+    T_move = math.inf
+    c = 0.0  # the trajectory's clock
+    k_t = 0  # plan steps so far (t = k_t dt)
+    k_c = 0  # of which the clock ran
+    t = 0.0
+    move_at: dict[float, float] = {}
+    rows: list[tuple[float, float, float, float, float, float]] = []
+    switches: list[Switch] = []
+    waits: list[Wait] = []
+    warnings: list[str] = []
+    wait_start = 0.0
+    stretched = 0.0
+    first_late: tuple[float, str] | None = None
+    behind_from: float | None = None
+    horizon = ref.duration_s
+    limit_s = 20.0 * horizon + 3600.0
+
+    def side_at(clock: float) -> int | None:
+        k = int(np.searchsorted(mv_t, clock + 1e-9, side="right")) - 1
+        return mv[k][1] if k >= 0 else None
+
+    if mv:  # start-up: preheat the first wire to just below where it moves the joint, clock held
+        first = mv[0][1]
+        active, pending, phase = first, first, "preheat"
+        T_move = move_threshold_C(state, first, plant.ambient_C, p, o)
+    while c < horizon - 1e-9 and t < limit_s:
+        target = ref.at(c)
+        seg = side_at(c)
+        prog: list[float] = [math.nan, math.nan]
+        if phase == "follow":
+            if active is None and seg is not None:
+                active = seg
+            if active is not None and seg is not None and seg != active:
+                phase, pending, wait_start = "cooling", seg, t
+            elif active is not None:
+                nxt = next((r for r in rev if r[0] > c + 1e-9), None)
+                held = nxt is not None and next((m for m in mv_t if m > c + 1e-9), None) == nxt[0]
+                if held and nxt is not None and _reached(state.angle_deg, target, active, o.tol_deg):
+                    other = 1 - active
+                    t_cool = plant.cooling_time_s(T[active], thr[active])
+                    if nxt[0] not in move_at:  # where the antagonist will start to move the joint
+                        move_at[nxt[0]] = move_threshold_C(state, other, thr[active], p, o)
+                    T_other_then = plant.cooled(T[other], t_cool)
+                    t_heat = (
+                        max(move_at[nxt[0]] - o.preheat_margin_C - T_other_then, 0.0) / o.max_rate_C_per_s
+                    )
+                    if c + t_cool + t_heat + o.lookahead_margin_s >= nxt[0]:
+                        phase, pending, wait_start = "cooling", nxt[1], t
+        if phase == "follow" and active is not None:
+            other = 1 - active
+            T[other] = plant.cooled(T[other], dt)
+            T_hi = min(T[active] + o.max_rate_C_per_s * dt, T_top)
+            state, T[active] = march(state, active, T[active], T[other], target, T_hi, p, o)
+            prog[active] = T[active]
+            lag = abs(state.angle_deg - target) > 0.5 and ref.kind != "steps"
+            if lag and behind_from is None:
+                behind_from = c
+        else:
+            if phase == "cooling":
+                T = [plant.cooled(T[0], dt), plant.cooled(T[1], dt)]
+                assert active is not None
+                if T[active] <= thr[active]:
+                    waits.append(
+                        Wait(wait_start, t + dt, f"wire {active} cooling below {thr[active]:.1f} °C")
+                    )
+                    active, phase, wait_start = pending, "preheat", t + dt
+                    switches.append(Switch(t + dt, pending))
+                    T_move = move_threshold_C(state, pending, T[1 - pending], p, o)
+            elif phase in ("preheat", "ready"):
+                assert active is not None
+                T[1 - active] = plant.cooled(T[1 - active], dt)
+                goal = T_move - o.preheat_margin_C
+                T[active] = min(max(T[active], min(T[active] + o.max_rate_C_per_s * dt, goal)), T_top)
+                prog[active] = T[active]
+                if phase == "preheat" and T[active] >= goal - 1e-9:
+                    phase = "ready"
+                    waits.append(Wait(wait_start, t + dt, f"wire {active} preheating to {goal:.1f} °C"))
+                if phase == "ready" and (seg == active or (seg is None and not switches)):
+                    phase = "follow"
+            state = joint_model.equilibrium(state, T[0], T[1], p)
+        rows.append((t, c, target, state.angle_deg, prog[0], prog[1]))
+        k_t += 1
+        t = k_t * dt
+        starting = not switches and phase in ("preheat", "ready") and not rows_moved(rows)
+        wants_to_move = side_at((k_c + 1) * dt) == pending and phase in ("cooling", "preheat")
+        if starting:
+            pass  # the start-up preheat: the clock waits, as today's --preheat does
+        elif wants_to_move:
+            stretched += dt
+            if first_late is None:
+                t_rev = max((r[0] for r in rev if r[0] <= (k_c + 1) * dt + 1e-9), default=c)
+                first_late = (t_rev, _late_reason(active, pending, T, thr, T_move, phase, plant, o))
+        else:
+            k_c += 1
+            c = k_c * dt
+    if behind_from is not None:
+        warnings.append(
+            f"from t = {behind_from:.1f} s the reference moves faster than the wire can follow at "
+            f"{o.max_rate_C_per_s} °C/s: more than 0.5° behind"
+        )
+    arr = np.array(rows, dtype=np.float64).reshape(-1, 6)
+    plan = JointPlan(
+        joint=ref.joint,
+        t_s=arr[:, 0],
+        clock_s=arr[:, 1],
+        angle_ref_deg=arr[:, 2],
+        angle_plan_deg=arr[:, 3],
+        T_ref_C=arr[:, 4:6],
+        switches=tuple(switches),
+        waits=tuple(waits),
+        min_switches=len(rev),
+        stretched_s=stretched,
+        warnings=tuple(warnings),
+    )
+    return plan, first_late
+
+
+def rows_moved(rows: list[tuple[float, float, float, float, float, float]]) -> bool:
+    """Whether the clock has left 0 (the start-up preheat is over)."""
+    return bool(rows) and rows[-1][1] > 0.0
+
+
+def _late_reason(
+    active: int | None,
+    pending: int,
+    T: list[float],
+    thr: tuple[float, float],
+    T_move: float,
+    phase: str,
+    plant: PlantLimits,
+    o: PlannerOptions,
+) -> str:
+    old = 1 - pending
+    if phase == "cooling":
+        t_cool = plant.cooling_time_s(T[old], thr[old])
+        return (
+            f"wire {old} is at {T[old]:.1f} °C and needs {t_cool:.1f} s more to cool below {thr[old]:.1f} °C "
+            f"before wire {pending} may be heated"
+        )
+    need = max(T_move - o.preheat_margin_C - T[pending], 0.0) / o.max_rate_C_per_s
+    return (
+        f"wire {pending} is at {T[pending]:.1f} °C and needs {need:.1f} s more to reach "
+        f"{T_move:.1f} °C where it moves the joint"
+    )

@@ -1,0 +1,116 @@
+"""The joint planner (backend/planning/): switches, cooling waits, refusals in words."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smalab.backend.control.joint import SwitchRule
+from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
+from smalab.backend.planning.period_fit import check_period
+from smalab.backend.planning.planner import PlannerOptions, PlanRefused, PlantLimits, plan_joint
+from smalab.backend.trajectories import TrajectoryError
+from smalab.sim.joint_model import JointParams
+
+P = JointParams()
+PLANT = PlantLimits()
+
+
+def steps(*pairs: tuple[float, float], joint: int = 0) -> dict[str, object]:
+    return {
+        "kind": "steps",
+        "variable": "angle_deg",
+        "joint": joint,
+        "steps": [{"angle_deg": a, "hold_s": h} for a, h in pairs],
+    }
+
+
+def plan(data: dict[str, object], **opts: object):  # type: ignore[no-untyped-def]
+    return plan_joint(sample_angle(parse_angle_json(data)[0]), P, PLANT, PlannerOptions(**opts))  # type: ignore[arg-type]
+
+
+def test_parse_refuses_in_words() -> None:
+    with pytest.raises(TrajectoryError, match="variable"):
+        parse_angle_json(
+            {"kind": "steps", "variable": "temperature", "steps": [{"angle_deg": 1, "hold_s": 1}]}
+        )
+    with pytest.raises(TrajectoryError, match="each joint once"):
+        parse_angle_json({"joints": [steps((5.0, 10.0)), steps((6.0, 10.0))]})
+    assert [
+        t.joint for t in parse_angle_json({"joints": [steps((5.0, 10.0)), steps((6.0, 10.0), joint=1)]})
+    ] == [0, 1]
+
+
+def test_known_trajectory_has_its_known_switch_count() -> None:
+    # up, further up, down, up again: two reversals, so two switches
+    p = plan(steps((20.0, 60.0), (30.0, 60.0), (-15.0, 90.0), (10.0, 90.0)))
+    assert p.min_switches == 2
+    assert [s.to_wire for s in p.switches] == [1, 0]
+    assert p.stretched_s == 0.0 and p.warnings == ()
+    assert p.execution_s == pytest.approx(300.0, abs=15.0)  # the trajectory plus the start-up preheat
+
+
+def test_a_monotone_trajectory_needs_no_switch() -> None:
+    p = plan(
+        {
+            "kind": "polynomial",
+            "variable": "angle_deg",
+            "coefficients": [0.0, 0.5],
+            "duration_s": 60,
+            "sample_s": 0.2,
+        }
+    )
+    assert p.min_switches == 0 and p.switches == ()
+    moving = p.t_s > p.waits[0].end_s + 1.0
+    assert np.max(np.abs(p.angle_plan_deg[moving] - p.angle_ref_deg[moving])) < 0.1
+    assert np.all(np.isnan(p.T_ref_C[:, 1]))  # wire b is never heated
+
+
+def test_a_reversal_is_never_planned_before_the_cooling_allows_it() -> None:
+    p = plan(steps((20.0, 60.0), (30.0, 60.0), (-15.0, 90.0), (10.0, 90.0)))
+    for sw in p.switches:
+        k = int(np.searchsorted(p.t_s, sw.t_s - 1e-9))
+        old = 1 - sw.to_wire
+        # the antagonist is off until then; the hot wire has cooled below M_f (passive cooling of the plan)
+        assert np.all(np.isnan(p.T_ref_C[:k, sw.to_wire][p.t_s[:k] > sw.t_s - 30.0]))
+        cooling = [w for w in p.waits if w.end_s == pytest.approx(sw.t_s)][0]
+        T_hot = np.nan_to_num(p.T_ref_C[:, old], nan=-1.0)[p.t_s < cooling.start_s].max()
+        needed = PLANT.cooling_time_s(float(T_hot), P.wire_a.M_f_C)
+        assert sw.t_s - cooling.start_s >= needed - 0.2 - 1e-9
+
+
+def test_a_reversal_too_soon_is_refused_with_time_reason_and_a_stretched_version() -> None:
+    with pytest.raises(PlanRefused) as info:
+        plan(steps((30.0, 20.0), (-10.0, 60.0)))
+    e = info.value
+    assert e.t_s == pytest.approx(20.0)
+    assert "at t = 20.0 s" in str(e) and "cool below 28.0 °C" in str(e)
+    assert e.nearest is not None and e.nearest.stretched_s > 10.0
+    assert e.nearest.execution_s > 80.0 + e.nearest.stretched_s - 1.0
+    assert len(e.nearest.switches) == 1  # still the minimum
+
+
+def test_early_switch_waits_less_and_needs_a_hotter_antagonist() -> None:
+    traj = steps((30.0, 120.0), (-20.0, 120.0))
+    paper = plan(traj, stretch=True)
+    early = plan(traj, stretch=True, rule=SwitchRule(early_C=36.0))
+    wait = [w.end_s - w.start_s for w in paper.waits if "cooling" in w.reason][0]
+    wait_early = [w.end_s - w.start_s for w in early.waits if "cooling" in w.reason][0]
+    assert wait_early < wait - 5.0
+    assert early.peak_C[1] > paper.peak_C[1]  # the stiffer, still-austenitic antagonist costs heat
+
+
+def test_an_angle_out_of_reach_is_refused_with_the_clipped_version() -> None:
+    with pytest.raises(
+        PlanRefused, match=r"at t = 10.0 s joint 0's angle 45.0° is outside its reach"
+    ) as info:
+        plan(steps((10.0, 10.0), (45.0, 30.0)))
+    assert info.value.nearest is not None
+    assert info.value.nearest.angle_ref_deg.max() < 38.0
+
+
+def test_joints_that_do_not_fit_one_period_are_refused() -> None:
+    hot = plan(steps((35.0, 60.0)))
+    check_period([hot], PLANT, 200.0)  # one joint fits
+    with pytest.raises(PlanRefused, match=r"of the 200 ms period .*joint 0 wire 0.*supply of"):
+        check_period([hot, hot, hot], PLANT, 200.0)
