@@ -73,7 +73,7 @@ class PlannerOptions:
     dt_s: float = 0.2  # plan resolution: one PWM period, s
     tol_deg: float = 0.05  # reference changes smaller than this are holds
     march_C: float = 0.1  # temperature step of the quasi-static march, °C
-    preheat_margin_C: float = 1.0  # preheat the antagonist to this much below where it moves the joint
+    preheat_margin_C: float = 3.0  # preheat the antagonist to this much below where it moves the joint
     lookahead_margin_s: float = 2.0  # start a reversal's cooling this much earlier than the estimate, s
     stretch: bool = False  # plan the time-stretched version instead of refusing
 
