@@ -12,7 +12,9 @@ with wire b's curvature counted the other way. So a heated (austenitic,
 stiffer) wire bends the joint most of the way to its arc against the cold
 (martensitic, softer) one: the paper's reason to heat one side at a time
 (section 1). Elastic only; the transformation's own stress dependence is
-left out here.
+left out here. The joint with one-way, hysteretic wires (Brinson's split,
+the mount that keeps both wires between arc and straight) is
+sim/joint_model.py (docs/joints.md); this elastic picture is kept as it was.
 """
 
 from __future__ import annotations

@@ -68,10 +68,12 @@ def check_period(plans: list[JointPlan], plant: PlantLimits, period_ms: float, t
                 break
         fix = f"a period of {P:.0f} ms fits them (the rounding to {tick_ms:g} ms ticks is what overflows)"
     else:
+        # x = duty I^2 is what heats; the windows fit when sum(x) / I^2 <= 1 (with the rounding's room)
         x_sum = exact / period_ms * plant.current_A**2
+        amps = math.ceil(100.0 * math.sqrt(x_sum * (1.0 + len(plans) * 2 * tick_ms / period_ms))) / 100.0
         fix = (
-            f"no period fits (they need {exact / period_ms:.0%} of any period); "
-            f"a supply of {math.sqrt(x_sum):.2f} A would"
+            f"no period fits (they need {exact / period_ms:.1%} of any period); "
+            f"a supply of {amps:.2f} A would"
         )
     raise PlanRefused(
         f"at t = {t:.1f} s the heated wires need {exact:.0f} ms of the {period_ms:.0f} ms period "

@@ -61,7 +61,7 @@ def test_a_monotone_trajectory_needs_no_switch() -> None:
         }
     )
     assert p.min_switches == 0 and p.switches == ()
-    moving = p.t_s > p.waits[0].end_s + 1.0
+    moving = p.t_s > p.waits[0].end_s + 5.0  # the wire climbs the last 3 °C of its preheat first
     assert np.max(np.abs(p.angle_plan_deg[moving] - p.angle_ref_deg[moving])) < 0.1
     assert np.all(np.isnan(p.T_ref_C[:, 1]))  # wire b is never heated
 
