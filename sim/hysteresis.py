@@ -62,11 +62,6 @@ class WireState:
 STRAIGHT = WireState()  # straightened cold: all detwinned martensite (eps = eps_L)
 
 
-def annealed_arc() -> WireState:
-    """Cold, in its arc, no stress: all twinned martensite (eps = 0)."""
-    return WireState(xi=1.0, xi_S=0.0, xi_A0=1.0, xi_M0=1.0)
-
-
 def assembled(strain: float, wire: WireParams) -> WireState:
     """Cold martensite forced to `strain` and left stress-free (detwinned share eps/eps_L)."""
     share = min(max(strain / wire.eps_L, 0.0), 1.0)

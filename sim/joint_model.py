@@ -28,7 +28,7 @@ rises with sigma_a: one root, found by Brent's method (scipy.optimize.brentq).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from scipy.optimize import brentq
 
@@ -54,7 +54,8 @@ class JointParams:
     @property
     def section_mm3(self) -> tuple[float, float]:
         """S = pi d^3 / 32 of each wire, mm^3."""
-        return tuple(math.pi * (10.0 * w.d_cm) ** 3 / 32.0 for w in (self.wire_a, self.wire_b))  # type: ignore[return-value]
+        a, b = (math.pi * (10.0 * w.d_cm) ** 3 / 32.0 for w in (self.wire_a, self.wire_b))
+        return a, b
 
     def strain_per_rad(self, wire: WireParams) -> float:
         """g = d / (2 l): the outer fibre's strain per radian of joint angle."""
@@ -138,8 +139,3 @@ def equilibrium(
     return JointState(
         wire_a=new_a, wire_b=new_b, angle_rad=(ea0 - eps_a) / ga, sigma_a_MPa=s_a, sigma_b_MPa=s_b
     )
-
-
-def swapped(p: JointParams) -> JointParams:
-    """The same joint seen from wire b (its angle counted the other way)."""
-    return replace(p, wire_a=p.wire_b, wire_b=p.wire_a)

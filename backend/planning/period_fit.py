@@ -20,7 +20,8 @@ import math
 
 import numpy as np
 
-from smalab.backend.planning.planner import JointPlan, PlanRefused, PlantLimits
+from smalab.backend.planning.planner import JointPlan, PlanRefused
+from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.sim import thermal
 
 

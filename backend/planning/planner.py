@@ -25,44 +25,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
 from smalab.backend.control.joint import SwitchRule
 from smalab.backend.planning.angle_trajectory import SampledAngle
-from smalab.sim import joint_model, thermal
-from smalab.sim.joint_model import JointParams, JointState
-from smalab.sim.params import ThermalParams
+from smalab.backend.planning.quasi_static import PlantLimits, march, move_threshold_C, reach_deg, reached
+from smalab.sim import joint_model
+from smalab.sim.joint_model import JointParams
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class PlantLimits:
-    """What the planner knows of the thermal plant and the supply."""
-
-    ambient_C: float = 22.0
-    current_A: float = 2.0
-    duty_max: float = 0.9
-    thermal: ThermalParams = field(default_factory=ThermalParams)
-
-    @property
-    def hottest_C(self) -> float:
-        """The steady temperature at the widest duty (Eq. 11), °C."""
-        return self.ambient_C + float(thermal.steady_rise(self.duty_max * self.current_A**2, self.thermal))
-
-    def cooling_time_s(self, T_C: float, below_C: float) -> float:
-        """Passive cooling (Eq. 8, no input) from T to `below_C`, s (inf if never)."""
-        if T_C <= below_C:
-            return 0.0
-        if below_C <= self.ambient_C:
-            return math.inf
-        return math.log((T_C - self.ambient_C) / (below_C - self.ambient_C)) / self.thermal.a2_per_s
-
-    def cooled(self, T_C: float, dt_s: float) -> float:
-        return self.ambient_C + (T_C - self.ambient_C) * math.exp(-self.thermal.a2_per_s * dt_s)
 
 
 @dataclass(frozen=True)
@@ -140,71 +113,13 @@ def reversals(mv: list[tuple[float, int]]) -> list[tuple[float, int]]:
     return [m for i, m in enumerate(mv) if i > 0 and m[1] != mv[i - 1][1]]
 
 
-def _wire_T(side: int, T_active: float, T_other: float) -> tuple[float, float]:
-    return (T_active, T_other) if side == 0 else (T_other, T_active)
-
-
-def _reached(angle_deg: float, target_deg: float, side: int, tol: float) -> bool:
-    return angle_deg >= target_deg - tol if side == 0 else angle_deg <= target_deg + tol
-
-
-def march(
-    state: JointState,
-    side: int,
-    T_act: float,
-    T_other: float,
-    target_deg: float,
-    T_top: float,
-    p: JointParams,
-    o: PlannerOptions,
-) -> tuple[JointState, float]:
-    """Heat the active wire from T_act toward the temperature that brings the joint to target (<= T_top)."""
-    st = joint_model.equilibrium(state, *_wire_T(side, T_act, T_other), p)
-    T = T_act
-    while not _reached(st.angle_deg, target_deg, side, o.tol_deg) and T < T_top - 1e-12:
-        Tn = min(T + o.march_C, T_top)
-        sn = joint_model.equilibrium(st, *_wire_T(side, Tn, T_other), p)
-        if _reached(sn.angle_deg, target_deg, side, 0.0):
-            span = sn.angle_deg - st.angle_deg
-            Ti = T + (Tn - T) * ((target_deg - st.angle_deg) / span if span != 0.0 else 1.0)
-            return joint_model.equilibrium(st, *_wire_T(side, Ti, T_other), p), Ti
-        st, T = sn, Tn
-    return st, T
-
-
-def move_threshold_C(
-    state: JointState, side: int, T_other: float, p: JointParams, o: PlannerOptions
-) -> float:
-    """The temperature at which wire `side`, heated from cold, starts to move the joint (0.05°)."""
-    st = joint_model.equilibrium(state, *_wire_T(side, 22.0, T_other), p)
-    start, T = st.angle_deg, 22.0
-    while T < 150.0:
-        T += 0.25
-        st = joint_model.equilibrium(st, *_wire_T(side, T, T_other), p)
-        if abs(st.angle_deg - start) > 0.05:
-            return T
-    return math.inf
-
-
-@lru_cache(maxsize=32)
-def reach_deg(p: JointParams, T_top_C: float) -> tuple[float, float]:
-    """The joint's reach: each wire heated to T_top against the other cold (from assembly), deg."""
-    out = []
-    for side in (0, 1):
-        st = joint_model.assembled(p)
-        for T in np.arange(22.0, T_top_C + 1e-9, 0.5):
-            st = joint_model.equilibrium(st, *_wire_T(side, float(T), 22.0), p)
-        out.append(st.angle_deg)
-    return out[1], out[0]
-
-
 def plan_joint(
     ref: SampledAngle, p: JointParams, plant: PlantLimits, o: PlannerOptions | None = None
 ) -> JointPlan:
     """The plan for one joint (raises PlanRefused)."""
     o = o or PlannerOptions()
     T_top = min(o.max_temperature_C, plant.hottest_C - 2.0)
-    lo, hi = reach_deg(p, T_top)
+    lo, hi = reach_deg(p, T_top, plant.ambient_C)
     outside = np.flatnonzero((ref.angle_deg < lo) | (ref.angle_deg > hi))
     if outside.size:
         i = int(outside[0])
@@ -220,6 +135,17 @@ def plan_joint(
             "nearest: the angles clipped",
             float(ref.t_s[i]),
             nearest,
+        )
+    thr = o.rule.thresholds_C((p.wire_a.M_f_C, p.wire_b.M_f_C))
+    rev = reversals(moves(ref, 0.0, o.tol_deg))
+    if rev and min(thr) <= plant.ambient_C:
+        raise PlanRefused(
+            f"at t = {rev[0][0]:.1f} s joint {ref.joint}'s angle reverses, but in a "
+            f"{plant.ambient_C:.1f} °C room a wire never cools below its hand-over threshold "
+            f"{min(thr):.1f} °C (M_f, or the early switch's): no reversal can be planned; "
+            "nearest: none (a cooler room, or an early switch above the room)",
+            rev[0][0],
+            None,
         )
     plan, first_late = _run(ref, p, plant, o, T_top)
     if first_late is not None and not o.stretch:
@@ -273,7 +199,7 @@ def _run(
     if mv:  # start-up: preheat the first wire to just below where it moves the joint, clock held
         first = mv[0][1]
         active, pending, phase = first, first, "preheat"
-        T_move = move_threshold_C(state, first, plant.ambient_C, p, o)
+        T_move = move_threshold_C(state, first, plant.ambient_C, plant.ambient_C, p)
     while c < horizon - 1e-9 and t < limit_s:
         target = ref.at(c)
         seg = side_at(c)
@@ -286,11 +212,11 @@ def _run(
             elif active is not None:
                 nxt = next((r for r in rev if r[0] > c + 1e-9), None)
                 held = nxt is not None and next((m for m in mv_t if m > c + 1e-9), None) == nxt[0]
-                if held and nxt is not None and _reached(state.angle_deg, target, active, o.tol_deg):
+                if held and nxt is not None and reached(state.angle_deg, target, active, o.tol_deg):
                     other = 1 - active
                     t_cool = plant.cooling_time_s(T[active], thr[active])
                     if nxt[0] not in move_at:  # where the antagonist will start to move the joint
-                        move_at[nxt[0]] = move_threshold_C(state, other, thr[active], p, o)
+                        move_at[nxt[0]] = move_threshold_C(state, other, plant.ambient_C, thr[active], p)
                     T_other_then = plant.cooled(T[other], t_cool)
                     t_heat = (
                         max(move_at[nxt[0]] - o.preheat_margin_C - T_other_then, 0.0) / o.max_rate_C_per_s
@@ -301,7 +227,9 @@ def _run(
             other = 1 - active
             T[other] = plant.cooled(T[other], dt)
             T_hi = min(T[active] + o.max_rate_C_per_s * dt, T_top)
-            state, T[active] = march(state, active, T[active], T[other], target, T_hi, p, o)
+            state, T[active] = march(
+                state, active, T[active], T[other], target, T_hi, p, o.tol_deg, o.march_C
+            )
             prog[active] = T[active]
             lag = abs(state.angle_deg - target) > 0.5 and ref.kind != "steps"
             if lag and behind_from is None:
@@ -316,7 +244,7 @@ def _run(
                     )
                     active, phase, wait_start = pending, "preheat", t + dt
                     switches.append(Switch(t + dt, pending))
-                    T_move = move_threshold_C(state, pending, T[1 - pending], p, o)
+                    T_move = move_threshold_C(state, pending, T[pending], T[1 - pending], p)
             elif phase in ("preheat", "ready"):
                 assert active is not None
                 T[1 - active] = plant.cooled(T[1 - active], dt)

@@ -8,7 +8,8 @@ import pytest
 from smalab.backend.control.joint import SwitchRule
 from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
 from smalab.backend.planning.period_fit import check_period
-from smalab.backend.planning.planner import PlannerOptions, PlanRefused, PlantLimits, plan_joint
+from smalab.backend.planning.planner import PlannerOptions, PlanRefused, plan_joint
+from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.backend.trajectories import TrajectoryError
 from smalab.sim.joint_model import JointParams
 
@@ -114,3 +115,14 @@ def test_joints_that_do_not_fit_one_period_are_refused() -> None:
     check_period([hot], PLANT, 200.0)  # one joint fits
     with pytest.raises(PlanRefused, match=r"of the 200 ms period .*joint 0 wire 0.*supply of"):
         check_period([hot, hot, hot], PLANT, 200.0)
+
+
+def test_a_reversal_in_a_room_warmer_than_m_f_is_refused() -> None:
+    warm = PlantLimits(ambient_C=30.0)
+    ref = sample_angle(parse_angle_json(steps((20.0, 60.0), (-10.0, 60.0)))[0])
+    with pytest.raises(
+        PlanRefused, match=r"at t = 60.0 s .* 30.0 °C room a wire never cools below .* 28.0 °C"
+    ):
+        plan_joint(ref, P, warm, PlannerOptions(stretch=True))
+    ok = plan_joint(ref, P, warm, PlannerOptions(stretch=True, rule=SwitchRule(early_C=34.0)))
+    assert len(ok.switches) == 1
