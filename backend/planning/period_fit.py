@@ -20,9 +20,11 @@ import math
 
 import numpy as np
 
-from smalab.backend.planning.planner import JointPlan, PlanRefused
+from smalab.backend.planning.angle_trajectory import AnglePolynomial, AngleSteps, AngleTable, sample_angle
+from smalab.backend.planning.planner import JointPlan, PlannerOptions, PlanRefused, plan_joint
 from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.sim import thermal
+from smalab.sim.joint_model import JointParams
 
 
 def widths_ms(plan: JointPlan, plant: PlantLimits, period_ms: float) -> np.ndarray:
@@ -82,3 +84,23 @@ def check_period(plans: list[JointPlan], plant: PlantLimits, period_ms: float, t
         t,
         None,
     )
+
+
+def plan_joints(
+    trajectories: list[AngleSteps | AnglePolynomial | AngleTable],
+    joints: list[JointParams],
+    plant: PlantLimits,
+    period_ms: float,
+    options: PlannerOptions | None = None,
+) -> list[JointPlan]:
+    """Each joint's plan (its trajectory's `joint` indexes `joints`), then the period fit over them all.
+
+    Raises PlanRefused: the first joint that cannot follow its trajectory, or the period.
+    """
+    plans = []
+    for traj in trajectories:
+        if not 0 <= traj.joint < len(joints):
+            raise PlanRefused(f"joint {traj.joint}: the rig has joints 0 to {len(joints) - 1}", 0.0, None)
+        plans.append(plan_joint(sample_angle(traj), joints[traj.joint], plant, options))
+    check_period(plans, plant, period_ms)
+    return plans

@@ -77,6 +77,7 @@ class JointPlan:
     min_switches: int
     stretched_s: float
     warnings: tuple[str, ...]
+    peak_stress_MPa: tuple[float, float] = (0.0, 0.0)  # each wire's highest outer-fibre stress in the plan
 
     @property
     def execution_s(self) -> float:
@@ -182,6 +183,7 @@ def _run(
     t = 0.0
     move_at: dict[float, float] = {}
     rows: list[tuple[float, float, float, float, float, float]] = []
+    peak_sigma = [0.0, 0.0]
     switches: list[Switch] = []
     waits: list[Wait] = []
     warnings: list[str] = []
@@ -196,14 +198,21 @@ def _run(
         k = int(np.searchsorted(mv_t, clock + 1e-9, side="right")) - 1
         return mv[k][1] if k >= 0 else None
 
-    if mv:  # start-up: preheat the first wire to just below where it moves the joint, clock held
+    start_at = math.inf  # when the first wire's preheat begins (clock time)
+    if mv:  # start-up: preheat the first wire to just below where it moves the joint
         first = mv[0][1]
-        active, pending, phase = first, first, "preheat"
         T_move = move_threshold_C(state, first, plant.ambient_C, plant.ambient_C, p)
+        t_heat = max(T_move - o.preheat_margin_C - plant.ambient_C, 0.0) / o.max_rate_C_per_s
+        start_at = mv[0][0] - t_heat - o.lookahead_margin_s
+        if start_at <= 0.0:  # at once, the clock held until it is done (as today's --preheat)
+            active, pending, phase = first, first, "preheat"
     while c < horizon - 1e-9 and t < limit_s:
         target = ref.at(c)
         seg = side_at(c)
         prog: list[float] = [math.nan, math.nan]
+        if phase == "follow" and active is None and mv and c >= start_at - 1e-9:
+            active = pending = mv[0][1]
+            phase, wait_start = "preheat", t  # in time for the first move: the clock runs on
         if phase == "follow":
             if active is None and seg is not None:
                 active = seg
@@ -258,6 +267,7 @@ def _run(
                     phase = "follow"
             state = joint_model.equilibrium(state, T[0], T[1], p)
         rows.append((t, c, target, state.angle_deg, prog[0], prog[1]))
+        peak_sigma = [max(peak_sigma[0], state.sigma_a_MPa), max(peak_sigma[1], state.sigma_b_MPa)]
         k_t += 1
         t = k_t * dt
         starting = not switches and phase in ("preheat", "ready") and not rows_moved(rows)
@@ -290,6 +300,7 @@ def _run(
         min_switches=len(rev),
         stretched_s=stretched,
         warnings=tuple(warnings),
+        peak_stress_MPa=(peak_sigma[0], peak_sigma[1]),
     )
     return plan, first_late
 

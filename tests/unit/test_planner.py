@@ -7,7 +7,7 @@ import pytest
 
 from smalab.backend.control.joint import SwitchRule
 from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
-from smalab.backend.planning.period_fit import check_period
+from smalab.backend.planning.period_fit import check_period, plan_joints
 from smalab.backend.planning.planner import PlannerOptions, PlanRefused, plan_joint
 from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.backend.trajectories import TrajectoryError
@@ -126,3 +126,46 @@ def test_a_reversal_in_a_room_warmer_than_m_f_is_refused() -> None:
         plan_joint(ref, P, warm, PlannerOptions(stretch=True))
     ok = plan_joint(ref, P, warm, PlannerOptions(stretch=True, rule=SwitchRule(early_C=34.0)))
     assert len(ok.switches) == 1
+
+
+def test_two_joints_planned_together_and_a_missing_joint_refused() -> None:
+    # joint 1 starts moving 30 s later: climbing together at 1.6 °C/s would not fit one period
+    data = {"joints": [steps((10.0, 60.0)), steps((0.0, 30.0), (-8.0, 30.0), (5.0, 60.0), joint=1)]}
+    # at 2 A one wire climbing at 1.6 °C/s takes ~150 ms of the 200: a 2.5 A supply leaves room
+    supply = PlantLimits(current_A=2.5)
+    plans = plan_joints(parse_angle_json(data), [P, P], supply, 200.0, PlannerOptions(stretch=True))
+    assert [p.joint for p in plans] == [0, 1]
+    assert [len(p.switches) for p in plans] == [0, 1]
+    with pytest.raises(PlanRefused, match="the rig has joints 0 to 0"):
+        plan_joints(parse_angle_json(data), [P], supply, 200.0)
+
+
+def test_polynomial_and_table_are_sampled_as_todays_trajectories() -> None:
+    poly = sample_angle(
+        parse_angle_json(
+            {
+                "kind": "polynomial",
+                "variable": "angle_deg",
+                "coefficients": [1.0, 0.5],
+                "duration_s": 10,
+                "sample_s": 2,
+            }
+        )[0]
+    )
+    assert poly.t_s.tolist() == [0.0, 2.0, 4.0, 6.0, 8.0]
+    assert poly.angle_deg.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert poly.at(3.9) == 2.0  # zero-order hold
+    table = sample_angle(
+        parse_angle_json(
+            {"kind": "table", "variable": "angle_deg", "t_s": [0, 10], "values": [0, 20], "sample_s": 5}
+        )[0]
+    )
+    assert table.angle_deg.tolist() == [0.0, 10.0] and table.duration_s == 10.0
+
+
+def test_widths_that_fit_only_without_the_tick_rounding_get_a_longer_period() -> None:
+    data = {"joints": [steps((15.0, 60.0)), steps((0.0, 30.0), (-10.0, 30.0), (5.0, 60.0), joint=1)]}
+    with pytest.raises(
+        PlanRefused, match=r"at t = 32.0 s .*199 ms of the 200 ms period.*a period of 206 ms fits"
+    ):
+        plan_joints(parse_angle_json(data), [P, P], PLANT, 200.0, PlannerOptions(stretch=True))
