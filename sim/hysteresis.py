@@ -17,7 +17,7 @@ function of (state, T, sigma):
   (Liang-Rogers); xi_S and xi_T fall in proportion (Brinson's Eq. for
   conversion to austenite);
 - cooling (A -> twinned M) between M_s and M_f, the same family as the
-  heating law: xi = xi_M0 + (1 - xi_M0) g_M(T), with g_M = 1 - exp(a_M (M_s - T)),
+  heating law: xi = xi_M0 + (1 - xi_M0) g_M(T), with g_M = 1 - exp(a_M (T - M_s)),
   a_M = ln(100)/(M_s - M_f) (Tanaka), or (1/2){cos[pi (T - M_f)/(M_s - M_f)] + 1}
   (Liang-Rogers); the new martensite is twinned: no strain;
 - detwinning (Brinson 1993): the detwinned fraction is at least
