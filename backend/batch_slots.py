@@ -1,0 +1,33 @@
+"""The batch simulator's state layout: the slots of its flat arrays.
+
+`backend.batch` packs each member into rows of these arrays (member ints and
+floats, wire ints and floats), `backend.batch_loop` and `backend.batch_wire`
+run them; these constants name the columns so that the three agree.
+"""
+
+from __future__ import annotations
+
+# Member ints.
+I_WIRES, I_PERIOD_TICKS, I_PREHEAT, I_TICK, I_PERIODS, I_STATUS, I_PREHEATING, I_STARTED = range(8)
+I_CHUNK_END, I_NOISE_POS, I_TABLE_POS = 8, 9, 10
+I_SLOTS = 11
+# Member floats.
+F_PERIOD_S, F_SETTLE_LEFT, F_START_S, F_DURATION_S, F_PREHEAT_MAX_S = range(5)
+F_SLOTS = 5
+# Wire ints.
+WI_CONTROLLER, WI_KIND, WI_REF_LEN, WI_REACHED, WI_ON_IN_WINDOW, WI_SEGMENT, WI_HIT = range(7)
+WI_SEEN, WI_REACHED_STEPS, WI_REF_IDX, WI_ON_TICKS, WI_STRAIN_STALE = 7, 8, 9, 10, 11
+WI_SLOTS = 12
+# Wire floats.
+WF_T, WF_LAGGED, WF_READING, WF_DURATION_S = range(4)
+WF_HELD_MEAS, WF_HELD_TRUE, WF_HELD_STRAIN_MODEL, WF_HELD_STRAIN_MEAS = range(4, 8)
+WF_TARGET, WF_START_VALUE, WF_PREV_MEAS, WF_UP = range(8, 12)
+WF_SUM_MEAS, WF_SUM_TRUE, WF_SUM_STRAIN, WF_COUNT, WF_MAX_T = range(12, 17)
+# The inputs the held strains were last evaluated at (a reading, °C; an encoder count).
+WF_STRAIN_MODEL_OF, WF_STRAIN_MEAS_OF = 17, 18
+WF_SLOTS = 19
+
+CTRL_OFF, CTRL_PAPER, CTRL_MODEL = -1, 0, 1
+KIND_OFF, KIND_STEPS, KIND_OTHER = 0, 1, 2
+STATUS_RUNNING, STATUS_DONE, STATUS_PREHEAT_TIMEOUT = 0, 1, 2
+TOL_S = 1e-9  # the tolerances of control.program, control.controllers and backend.metrics
