@@ -26,6 +26,7 @@ import math
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,7 +35,7 @@ from smalab.backend import batch_slots as slots
 from smalab.backend import metrics
 from smalab.backend.batch_loop import run_group
 from smalab.backend.control import batch as cb
-from smalab.backend.control.controllers import ControllerName
+from smalab.backend.control.controllers import ControllerName, PlantKnowledge
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import WireGains
@@ -44,9 +45,12 @@ from smalab.backend.runtable import RunTable
 from smalab.backend.trajectories import Sampled
 from smalab.sim import batch as sb
 from smalab.sim import thermal
-from smalab.sim.rig import check_load, encoder_counts, initial_state, window_ticks
+from smalab.sim.params import RigParams, WireParams
+from smalab.sim.rig import PlantState, check_load, encoder_counts, initial_state, window_ticks
 
 Array = NDArray[np.float64]
+
+GROUPS_PER_THREAD = 8  # run_batch's work split: more groups than threads balance their load
 
 
 @dataclass(frozen=True)
@@ -91,6 +95,64 @@ def _check_member(m: Member) -> None:
     check_load(rig.load, rig.true_wire)
 
 
+@dataclass(frozen=True)
+class _RigArrays:
+    """What a rig packs into: computed once per distinct rig of a batch, not per member."""
+
+    plant: Array
+    heat: Array
+    true_wire: Array
+    load: Array
+    enc: Array
+    start: PlantState
+    counts0: float  # the encoder's count at the start, as the headless run's row 0 reads it
+
+
+@lru_cache(maxsize=64)
+def _rig_arrays(rig: RigParams) -> _RigArrays:
+    start = initial_state(rig)
+    return _RigArrays(
+        plant=sb.plant_vector(rig),
+        heat=sb.heating_table(rig),
+        true_wire=sb.wire_vector(rig.true_wire),
+        load=sb.load_vector(rig.load),
+        enc=sb.encoder_vector(rig.encoder),
+        start=start,
+        counts0=float(encoder_counts(start.T_C, rig)[0]),
+    )
+
+
+@lru_cache(maxsize=64)
+def _wire_vector(wire: WireParams) -> Array:
+    return sb.wire_vector(wire)
+
+
+@lru_cache(maxsize=64)
+def _knowledge_arrays(know: PlantKnowledge) -> tuple[Array, Array, Array]:
+    """What the controllers know of the plant (the K_* slots) and the model's rise table."""
+    th = know.thermal
+    vector = np.array(
+        [
+            know.ambient_C,
+            know.current_A,
+            know.current_A**2,
+            know.period_ms,
+            know.sensor_lag_s,
+            th.a2_per_s,
+            th.R_ohm,
+            th.a1_c1,
+            th.a1_k1_per_A2,
+            th.a1_c2,
+            th.a1_k2_per_A2,
+            know.eq13.slope_A2_per_C,
+            know.eq13.intercept_A2,
+        ]
+    )
+    assert len(vector) == cb.K_SLOTS
+    rise_x, rise_C = thermal.rise_table(th, know.current_A**2)
+    return vector, rise_x, rise_C
+
+
 class _Batch:
     """The packed arrays of a batch and its noise generators."""
 
@@ -101,7 +163,7 @@ class _Batch:
         B = len(members)
         W = max(m.setup.rig.n_wires for m in members)
         L = max(len(r.t_s) for m in members for r in m.refs if r is not None)
-        win_max = max(int(sb.plant_vector(m.setup.rig)[sb.PLANT_WINDOW]) for m in members)
+        win_max = max(window_ticks(m.setup.rig) for m in members)
         self.B, self.W = B, W
         self.mi = np.zeros((B, slots.I_SLOTS), dtype=np.int64)
         self.mf = np.zeros((B, slots.F_SLOTS))
@@ -128,36 +190,23 @@ class _Batch:
         for b, m in enumerate(members):
             self._pack(b, m, chunk_periods)
         self.tables = tables
-        self.table_parts: list[list[tuple[Array, Array, NDArray[np.uint8]]]] = [[] for _ in range(B)]
+        self.table_parts: list[list[tuple[Array, Array, NDArray[np.uint8]]]] = (
+            [[] for _ in range(B)] if tables else []
+        )
 
     def _pack(self, b: int, m: Member, chunk_periods: int) -> None:
         setup, rig = m.setup, m.setup.rig
         know = setup.plant_knowledge()
         per = period_ticks(setup.period_ms, rig.tick_s)
         names = list(m.controllers) or [setup.controller] * rig.n_wires
-        self.plant[b] = sb.plant_vector(rig)
-        self.heat[b, : window_ticks(rig) + 1] = sb.heating_table(rig)
-        self.true_wire[b] = sb.wire_vector(rig.true_wire)
-        self.model_wire[b] = sb.wire_vector(setup.model_wire)
-        self.load[b] = sb.load_vector(rig.load)
-        self.enc[b] = sb.encoder_vector(rig.encoder)
-        th = know.thermal
-        self.know[b] = [
-            know.ambient_C,
-            know.current_A,
-            know.current_A**2,
-            know.period_ms,
-            know.sensor_lag_s,
-            th.a2_per_s,
-            th.R_ohm,
-            th.a1_c1,
-            th.a1_k1_per_A2,
-            th.a1_c2,
-            th.a1_k2_per_A2,
-            know.eq13.slope_A2_per_C,
-            know.eq13.intercept_A2,
-        ]
-        self.rise_x[b], self.rise_C[b] = thermal.rise_table(th, know.current_A**2)
+        packed = _rig_arrays(rig)
+        self.plant[b] = packed.plant
+        self.heat[b, : len(packed.heat)] = packed.heat
+        self.true_wire[b] = packed.true_wire
+        self.model_wire[b] = _wire_vector(setup.model_wire)
+        self.load[b] = packed.load
+        self.enc[b] = packed.enc
+        self.know[b], self.rise_x[b], self.rise_C[b] = _knowledge_arrays(know)
         closed = [r is not None for r in m.refs]
         self.mi[b, slots.I_WIRES] = rig.n_wires
         self.mi[b, slots.I_PERIOD_TICKS] = per
@@ -170,8 +219,7 @@ class _Batch:
         self.mf[b, slots.F_DURATION_S] = max(r.duration_s for r in m.refs if r is not None)
         self.mf[b, slots.F_PREHEAT_MAX_S] = setup.preheat_max_s
         self.chunk_ticks[b] = chunk_periods * per
-        start = initial_state(rig)
-        counts0 = float(encoder_counts(start.T_C, rig)[0])
+        start, counts0 = packed.start, packed.counts0
         for w in range(rig.n_wires):
             r = m.refs[w]
             wf = self.wf[b, w]
@@ -334,14 +382,17 @@ def run_batch(
 
     tables: also build each member's per-tick RunTable (memory per tick).
     chunk_periods: PWM periods of noise drawn per member between compiled calls.
-    threads: members split over this many threads (the compiled loop releases the GIL).
+    threads: members run on this many threads (the compiled loop releases the GIL), in groups
+    of about B / (8 threads) that each thread takes as it finishes one, so that a thread slowed
+    by other work on its core, or given the longer members, does not hold up the others.
     """
     if not members:
         return []
     if chunk_periods < 1 or threads < 1:
         raise ValueError("chunk_periods and threads must be >= 1")
     batch = _Batch(members, tables, chunk_periods)
-    groups = [g for g in np.array_split(np.arange(batch.B, dtype=np.int64), threads) if len(g)]
+    n_groups = min(batch.B, threads * GROUPS_PER_THREAD) if threads > 1 else 1
+    groups = np.array_split(np.arange(batch.B, dtype=np.int64), n_groups)
 
     def drive(group: NDArray[np.int64]) -> None:
         running = group
@@ -349,9 +400,9 @@ def run_batch(
             batch.step(running)
             running = running[batch.mi[running, slots.I_STATUS] == slots.STATUS_RUNNING]
 
-    if len(groups) == 1:
+    if threads == 1:
         drive(groups[0])
     else:
-        with ThreadPoolExecutor(len(groups)) as pool:
+        with ThreadPoolExecutor(threads) as pool:
             list(pool.map(drive, groups))
     return [batch.result(b) for b in range(batch.B)]
