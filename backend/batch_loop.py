@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -49,6 +48,7 @@ from smalab.backend.batch_slots import (
 from smalab.backend.batch_wire import wire_period
 from smalab.backend.control import batch as cb
 from smalab.sim import batch as sb
+from smalab.sim.kernel_jit import kernel_jit
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
@@ -56,7 +56,7 @@ Bytes = NDArray[np.uint8]
 
 
 def _jit(fn: Any) -> Any:
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    return kernel_jit(fn)
 
 
 @_jit

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -65,6 +64,7 @@ from smalab.backend.batch_slots import (
     WI_STRAIN_STALE,
 )
 from smalab.sim import batch as sb
+from smalab.sim.kernel_jit import kernel_jit
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
@@ -72,7 +72,7 @@ Bytes = NDArray[np.uint8]
 
 
 def _jit(fn: Any) -> Any:
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    return kernel_jit(fn)
 
 
 @_jit

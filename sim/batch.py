@@ -17,11 +17,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from smalab.sim import thermal
+from smalab.sim.kernel_jit import kernel_jit
 from smalab.sim.params import EncoderParams, LoadParams, RigParams, WireParams
 from smalab.sim.rig import conversion_ticks, window_ticks
 
@@ -135,7 +135,7 @@ def heating_table(rig: RigParams) -> Array:
 
 
 def _jit(fn: Any) -> Any:
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    return kernel_jit(fn)
 
 
 @_jit

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
+from smalab.sim.kernel_jit import kernel_jit
 
 Array = NDArray[np.float64]
 
@@ -53,7 +53,7 @@ def model_gains_vector(g: ModelGains) -> Array:
 
 
 def _jit(fn: Any) -> Any:
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    return kernel_jit(fn)
 
 
 @_jit

@@ -19,6 +19,7 @@ from smalab.backend.headless import RunSetup
 from smalab.backend.rigfile import load_rig_file
 from smalab.backend.runtable import RunTable
 from smalab.backend.trajectories import Sampled, parse_json, sample
+from smalab.sim.params import LoadParams
 
 ROOT = Path(__file__).resolve().parents[2]
 COLUMNS = (
@@ -175,3 +176,37 @@ def test_bad_members_are_refused_with_a_message() -> None:
     with pytest.raises(ValueError, match="closed-loop"):
         run_batch([Member((open_loop,), setup)])
     assert run_batch([]) == []
+
+
+def test_the_strain_figure_on_a_spring_loaded_liang_rogers_wire() -> None:
+    # The strain figure's Eqs. 1-7 are evaluated once per conversion, only for counted rows,
+    # and reused while their inputs hold: on a spring (the equilibrium iterated) under a
+    # stress, with Eq. 6 for both the true and the modelled wire, it still equals the table's.
+    base = RunSetup()
+    wire = replace(base.rig.true_wire, law="liang_rogers")
+    rig = replace(
+        base.rig, true_wire=wire, load=LoadParams(kind="spring", sigma_MPa=60.0, stiffness_MPa=800.0)
+    )
+    for controller in ("paper", "model"):
+        setup = replace(base, rig=rig, model_wire=wire, controller=controller, preheat=True, seed=11)
+        ref = _ref("poly7_heating.json", setup)
+        h = headless.run([ref], setup)
+        [r] = run_batch([Member((ref,), setup)])
+        _assert_metrics_equal(h, r)
+        assert h.metrics[0].rms_strain_error > 0.0
+
+
+def test_many_members_of_different_lengths_on_threads_equal_their_single_runs() -> None:
+    # More members than threads, in groups the threads take as they finish one; the members'
+    # lengths differ (a preheat, a shorter trajectory), so the groups end at different times.
+    base = RunSetup()
+    short = _ref("poly6_heating.json", base)
+    steps = _ref("steps_paper.json", base)
+    members = [
+        Member((short if i % 3 else steps,), replace(base, seed=i, preheat=i % 2 == 0)) for i in range(12)
+    ]
+    singles = [run_batch([m])[0] for m in members]
+    for threads in (2, 3):
+        for r, s in zip(run_batch(members, threads=threads, chunk_periods=37), singles, strict=True):
+            assert r.metrics == s.metrics and r.energy_J == s.energy_J and r.ticks == s.ticks
+    assert len({s.ticks for s in singles}) > 1
