@@ -7,7 +7,9 @@ rate so far and the best-so-far curve. A finished job's result is saved as a
 gains preset with its provenance under <storage>/gain_presets/, and the
 presets can be listed and read back. The search runs on the simulated model
 of this rig as the active calibration describes it (room, a2, RTD lag,
-Eqs. 11-13), its plant draws from that calibration's uncertainty.
+Eqs. 11-13), its plant draws from that calibration's uncertainty; its
+batches run in the server's process, or on the Dask cluster named by
+SMALAB_DASK_SCHEDULER in the server's environment.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.errors import Conflict, NotFound
 from smalab.backend.headless import RunSetup
+from smalab.backend.sweep_runners import runner_for
 from smalab.backend.trajectories import Sampled
 from smalab.backend.tuning import Objective, TuneRequest, Uncertainty, tune
 from smalab.sim.params import RigParams, WireParams
@@ -146,10 +149,18 @@ class TuningJobs:
             job.eta_s = elapsed / done * max(0, budget - done) if done else None
 
         try:
-            res = tune(req, progress=progress, should_stop=job.stop.is_set)
+            runner, client = runner_for(None)  # a Dask cluster when the server has SMALAB_DASK_SCHEDULER
+        except ValueError as exc:
+            job.state, job.error = "failed", str(exc)
+            return
+        try:
+            res = tune(req, runner=runner, progress=progress, should_stop=job.stop.is_set)
         except Exception as exc:  # a job reports its failure; the server goes on
             job.state, job.error = "failed", f"{type(exc).__name__}: {exc}"
             return
+        finally:
+            if client is not None:
+                client.close()
         name = f"tune-{job.id}-{req.controller}-{int(time.time())}"
         preset = res.preset(name)
         try:

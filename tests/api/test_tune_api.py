@@ -82,3 +82,32 @@ def test_bad_tuning_requests_are_refused_and_start_nothing(tmp_path: Path) -> No
         assert server.http.get("/api/tune/jobs/1").status_code == 404
         assert server.http.get("/api/tune/presets").json() == []
         assert server.http.get("/api/tune/presets/nope").status_code == 404
+
+
+def test_a_tuning_job_on_a_dask_cluster_equals_the_local_one(tmp_path: Path) -> None:
+    """The server given SMALAB_DASK_SCHEDULER sends the search's batches to that cluster
+    (a real LocalCluster of two worker processes); the result equals a local server's."""
+    from distributed import LocalCluster
+
+    body = {"trajectories": [POLY6], "budget": 16, "robust": 2, "seed": 3}
+    results = {}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        for where, env in (("dask", {"SMALAB_DASK_SCHEDULER": cluster.scheduler_address}), ("local", {})):
+            with Server(tmp_path / where, **env) as server:
+                r = server.http.post("/api/tune", json=body)
+                assert r.status_code == 202, r.text
+                job, _ = wait_tune(server, r.json()["id"])
+                assert job["state"] == "done", job
+                results[where] = job["result"]
+    assert results["dask"]["provenance"]["runner"].startswith("dask, scheduler tcp://")
+    assert results["local"]["provenance"]["runner"].startswith("local")
+    for key in ("gains", "found", "current", "objective_found"):
+        assert results["dask"][key] == results["local"][key], key
+
+
+def test_a_tuning_job_with_an_unreachable_cluster_fails_in_words(tmp_path: Path) -> None:
+    with Server(tmp_path / "data", SMALAB_DASK_SCHEDULER="tcp://127.0.0.1:9") as server:
+        r = server.http.post("/api/tune", json={"trajectories": [POLY6], "budget": 16})
+        assert r.status_code == 202, r.text
+        job, _ = wait_tune(server, r.json()["id"], timeout_s=120)
+        assert job["state"] == "failed" and "cannot reach the Dask scheduler" in job["error"], job
