@@ -1,6 +1,6 @@
 """The paper's figures on the simulated rig, and the rig's own checks (SPEC.md).
 
-    python -m benchmarks.paper_figures [--seeds 5]
+    python -m benchmarks.paper_figures [--seeds 5] [--period-ms P] [--rig RIG.toml [--calibrate]]
     python -m benchmarks.paper_figures --plots DIR [--tuned PRESET.json]
 
 Prints, for the paper's controller and the `model` controller, the RMS
@@ -8,6 +8,12 @@ temperature error for the step sequence and the 6th/7th-order polynomials
 (mean and range over seeds), the RMS strain error (model vs encoder), and
 the thermal plant's open-loop checks: steady state vs Eqs. 11/12, the same
 duty at periods 50-500 ms, and the rise at t = 1/a2.
+
+--period-ms runs the controllers at another PWM period (a rig file's
+period_ms, 20-1000 ms; default 200). --rig runs the figures on a simulated rig
+file (its truth, and what its controllers are told); --calibrate first
+identifies the rig's thermal model from its own open-loop segments, as
+benchmarks.calibrated_feedforward does, and the controllers use that.
 """
 
 from __future__ import annotations
@@ -78,7 +84,9 @@ def plant_checks() -> None:
     )
 
 
-def figures(seeds: int) -> None:
+def figures(seeds: int, base: RunSetup | None = None) -> None:
+    """The paper's figures over seeds; base: the rig, period and plant knowledge (default: the paper's)."""
+    base = base or RunSetup()
     for name, label, paper_T, paper_eps, preheat in CASES:
         traj = parse_json(json.loads((EXAMPLES / name).read_text()))
         print(f"{label} ({name}{', --preheat' if preheat else ''}); paper: {paper_T} °C", end="")
@@ -86,7 +94,7 @@ def figures(seeds: int) -> None:
         for controller in ("paper", "model"):
             T_err, eps_err = [], []
             for seed in range(seeds):
-                setup = RunSetup(controller=controller, seed=seed, preheat=preheat)  # type: ignore[arg-type]
+                setup = replace(base, controller=controller, seed=seed, preheat=preheat)  # type: ignore[arg-type]
                 m = run([sample(traj, setup.limits())], setup).metrics[0]
                 assert m.rms_temperature_error_C is not None and m.rms_strain_error is not None
                 T_err.append(m.rms_temperature_error_C)
@@ -193,9 +201,36 @@ def plots(folder: Path, tuned: Path | None, seed: int = 0) -> list[Path]:
     return written
 
 
+def base_setup(period_ms: float, rig_file: Path | None, calibrate: bool) -> RunSetup:
+    """The run setup the figures use: the paper's rig, or a simulated rig file's, at this period."""
+    if rig_file is None:
+        if calibrate:
+            raise SystemExit("--calibrate needs --rig")
+        return RunSetup(period_ms=period_ms)
+    from smalab.backend.rigfile import load_rig_file
+
+    spec = load_rig_file(rig_file)
+    plant = replace(spec.plant, period_ms=period_ms)
+    if calibrate:
+        from benchmarks.calibrated_feedforward import calibrated, identify
+
+        fit = identify(spec.rig, seed=1)
+        plant = replace(calibrated(fit, spec.rig), period_ms=period_ms)
+        print(
+            f"calibrated on the rig: ambient {fit.ambient_C:.2f} °C, a2 {fit.a2_per_s:.4f} 1/s, "
+            f"lag {fit.lag_s:.3f} s"
+        )
+    return RunSetup(rig=spec.rig, model_wire=spec.model_wire, period_ms=period_ms, plant=plant)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--period-ms", type=float, default=200.0, help="PWM period, ms (20-1000)")
+    parser.add_argument("--rig", type=Path, default=None, metavar="RIG.toml", help="a simulated rig file")
+    parser.add_argument(
+        "--calibrate", action="store_true", help="identify the rig's thermal model first (with --rig)"
+    )
     parser.add_argument(
         "--plots", type=Path, default=None, metavar="DIR", help="write the figures here (only)"
     )
@@ -203,14 +238,21 @@ def main() -> None:
         "--tuned", type=Path, default=None, metavar="PRESET.json", help="a tuned paper preset"
     )
     args = parser.parse_args()
+    if not 20.0 <= args.period_ms <= 1000.0:
+        raise SystemExit("--period-ms must be in [20, 1000] ms, as in a rig file")
     print(f"machine: {describe()}")
     if args.plots is not None:
         for path in plots(args.plots, args.tuned):
             print(f"wrote {path}")
         return
-    plant_checks()
-    figures(args.seeds)
-    stretched_and_mismatched()
+    base = base_setup(args.period_ms, args.rig, args.calibrate)
+    rig_label = str(args.rig) if args.rig is not None else "the paper's (default)"
+    print(f"period {base.period_ms:g} ms, rig {rig_label}{', calibrated' if args.calibrate else ''}")
+    if args.rig is None and args.period_ms == 200.0:
+        plant_checks()
+    figures(args.seeds, base)
+    if args.rig is None and args.period_ms == 200.0:
+        stretched_and_mismatched()
 
 
 if __name__ == "__main__":
