@@ -238,9 +238,12 @@ def _run_member(
             else:
                 P_s = know[b, cb.K_PERIOD_MS] / 1000.0
                 T_now = _ref(ref_t[b, w], ref_T[b, w], n, t + TOL_S)
-                T_ahead = _ref(ref_t[b, w], ref_T[b, w], n, t + P_s + mgains[b, w, cb.MG_LEAD] + TOL_S)
+                t_ahead = t + P_s + mgains[b, w, cb.MG_LEAD]
+                T_ahead = _ref(ref_t[b, w], ref_T[b, w], n, t_ahead + TOL_S)
+                t_back = t_ahead - mgains[b, w, cb.MG_KICK_WINDOW]
+                T_back = _ref(ref_t[b, w], ref_T[b, w], n, t_back + TOL_S)
                 widths[w] = cb.model_decide(
-                    mstate[b, w], mgains[b, w], know[b], rise_x[b], rise_C[b], T_meas, T_now, T_ahead
+                    mstate[b, w], mgains[b, w], know[b], rise_x[b], rise_C[b], T_meas, T_now, T_ahead, T_back
                 )
         mi[b, I_PERIODS] = periods + 1
         # control.schedule.lay_windows: whole ticks, one wire after another.

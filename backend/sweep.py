@@ -73,6 +73,9 @@ class GainsEntry(BaseModel):
     integral_enable_C: float | None = None
     max_rate_C_per_s: float | None = None
     observer_gain: float | None = None
+    kick_gain: float | None = None
+    kick_window_s: float | None = None
+    kick_max_step_C: float | None = None
 
     def values(self) -> dict[str, float]:
         return {k: v for k, v in self.model_dump().items() if k != "name" and v is not None}

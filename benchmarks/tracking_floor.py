@@ -104,7 +104,7 @@ def floor_C(name: str, rig: RigParams, u_max: float, iterations: int) -> tuple[f
     ref = sample(traj, RunSetup(rig=rig).limits())
     dt = 1.0 / rig.rtd.conversion_hz
     n = round(ref.duration_s / dt)
-    stairs = ref.reference_at(np.arange(n) * dt + 1e-9)
+    stairs = ref.reference_at(np.arange(n, dtype=np.float64) * dt + 1e-9)
     plant = LaggedPlant(rig.thermal.a2_per_s, rig.rtd.lag_s, dt)
     _, m, lower = best_plan(stairs - rig.ambient_C, plant, u_max, iterations)
     track = float(np.sqrt(np.mean(np.square(m + rig.ambient_C - stairs))))

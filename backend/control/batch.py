@@ -29,7 +29,8 @@ PS_INTEGRAL, PS_E_PREV, PS_HAS_PREV, PS_INTEGRAL_ON = range(4)
 PS_SLOTS = 4
 # Model gains (ModelGains, in field order).
 MG_LEAD, MG_KI, MG_INT_MAX, MG_INT_ENABLE, MG_MAX_RATE, MG_OBSERVER = range(6)
-MG_SLOTS = 6
+MG_KICK, MG_KICK_WINDOW, MG_KICK_MAX_STEP = 6, 7, 8
+MG_SLOTS = 9
 # Model state.
 MS_T_HAT, MS_M_HAT, MS_STARTED, MS_X_PREV, MS_INTEGRAL = range(5)
 MS_SLOTS = 5
@@ -48,7 +49,17 @@ def paper_gains_vector(g: PaperGains) -> Array:
 
 def model_gains_vector(g: ModelGains) -> Array:
     return np.array(
-        [g.lead_s, g.ki_per_s, g.integral_max_C, g.integral_enable_C, g.max_rate_C_per_s, g.observer_gain]
+        [
+            g.lead_s,
+            g.ki_per_s,
+            g.integral_max_C,
+            g.integral_enable_C,
+            g.max_rate_C_per_s,
+            g.observer_gain,
+            g.kick_gain,
+            g.kick_window_s,
+            g.kick_max_step_C,
+        ]
     )
 
 
@@ -115,6 +126,7 @@ def model_decide(
     T_meas: float,
     T_d_now: float,
     T_d_ahead: float,
+    T_d_before: float,
 ) -> float:
     """model.model_step: observer, aim, Eqs. 11/12 inverted; updates s in place, returns the width (ms)."""
     P_s = k[K_PERIOD_MS] / 1000.0
@@ -142,7 +154,9 @@ def model_decide(
     if abs(e) <= g[MG_INT_ENABLE]:
         integral += g[MG_KI] * e * P_s
         integral = max(-g[MG_INT_MAX], min(g[MG_INT_MAX], integral))
-    aim = T_d_ahead + integral
+    step = T_d_ahead - T_d_before
+    kick = g[MG_KICK] * step if abs(step) <= g[MG_KICK_MAX_STEP] else 0.0
+    aim = T_d_ahead + kick + integral
     aim = min(aim, T_hat + g[MG_MAX_RATE] * P_s)
     decay = np.exp(-a2 * P_s)
     rise_ss = ((aim - amb) - (T_hat - amb) * decay) / (1.0 - decay)

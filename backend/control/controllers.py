@@ -101,12 +101,14 @@ class ModelController:
 
     def decide(self, t_s: float, T_meas_C: float) -> float:
         P_s = self.plant.period_ms / 1000.0
+        t_ahead = t_s + P_s + self.gains.lead_s
         self.state, terms = model_step(
             self.state,
             self.gains,
             T_meas_C=T_meas_C,
             T_d_now_C=self.ref.reference_scalar(t_s + SAMPLE_TOLERANCE_S),
-            T_d_ahead_C=self.ref.reference_scalar(t_s + P_s + self.gains.lead_s + SAMPLE_TOLERANCE_S),
+            T_d_ahead_C=self.ref.reference_scalar(t_ahead + SAMPLE_TOLERANCE_S),
+            T_d_before_C=self.ref.reference_scalar(t_ahead - self.gains.kick_window_s + SAMPLE_TOLERANCE_S),
             ambient_C=self.plant.ambient_C,
             current_A=self.plant.current_A,
             period_ms=self.plant.period_ms,

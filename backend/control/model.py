@@ -5,7 +5,12 @@ Each PWM period it
      plant (Eqs. 11/12) and of the RTD's lag, corrected by the reading;
   2. aims the true temperature one period ahead at the reference `lead_s`
      later (so that the lagged reading meets the reference on time), limited
-     to the quasi-static heating rate;
+     to the quasi-static heating rate; a small step of the reference (a 2 s
+     sample of a polynomial, at most `kick_max_step_C`) is aimed past by
+     `kick_gain` times its size for `kick_window_s`: the RTD lags the wire, so
+     the wire must run ahead of the step for the reading to meet it on time
+     (the best plan, benchmarks.tracking_floor, heats at full power through a
+     sample's edge and lets the wire fall back after it);
   3. inverts the plant for that: the constant heating rate u (°C/s) that
      takes T to the aim in one period, and the power x with a1(x) R x = u
      (Eqs. 11/12 inverted) -- this is the feed-forward of the reference's rate
@@ -27,12 +32,16 @@ from smalab.sim.params import ThermalParams
 
 @dataclass(frozen=True)
 class ModelGains:
+    # Defaults from a sweep on the batch simulator (docs/tuning.md, "A controller at the floor").
     lead_s: float = 0.3  # aim this far ahead of the reference, s (about the RTD lag)
-    ki_per_s: float = 0.5  # integral gain on the measured error, 1/s
+    ki_per_s: float = 0.25  # integral gain on the measured error, 1/s
     integral_max_C: float = 2.0  # anti-windup clamp of the integral's aim offset, °C
     integral_enable_C: float = 1.0  # integral only while |e| <= this, °C
     max_rate_C_per_s: float = 1.6  # quasi-static heating limit, °C/s
-    observer_gain: float = 0.4  # share of the reading's innovation taken per period
+    observer_gain: float = 0.2  # share of the reading's innovation taken per period
+    kick_gain: float = 0.1  # aim past a small step by this share of it, for kick_window_s
+    kick_window_s: float = 0.42  # how long after the aim reaches a small step it aims past it, s
+    kick_max_step_C: float = 1.5  # steps of the reference up to this size are kicked, °C
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -71,13 +80,15 @@ def model_step(
     T_meas_C: float,
     T_d_now_C: float,
     T_d_ahead_C: float,
+    T_d_before_C: float,
     ambient_C: float,
     current_A: float,
     period_ms: float,
     sensor_lag_s: float,
     th: ThermalParams,
 ) -> tuple[ModelState, ModelTerms]:
-    """One PWM period's decision. T_d_ahead_C is the reference at now + P + lead_s."""
+    """One PWM period's decision. T_d_ahead_C is the reference at now + P + lead_s,
+    T_d_before_C the reference kick_window_s before that."""
     P_s = period_ms / 1000.0
     # 1. Observer: predict the last period, then correct by the innovation.
     if state.T_hat_C is None or state.m_hat_C is None:
@@ -102,8 +113,10 @@ def model_step(
         integral += gains.ki_per_s * e * P_s
         integral = max(-gains.integral_max_C, min(gains.integral_max_C, integral))
 
-    # 2. The aim, rate-limited on heating.
-    aim = T_d_ahead_C + integral
+    # 2. The aim, past a small step just taken, rate-limited on heating.
+    step = T_d_ahead_C - T_d_before_C
+    kick = gains.kick_gain * step if abs(step) <= gains.kick_max_step_C else 0.0
+    aim = T_d_ahead_C + kick + integral
     aim = min(aim, T_hat + gains.max_rate_C_per_s * P_s)
 
     # 3. Invert the plant over one period: rise_ss such that _predict(...) = aim.

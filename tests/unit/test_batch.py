@@ -133,6 +133,11 @@ def test_a_batch_of_several_gives_each_member_its_own_run() -> None:
             model_gains=ModelGains(lead_s=0.5, observer_gain=0.6),
         ),
         Member((_ref("poly7_heating.json", base),), replace(base, seed=5, rig=hot_room)),
+        Member(  # the kick past a sample's step, at the shortest period a rig file allows
+            (_ref("poly6_heating.json", base),),
+            replace(base, seed=8, controller="model", period_ms=20.0),
+            model_gains=ModelGains(kick_gain=0.3, kick_window_s=0.35, kick_max_step_C=1.0),
+        ),
         Member((_ref("steps_paper.json", warm),), replace(warm, seed=6, controller="model", preheat=True)),
     ]
     batch = run_batch(members)

@@ -42,6 +42,9 @@ class ModelGainsPublic(BaseModel):
     integral_enable_C: float
     max_rate_C_per_s: float
     observer_gain: float
+    kick_gain: float
+    kick_window_s: float
+    kick_max_step_C: float
 
 
 class ModelGainsUpdate(_StrictIn):
@@ -51,6 +54,9 @@ class ModelGainsUpdate(_StrictIn):
     integral_enable_C: float | None = Field(None, ge=0, le=10)
     max_rate_C_per_s: float | None = Field(None, ge=0, le=10)
     observer_gain: float | None = Field(None, ge=0, le=1)
+    kick_gain: float | None = Field(None, ge=0, le=2)
+    kick_window_s: float | None = Field(None, ge=0, le=2)
+    kick_max_step_C: float | None = Field(None, ge=0, le=10)
 
 
 class AppliedGainsPublic(BaseModel):

@@ -972,6 +972,12 @@ export interface components {
             integral_max_C: number;
             /** Ki Per S */
             ki_per_s: number;
+            /** Kick Gain */
+            kick_gain: number;
+            /** Kick Max Step C */
+            kick_max_step_C: number;
+            /** Kick Window S */
+            kick_window_s: number;
             /** Lead S */
             lead_s: number;
             /** Max Rate C Per S */
@@ -987,6 +993,12 @@ export interface components {
             integral_max_C?: number | null;
             /** Ki Per S */
             ki_per_s?: number | null;
+            /** Kick Gain */
+            kick_gain?: number | null;
+            /** Kick Max Step C */
+            kick_max_step_C?: number | null;
+            /** Kick Window S */
+            kick_window_s?: number | null;
             /** Lead S */
             lead_s?: number | null;
             /** Max Rate C Per S */
