@@ -129,10 +129,11 @@ def stretched_and_mismatched() -> None:
         print(f"{name}, true wire 0.5 °C above the model (seed 0): RMS strain error {m.rms_strain_error:.3g}")
 
 
-def plots(folder: Path, tuned: Path | None, seed: int = 0) -> list[Path]:
+def plots(folder: Path, tuned: Path | None, seed: int = 0, model_period_ms: float = 200.0) -> list[Path]:
     """The paper's figures regenerated (seed 0): per trajectory, the temperature against the
     reference and the strain (model vs encoder), for the paper's controller, the tuned paper
-    controller (a `smalab tune --save` preset, if given) and the `model` controller; the
+    controller (a `smalab tune --save` preset, if given), both at the paper's 200 ms period,
+    and the `model` controller at model_period_ms (the best: 20 ms, docs/tuning.md); the
     paper's RMS figure and ours in each title. matplotlib's object API, no pyplot."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -140,17 +141,17 @@ def plots(folder: Path, tuned: Path | None, seed: int = 0) -> list[Path]:
     from smalab.backend.control.paper import PaperGains
 
     folder.mkdir(parents=True, exist_ok=True)
-    runs: list[tuple[str, str, PaperGains | None]] = [("paper", "paper's controller", None)]
+    runs: list[tuple[str, str, PaperGains | None, float]] = [("paper", "paper's controller", None, 200.0)]
     if tuned is not None:
         preset = json.loads(tuned.read_text())
-        runs.append(("paper", "tuned paper controller", PaperGains(**preset["gains"])))
-    runs.append(("model", "model controller", None))
+        runs.append(("paper", "tuned paper controller", PaperGains(**preset["gains"]), 200.0))
+    runs.append(("model", f"model controller ({model_period_ms:g} ms)", None, model_period_ms))
     written = []
     for name, _label, paper_T, paper_eps, preheat in CASES:
         traj = parse_json(json.loads((EXAMPLES / name).read_text()))
         results = []
-        for controller, run_label, gains in runs:
-            setup = RunSetup(controller=controller, seed=seed, preheat=preheat)  # type: ignore[arg-type]
+        for controller, run_label, gains, period_ms in runs:
+            setup = RunSetup(controller=controller, seed=seed, preheat=preheat, period_ms=period_ms)  # type: ignore[arg-type]
             res = run([sample(traj, setup.limits())], setup, paper_gains=gains)
             results.append((run_label, res))
         stem = name.removesuffix(".json")
@@ -242,7 +243,7 @@ def main() -> None:
         raise SystemExit("--period-ms must be in [20, 1000] ms, as in a rig file")
     print(f"machine: {describe()}")
     if args.plots is not None:
-        for path in plots(args.plots, args.tuned):
+        for path in plots(args.plots, args.tuned, model_period_ms=args.period_ms):
             print(f"wrote {path}")
         return
     base = base_setup(args.period_ms, args.rig, args.calibrate)
