@@ -94,9 +94,13 @@ def _decide(
         return float(cb.paper_decide(pstate[b, w], pgains[b, w], know[b], T_d, T_meas, ref_T[b, w, 0]))
     P_s = know[b, cb.K_PERIOD_MS] / 1000.0
     T_now = _ref(ref_t[b, w], ref_T[b, w], n, t + TOL_S)
-    T_ahead = _ref(ref_t[b, w], ref_T[b, w], n, t + P_s + mgains[b, w, cb.MG_LEAD] + TOL_S)
+    t_ahead = t + P_s + mgains[b, w, cb.MG_LEAD]
+    T_ahead = _ref(ref_t[b, w], ref_T[b, w], n, t_ahead + TOL_S)
+    T_back = _ref(ref_t[b, w], ref_T[b, w], n, t_ahead - mgains[b, w, cb.MG_KICK_WINDOW] + TOL_S)
     return float(
-        cb.model_decide(mstate[b, w], mgains[b, w], know[b], rise_x[b], rise_C[b], T_meas, T_now, T_ahead)
+        cb.model_decide(
+            mstate[b, w], mgains[b, w], know[b], rise_x[b], rise_C[b], T_meas, T_now, T_ahead, T_back
+        )
     )
 
 
