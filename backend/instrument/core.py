@@ -225,6 +225,13 @@ class Instrument:
     def stop_run(self, rid: int) -> RunRow:
         return self.queue.stop(rid)
 
+    def queued_runs(self) -> list[RunRow]:
+        return self.queue.queued()
+
+    def remove_queued(self, rid: int) -> RunRow:
+        with self._lock:  # not while start_next is taking it off the queue
+            return self.queue.remove(rid)
+
     def wait_run(self, rid: int, timeout_s: float) -> RunRow:
         return self.queue.wait(rid, timeout_s)
 

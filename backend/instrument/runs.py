@@ -91,7 +91,7 @@ class RunQueue:
         """Start the oldest queued run unless the rig is busy, tripped or has a run claimed."""
         if busy or self.claimed is not None:
             return
-        queued = [r for r in self.index.runs() if r.state == "queued"]
+        queued = self.queued()
         if not queued:
             return
         run = queued[0]
@@ -170,6 +170,23 @@ class RunQueue:
         for run in self.index.runs():
             if run.state == "queued":
                 self.index.update_run(run.id, state="stopped", reason=f"cancelled: {why}")
+
+    def queued(self) -> list[RunRow]:
+        """The queued runs, in the order they will start (the oldest first: start_next's order)."""
+        return [r for r in self.index.runs() if r.state == "queued"]
+
+    def remove(self, rid: int) -> RunRow:
+        """Take a queued run out of the queue (it ends stopped, never having run); NotFound for
+        no such run, Conflict for one that is not queued, changing nothing."""
+        run = self.index.run(rid)
+        if run is None:
+            raise NotFound(f"no run {rid}")
+        if run.state != "queued":
+            raise Conflict(f"run {rid} is not queued: it is {run.state}")
+        self.index.update_run(rid, state="stopped", reason="removed from the queue", ended_s=time.time())
+        out = self.index.run(rid)
+        assert out is not None
+        return out
 
     def stop(self, rid: int) -> RunRow:
         run = self.index.run(rid)

@@ -1,5 +1,5 @@
 """Runs: start (or queue), list and search, read, edit their metadata, stop, and their data
-as CSV, HDF5 and netCDF."""
+as CSV, HDF5 and netCDF; the queue: list it, remove a run from it."""
 
 from __future__ import annotations
 
@@ -71,6 +71,20 @@ def get_run(inst: InstrumentDep, rid: int = RunId) -> s.RunPublic:
 @router.post("/api/runs/{rid}/stop", response_model=s.RunPublic, dependencies=[Depends(may_change)])
 def stop_run(inst: InstrumentDep, rid: int = RunId) -> s.RunPublic:
     return run_public(inst.stop_run(rid), inst.rig.n_wires)
+
+
+@router.get("/api/queue", response_model=s.QueuePublic)
+def list_queue(inst: InstrumentDep) -> s.QueuePublic:
+    """The queued runs, in the order they will start, and the run they wait behind."""
+    data = [run_public(r, inst.rig.n_wires) for r in inst.queued_runs()]
+    return s.QueuePublic(data=data, count=len(data), running=inst.run_id)
+
+
+@router.delete("/api/queue/{rid}", response_model=s.RunPublic, dependencies=[Depends(may_change)])
+def remove_from_queue(inst: InstrumentDep, rid: int = RunId) -> s.RunPublic:
+    """Take a queued run off the queue: it ends `stopped` ("removed from the queue") without
+    having run. 404: no such run; 409: it is not queued (running or ended: stop it instead)."""
+    return run_public(inst.remove_queued(rid), inst.rig.n_wires)
 
 
 @router.get(

@@ -41,6 +41,7 @@ from smalab.backend.api.schemas.health import (
     StallRequest,
 )
 from smalab.backend.api.schemas.runs import (
+    QueuePublic,
     RunCreate,
     RunLinks,
     RunMetadata,
@@ -86,6 +87,7 @@ __all__ = [
     "PaperGainsPublic",
     "PaperGainsUpdate",
     "Preview",
+    "QueuePublic",
     "ReplayRequest",
     "RigPublic",
     "RunCreate",

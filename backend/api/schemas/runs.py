@@ -114,3 +114,11 @@ class RunPublic(BaseModel):
 class RunsPublic(BaseModel):
     data: list[RunPublic]
     count: int
+
+
+class QueuePublic(BaseModel):
+    """The queued runs, in the order they will start: the first starts when the rig is free."""
+
+    data: list[RunPublic]
+    count: int
+    running: int | None = Field(description="the run the queue waits behind (null: none running)")
