@@ -73,6 +73,20 @@ def stop_run(inst: InstrumentDep, rid: int = RunId) -> s.RunPublic:
     return run_public(inst.stop_run(rid), inst.rig.n_wires)
 
 
+@router.get("/api/runs/{rid}/events", response_model=s.RunEventsPublic)
+def run_events(inst: InstrumentDep, rid: int = RunId) -> s.RunEventsPublic:
+    """The run's events (gain changes, preheat done, trips, its end), each with its run time
+    `run_t_s` (from the run's start); while it runs, those written so far."""
+    run = run_row(inst, rid)
+    path = Path(run.path)
+    if not path.exists():
+        return s.RunEventsPublic(data=[], count=0)  # queued, or refused before its file
+    _, _, events = runfile.read(path)
+    t0 = next((e["t_s"] for e in events if e.get("kind") == "run_started" and "t_s" in e), None)
+    data = [{**e, "run_t_s": e["t_s"] - t0 if t0 is not None and "t_s" in e else None} for e in events]
+    return s.RunEventsPublic(data=data, count=len(data))
+
+
 @router.get("/api/queue", response_model=s.QueuePublic)
 def list_queue(inst: InstrumentDep) -> s.QueuePublic:
     """The queued runs, in the order they will start, and the run they wait behind."""

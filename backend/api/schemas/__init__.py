@@ -43,6 +43,7 @@ from smalab.backend.api.schemas.health import (
 from smalab.backend.api.schemas.runs import (
     QueuePublic,
     RunCreate,
+    RunEventsPublic,
     RunLinks,
     RunMetadata,
     RunPublic,
@@ -91,6 +92,7 @@ __all__ = [
     "ReplayRequest",
     "RigPublic",
     "RunCreate",
+    "RunEventsPublic",
     "RunLinks",
     "RunMetadata",
     "RunPublic",

@@ -116,6 +116,14 @@ class RunsPublic(BaseModel):
     count: int
 
 
+class RunEventsPublic(BaseModel):
+    """A run's events as its file holds them (kind, tick, t_s, wall_s, then the kind's fields),
+    each with `run_t_s`, its time from the run's start, s."""
+
+    data: list[dict[str, Any]]
+    count: int
+
+
 class QueuePublic(BaseModel):
     """The queued runs, in the order they will start: the first starts when the rig is free."""
 

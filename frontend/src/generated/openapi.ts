@@ -425,6 +425,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{rid}/events": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Run Events
+         * @description The run's events (gain changes, preheat done, trips, its end), each with its run time
+         *     `run_t_s` (from the run's start); while it runs, those written so far.
+         */
+        get: operations["run_events_api_runs__rid__events_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{rid}/replay": {
         parameters: {
             query?: never;
@@ -969,13 +990,13 @@ export interface components {
              * @description routine loop events (stats) dropped while the backend lagged
              * @default 0
              */
-            events_dropped: number;
+            events_dropped?: number;
             /**
              * Gc Max Us
              * @description the loop process's longest garbage collection, µs
              * @default 0
              */
-            gc_max_us: number;
+            gc_max_us?: number;
             /** Late Ticks */
             late_ticks: number;
             lateness_us: components["schemas"]["Lateness"];
@@ -1176,7 +1197,7 @@ export interface components {
              * @description times real time
              * @default 1
              */
-            speed: number;
+            speed?: number;
         };
         /** RigPublic */
         RigPublic: {
@@ -1267,7 +1288,7 @@ export interface components {
              * @default paper
              * @enum {string}
              */
-            controller: "paper" | "model";
+            controller?: "paper" | "model";
             /** @description for this run only; the rest as in force */
             gains?: components["schemas"]["GainsUpdate"] | null;
             /** @description over the server's defaults (serve --meta) */
@@ -1277,7 +1298,7 @@ export interface components {
              * @description hold the first value until reached (+10 s), then start
              * @default false
              */
-            preheat: boolean;
+            preheat?: boolean;
             /**
              * Seed
              * @description sim: start from a rig at rest with it
@@ -1290,6 +1311,19 @@ export interface components {
             trajectory_id?: number | null;
             /** Wires */
             wires?: components["schemas"]["WireProgramCreate"][] | null;
+        };
+        /**
+         * RunEventsPublic
+         * @description A run's events as its file holds them (kind, tick, t_s, wall_s, then the kind's fields),
+         *     each with `run_t_s`, its time from the run's start, s.
+         */
+        RunEventsPublic: {
+            /** Count */
+            count: number;
+            /** Data */
+            data: {
+                [key: string]: unknown;
+            }[];
         };
         /** RunLinks */
         RunLinks: {
@@ -1592,19 +1626,19 @@ export interface components {
              * @description outputs off after each width, s
              * @default 90
              */
-            cool_s: number;
+            cool_s?: number;
             /**
              * Hold S
              * @description each width held this long, s
              * @default 120
              */
-            hold_s: number;
+            hold_s?: number;
             /**
              * Idle S
              * @description outputs off before the first width, s
              * @default 10
              */
-            idle_s: number;
+            idle_s?: number;
             /**
              * Widths Ms
              * @description pulse widths to hold, ms; none: the default plan
@@ -1802,13 +1836,13 @@ export interface components {
              * @description candidate gain sets
              * @default 200
              */
-            budget: number;
+            budget?: number;
             /**
              * Controller
              * @default paper
              * @enum {string}
              */
-            controller: "paper" | "model";
+            controller?: "paper" | "model";
             /** Holdout */
             holdout?: {
                 [key: string]: unknown;
@@ -1820,18 +1854,18 @@ export interface components {
              * @default rms
              * @enum {string}
              */
-            objective: "rms" | "rms+energy" | "max";
+            objective?: "rms" | "rms+energy" | "max";
             /**
              * Robust
              * @description plant draws from the active calibration's uncertainty
              * @default 1
              */
-            robust: number;
+            robust?: number;
             /**
              * Seed
              * @default 0
              */
-            seed: number;
+            seed?: number;
             /** Trajectories */
             trajectories?: {
                 [key: string]: unknown;
@@ -1900,7 +1934,7 @@ export interface components {
              * @description browsers connected to the view now
              * @default 0
              */
-            clients: number;
+            clients?: number;
             /** Replaying */
             replaying: number | null;
             /** Updates */
@@ -1972,7 +2006,7 @@ export interface components {
              * @default paper
              * @enum {string}
              */
-            controller: "paper" | "model";
+            controller?: "paper" | "model";
             /** @description this wire's, over the run's */
             gains?: components["schemas"]["GainsUpdate"] | null;
             /**
@@ -4629,6 +4663,110 @@ export interface operations {
                 };
                 content: {
                     "application/x-netcdf": unknown;
+                };
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    run_events_api_runs__rid__events_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description run id */
+                rid: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunEventsPublic"];
                 };
             };
             /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
