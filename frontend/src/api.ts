@@ -1,6 +1,9 @@
-/** The REST API, typed by the generated OpenAPI types (src/generated/openapi.ts). */
+/** The REST API the panel uses: each call through the typed client (./client), so its
+ * parameters, body and answer are the OpenAPI schema's (src/generated/openapi.ts). */
+import { client, done, ok } from "./client";
 import type { components } from "./generated/openapi";
-import { authHeaders } from "./signin";
+
+export { ApiError, lease, setLease } from "./client";
 
 type S = components["schemas"];
 export type Health = S["HealthPublic"];
@@ -10,6 +13,7 @@ export type TrajectorySummary = S["TrajectorySummary"];
 export type TrajectoryPreview = S["TrajectoryPreview"];
 export type Run = S["RunPublic"];
 export type RunCreate = S["RunCreate"];
+export type Queue = S["QueuePublic"];
 export type Gains = S["GainsPublic"];
 export type GainsUpdate = S["GainsUpdate"];
 export type LeaseGranted = S["LeaseGranted"];
@@ -17,98 +21,64 @@ export type View = S["ViewPublic"];
 export type Calibration = S["CalibrationPublic"];
 export type Calibrations = S["CalibrationsPublic"];
 export type CalibrationJob = S["CalibrationJobPublic"];
-export type ThermalCalibrationCreate = Partial<S["ThermalCalibrationCreate"]>;
-export type TuneCreate = Partial<S["TuneCreate"]>;
+export type ThermalCalibrationCreate = S["ThermalCalibrationCreate"];
+export type TuneCreate = S["TuneCreate"];
 export type TuneJob = S["TuneJobPublic"];
 
-/** A refusal from the backend, with its message in words. */
-export class ApiError extends Error {
-  constructor(
-    readonly status: number,
-    message: string,
-  ) {
-    super(message);
-  }
-}
+const rid = (id: number) => ({ params: { path: { rid: id } } });
 
-let leaseToken: string | null = null;
-export function setLease(token: string | null): void {
-  leaseToken = token;
-}
-export function lease(): string | null {
-  return leaseToken;
-}
-
-async function call<T>(method: string, path: string, body?: unknown, form?: FormData): Promise<T> {
-  // X-SMA-Lab: the same-origin proof every change needs (docs/security.md); the token when signed in.
-  const headers: Record<string, string> = { "X-SMA-Lab": "panel", ...authHeaders() };
-  if (leaseToken) headers["X-Lease"] = leaseToken;
-  let payload: BodyInit | undefined;
-  if (form) payload = form;
-  else if (body !== undefined) {
-    headers["Content-Type"] = "application/json";
-    payload = JSON.stringify(body);
-  }
-  let res: Response;
-  try {
-    res = await fetch(path, { method, headers, body: payload });
-  } catch {
-    throw new ApiError(0, "the backend cannot be reached");
-  }
-  if (res.status === 204) return undefined as T;
-  const text = await res.text();
-  let data: unknown = null;
-  try {
-    data = text ? JSON.parse(text) : null;
-  } catch {
-    data = null;
-  }
-  if (!res.ok) {
-    const detail =
-      data && typeof data === "object" && "detail" in data ? String((data as { detail: unknown }).detail) : text;
-    throw new ApiError(res.status, detail || `${method} ${path} failed (${res.status})`);
-  }
-  return data as T;
-}
-
-export const api = {
-  health: () => call<Health>("GET", "/api/health"),
-  rig: () => call<Rig>("GET", "/api/rig"),
-  trajectories: () => call<S["TrajectoriesPublic"]>("GET", "/api/trajectories"),
-  trajectory: (id: number) => call<Trajectory>("GET", `/api/trajectories/${id}`),
-  session: () => call<S["SessionPublic"]>("GET", "/api/session"),
-  createTrajectory: (spec: unknown) => call<Trajectory>("POST", "/api/trajectories", spec),
-  uploadTrajectory: (file: File) => {
+/** POST /api/trajectories and its preview take a JSON spec or a multipart file; the schema
+ * types the JSON body as an open object, so the spec goes through the serializer. */
+const jsonBody = (spec: unknown) => ({ body: {}, bodySerializer: () => JSON.stringify(spec) });
+const fileBody = (file: File) => ({
+  body: {},
+  bodySerializer: () => {
     const form = new FormData();
     form.append("file", file, file.name);
-    return call<Trajectory>("POST", "/api/trajectories", undefined, form);
+    return form;
   },
-  preview: (spec: unknown) => call<TrajectoryPreview>("POST", "/api/trajectories/preview", spec),
-  runs: () => call<S["RunsPublic"]>("GET", "/api/runs"),
-  startRun: (body: RunCreate) => call<Run>("POST", "/api/runs", body),
-  stopRun: (id: number) => call<Run>("POST", `/api/runs/${id}/stop`),
-  patchRun: (id: number, patch: S["RunMetadata"]) => call<Run>("PATCH", `/api/runs/${id}`, patch),
-  runCsv: async (id: number): Promise<string> => {
-    const res = await fetch(`/api/runs/${id}/data.csv`);
-    if (!res.ok) throw new ApiError(res.status, `run ${id}: no data (${res.status})`);
-    return res.text();
-  },
-  replay: (id: number, speed: number) => call<View>("POST", `/api/runs/${id}/replay`, { speed }),
-  gains: () => call<Gains>("GET", "/api/gains"),
-  patchGains: (body: GainsUpdate) => call<Gains>("PATCH", "/api/gains", body),
-  estop: () => call<S["SafetyAction"]>("POST", "/api/estop"),
-  reset: () => call<S["SafetyAction"]>("POST", "/api/reset"),
-  takeLease: (holder: string) => call<LeaseGranted>("POST", "/api/lease", { holder }),
-  releaseLease: () => call<void>("DELETE", "/api/lease"),
-  tune: (body: TuneCreate) => call<TuneJob>("POST", "/api/tune", body),
-  tuneJob: (id: number) => call<TuneJob>("GET", `/api/tune/jobs/${id}`),
-  stopTune: (id: number) => call<TuneJob>("POST", `/api/tune/jobs/${id}/stop`),
-  calibration: () => call<Calibration>("GET", "/api/calibration"),
-  calibrations: () => call<Calibrations>("GET", "/api/calibration/versions"),
-  useCalibration: (version: number | null) => call<Calibration>("PUT", "/api/calibration", { version }),
-  calibrateThermal: (body: ThermalCalibrationCreate) => call<CalibrationJob>("POST", "/api/calibration/thermal", body),
-  calibrationJob: (runId: number) => call<CalibrationJob>("GET", `/api/calibration/jobs/${runId}`),
-  stopCalibrationJob: (runId: number) => call<CalibrationJob>("POST", `/api/calibration/jobs/${runId}/stop`),
+});
+
+export const api = {
+  health: () => ok("health", client.GET("/api/health")),
+  rig: () => ok("rig", client.GET("/api/rig")),
+  trajectories: () => ok("trajectories", client.GET("/api/trajectories")),
+  trajectory: (id: number) =>
+    ok(`trajectory ${id}`, client.GET("/api/trajectories/{tid}", { params: { path: { tid: id } } })),
+  session: () => ok("session", client.GET("/api/session")),
+  createTrajectory: (spec: unknown) => ok("upload", client.POST("/api/trajectories", jsonBody(spec))),
+  uploadTrajectory: (file: File) => ok(`upload ${file.name}`, client.POST("/api/trajectories", fileBody(file))),
+  preview: (spec: unknown) => ok("preview", client.POST("/api/trajectories/preview", jsonBody(spec))),
+  runs: () => ok("runs", client.GET("/api/runs")),
+  startRun: (body: RunCreate) => ok("start", client.POST("/api/runs", { body })),
+  stopRun: (id: number) => ok(`stop run ${id}`, client.POST("/api/runs/{rid}/stop", rid(id))),
+  patchRun: (id: number, patch: S["RunMetadata"]) =>
+    ok(`run ${id}`, client.PATCH("/api/runs/{rid}", { ...rid(id), body: patch })),
+  runCsv: (id: number) =>
+    ok(`run ${id}: its data`, client.GET("/api/runs/{rid}/data.csv", { ...rid(id), parseAs: "text" })),
+  replay: (id: number, speed: number) =>
+    ok(`replay run ${id}`, client.POST("/api/runs/{rid}/replay", { ...rid(id), body: { speed } })),
+  runEvents: (id: number) => ok(`run ${id}: its events`, client.GET("/api/runs/{rid}/events", rid(id))),
+  queue: () => ok("queue", client.GET("/api/queue")),
+  unqueue: (id: number) => ok(`remove run ${id}`, client.DELETE("/api/queue/{rid}", rid(id))),
+  gains: () => ok("gains", client.GET("/api/gains")),
+  patchGains: (body: GainsUpdate) => ok("gains", client.PATCH("/api/gains", { body })),
+  estop: () => ok("emergency stop", client.POST("/api/estop")),
+  reset: () => ok("reset", client.POST("/api/reset")),
+  takeLease: (holder: string) => ok("take control", client.POST("/api/lease", { body: { holder } })),
+  releaseLease: () => done("release control", client.DELETE("/api/lease")),
+  tune: (body: TuneCreate) => ok("tune", client.POST("/api/tune", { body })),
+  tuneJob: (id: number) => ok(`tuning ${id}`, client.GET("/api/tune/jobs/{jid}", { params: { path: { jid: id } } })),
+  stopTune: (id: number) =>
+    ok(`tuning ${id}`, client.POST("/api/tune/jobs/{jid}/stop", { params: { path: { jid: id } } })),
+  calibration: () => ok("calibration", client.GET("/api/calibration")),
+  calibrations: () => ok("calibration versions", client.GET("/api/calibration/versions")),
+  useCalibration: (version: number | null) => ok("calibration", client.PUT("/api/calibration", { body: { version } })),
+  calibrateThermal: (body: ThermalCalibrationCreate) =>
+    ok("calibration", client.POST("/api/calibration/thermal", { body })),
+  calibrationJob: (id: number) => ok(`calibration run ${id}`, client.GET("/api/calibration/jobs/{rid}", rid(id))),
+  stopCalibrationJob: (id: number) =>
+    ok(`calibration run ${id}`, client.POST("/api/calibration/jobs/{rid}/stop", rid(id))),
   calibrateConstitutive: (runId: number) =>
-    call<Calibration>("POST", "/api/calibration/constitutive", { run_id: runId }),
+    ok(`fit run ${runId}`, client.POST("/api/calibration/constitutive", { body: { run_id: runId } })),
 };

@@ -99,8 +99,41 @@ function stressChart(el: HTMLElement, wires: string[]): uPlot {
   return chart(el, "Stress — force sensing (σ from encoder strain and T)", "stress (MPa)", series, { bands });
 }
 
+/** The trajectory preview: the sampled reference between the quasi-static heating limit and
+ * the passive-cooling limit, and the samples that break a rule marked ("problem"). */
+export class PreviewPlot {
+  private readonly chart: uPlot;
+
+  constructor(private readonly el: HTMLElement) {
+    this.chart = chart(el, "Trajectory preview", "°C", [
+      { label: "reference (°C)", stroke: "#d0402b", paths: uPlot.paths.stepped?.({ align: 1 }) },
+      { label: "quasi-static limit", stroke: "#c9a200", dash: [4, 4] },
+      { label: "passive cooling limit", stroke: "#2b6cd0", dash: [4, 4] },
+      { label: "problem", stroke: "#a1261b", width: 0, paths: () => null, points: { show: true, size: 7, fill: "#a1261b" } },
+    ]);
+    addEventListener("resize", () =>
+      this.chart.setSize({ width: Math.max(el.clientWidth - 4, 300), height: this.chart.height }),
+    );
+  }
+
+  show(t: number[], T: number[], upper: (number | null)[], lower: (number | null)[], marks: (number | null)[]): void {
+    this.chart.setData([t, T, upper, lower, marks] as Data);
+    this.el.dataset.points = String(t.length);
+  }
+
+  data(): PlotData {
+    return plotData(this.chart);
+  }
+}
+
+function plotData(p: uPlot): PlotData {
+  return {
+    labels: p.series.slice(1).map((s) => String(s.label ?? "")),
+    data: p.data.map((col) => Array.from(col as ArrayLike<number | null | undefined>, (v) => v ?? null)),
+  };
+}
+
 export class Plots {
-  readonly preview: uPlot;
   private charts: Record<PerWire, uPlot>;
   private stress: uPlot;
   private wires: string[] = ["wire 0"];
@@ -111,15 +144,9 @@ export class Plots {
       width: HTMLElement;
       strain: HTMLElement;
       stress: HTMLElement;
-      preview: HTMLElement;
     },
   ) {
     this.charts = this.wireCharts();
-    this.preview = chart(els.preview, "Trajectory preview", "°C", [
-      { label: "reference (°C)", stroke: "#d0402b", paths: uPlot.paths.stepped?.({ align: 1 }) },
-      { label: "quasi-static limit", stroke: "#c9a200", dash: [4, 4] },
-      { label: "passive cooling limit", stroke: "#2b6cd0", dash: [4, 4] },
-    ]);
     this.stress = stressChart(els.stress, this.wires);
     addEventListener("resize", () => this.resize());
   }
@@ -139,7 +166,6 @@ export class Plots {
       [this.charts.width, this.els.width],
       [this.charts.strain, this.els.strain],
       [this.stress, this.els.stress],
-      [this.preview, this.els.preview],
     ] as const) {
       p.setSize({ width: Math.max(el.clientWidth - 4, 300), height: p.height });
     }
@@ -173,11 +199,7 @@ export class Plots {
 
   /** A plot's series labels and data, as drawn (the test handle). */
   plot(which: PerWire | "stress"): PlotData {
-    const p = which === "stress" ? this.stress : this.charts[which];
-    return {
-      labels: p.series.slice(1).map((s) => String(s.label ?? "")),
-      data: p.data.map((col) => Array.from(col as ArrayLike<number | null | undefined>, (v) => v ?? null)),
-    };
+    return plotData(which === "stress" ? this.stress : this.charts[which]);
   }
 
   /** Stress columns as StressStore.view gives them; none (an old run): empty. */
@@ -187,10 +209,5 @@ export class Plots {
     this.stress.setData(d as Data);
     this.els.stress.dataset.points = String(d[0]?.length ?? 0);
     this.els.stress.dataset.sensed = String(d[1]?.filter((v) => v !== null).length ?? 0);
-  }
-
-  showPreview(t: number[], T: number[], upper: (number | null)[], lower: (number | null)[]): void {
-    this.preview.setData([t, T, upper, lower] as Data);
-    this.els.preview.dataset.points = String(t.length);
   }
 }

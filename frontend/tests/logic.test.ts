@@ -141,3 +141,51 @@ describe("run metadata", () => {
     expect(metadataText({ sample: "W3", operator: "Ann", tags: ["a", "b"] })).toBe("W3 · Ann · #a · #b");
   });
 });
+
+describe("the run record's gain changes", () => {
+  it("lists each change against the gains before it, with its run time", async () => {
+    const { gainChanges } = await import("../src/logic/record");
+    const start = { paper: { kp: 55, kd: 45000 }, model: { lead_s: 1 } };
+    const ev = (t: number, kp: number, wire: number | null = null) => ({
+      kind: "gains_applied", run_t_s: t, wire, paper: { kp, kd: 45000 }, model: { lead_s: 1 },
+    });
+    expect(
+      gainChanges(start, [{ kind: "run_started", run_t_s: 0 }, ev(1.23, 60), ev(2, 60), ev(3.5, 65), ev(4, 70, 1)]),
+    ).toEqual(["t = 1.2 s: Kp 60 (was 55)", "t = 3.5 s: Kp 65 (was 60)", "t = 4.0 s: wire 1: Kp 70 (was 65)"]);
+    expect(gainChanges(null, [ev(1, 60)])).toEqual([]);
+  });
+});
+
+describe("the live plots' clock", () => {
+  it("starts afresh only for a newer run, whatever comes first", async () => {
+    const { LiveClock } = await import("../src/logic/live");
+    const c = new LiveClock();
+    expect(c.row(0, 100)).toBe(false); // idle rows: time from the first
+    expect(c.row(3, 200)).toBe(true); // a row of run 3 before its run_started
+    expect(c.started(3, 198)).toBe(false); // its run_started after: the rows stay
+    expect(c.time(300, 0.002)).toBeCloseTo(0.2);
+    expect(c.row(0, 400)).toBe(false); // its end (rows of no run)
+    expect(c.row(3, 390)).toBe(false); // a late row of it after the end: no restart
+    expect(c.row(2, 410)).toBe(false); // an older run's late row: no restart
+    expect(c.started(4, 500)).toBe(true); // the next run
+    expect(c.row(4, 505)).toBe(false);
+  });
+});
+
+describe("every problem of a trajectory", () => {
+  it("lists the rate and the limit of 38 + 2 t, each over its times, and marks them", async () => {
+    const { trajectoryProblems, polynomialSamples } = await import("../src/logic/problems");
+    const { t, T } = polynomialSamples({ kind: "polynomial", variable: "temperature", coefficients: [38, 2], duration_s: 120, sample_s: 2 });
+    const p = trajectoryProblems(t, T, RIG);
+    expect(p.lines).toHaveLength(2);
+    expect(p.lines[0]).toMatch(/^t = 0–118 s: heating at 2 °C\/s, above the quasi-static limit 1.6 °C\/s; tick "Allow fast heating"/);
+    expect(p.lines[1]).toMatch(/above the rig's limit/);
+    expect(p.marks.filter((v) => v !== null).length).toBeGreaterThan(50);
+    expect(trajectoryProblems(t.slice(0, 10), T.slice(0, 10), RIG, true).lines).toEqual([]);
+  });
+  it("refuses a sample interval longer than the duration", async () => {
+    const { polynomialSpec } = await import("../src/logic/poly");
+    const r = polynomialSpec({ coefficients: "38", duration_s: "10", sample_s: "20", variable: "temperature" });
+    expect(r.ok ? [] : r.errors).toEqual(["sample interval 20 s is longer than the duration 10 s"]);
+  });
+});

@@ -6,6 +6,7 @@ export interface PolyForm {
   sample_s: string;
   variable: "temperature" | "strain";
   name?: string;
+  allow_fast?: boolean;
 }
 
 export type PolySpec = {
@@ -15,6 +16,7 @@ export type PolySpec = {
   coefficients: number[];
   duration_s: number;
   sample_s: number;
+  allow_fast?: boolean;
 };
 
 export type Checked<T> = { ok: true; value: T } | { ok: false; errors: string[] };
@@ -51,6 +53,9 @@ export function polynomialSpec(form: PolyForm): Checked<PolySpec> {
   else if (duration.value <= 0) errors.push("duration must be more than 0 s");
   if (!sample.ok) errors.push(...sample.errors);
   else if (sample.value <= 0) errors.push("sample interval must be more than 0 s");
+  else if (duration.ok && duration.value > 0 && sample.value > duration.value) {
+    errors.push(`sample interval ${sample.value} s is longer than the duration ${duration.value} s`);
+  }
   if (errors.length || !coefs.ok || !duration.ok || !sample.ok) return { ok: false, errors };
   const spec: PolySpec = {
     kind: "polynomial",
@@ -60,6 +65,7 @@ export function polynomialSpec(form: PolyForm): Checked<PolySpec> {
     sample_s: sample.value,
   };
   if (form.name && form.name.trim()) spec.name = form.name.trim();
+  if (form.allow_fast) spec.allow_fast = true;
   return { ok: true, value: spec };
 }
 

@@ -2,7 +2,8 @@
  * (POST /api/tune), its progress, time left and best-so-far curve, the predicted figure
  * before and after, and Apply (live gains) / Dry run (a run with the found gains). The
  * result is saved as a gains preset by the backend; the section says its name. */
-import { api, ApiError, type GainsUpdate, type TuneJob } from "./api";
+import { api, ApiError, type GainsUpdate, type TuneJob } from "../api";
+import { fields, numberAt, stringAt } from "../logic/json";
 
 const $ = (id: string): HTMLElement => {
   const el = document.getElementById(id);
@@ -60,8 +61,7 @@ function drawCurve(points: number[][]): void {
 }
 
 function showResult(job: TuneJob): void {
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any -- the result's shape is backend.tuning.TuneResult
-  const res = job.result as Record<string, any> | null;
+  const res = job.result;
   const body = $("tune-result").querySelector("tbody")!;
   if (!res) {
     body.replaceChildren();
@@ -76,16 +76,18 @@ function showResult(job: TuneJob): void {
     }
     return tr;
   };
+  const at = (...path: string[]) => fmt(numberAt(res, ...path));
   const rows = [
-    row("searched: median over draws (°C)", fmt(res.current.median_C), fmt(res.found.median_C)),
-    row("searched: worst draw (°C)", fmt(res.current.worst_C), fmt(res.found.worst_C)),
+    row("searched: median over draws (°C)", at("current", "median_C"), at("found", "median_C")),
+    row("searched: worst draw (°C)", at("current", "worst_C"), at("found", "worst_C")),
   ];
-  if (res.holdout_found && res.holdout_current) {
-    rows.push(row("held out: median (°C)", fmt(res.holdout_current.median_C), fmt(res.holdout_found.median_C)));
-    rows.push(row("held out: worst (°C)", fmt(res.holdout_current.worst_C), fmt(res.holdout_found.worst_C)));
+  if (fields(res).get("holdout_found") && fields(res).get("holdout_current")) {
+    rows.push(row("held out: median (°C)", at("holdout_current", "median_C"), at("holdout_found", "median_C")));
+    rows.push(row("held out: worst (°C)", at("holdout_current", "worst_C"), at("holdout_found", "worst_C")));
   }
-  for (const name of SEARCHED[res.controller] ?? []) {
-    rows.push(row(name, Number(res.current_gains[name]).toPrecision(5), Number(res.gains[name]).toPrecision(5)));
+  const p5 = (v: number | null) => (v === null ? "—" : v.toPrecision(5));
+  for (const name of SEARCHED[stringAt(res, "controller") ?? ""] ?? []) {
+    rows.push(row(name, p5(numberAt(res, "current_gains", name)), p5(numberAt(res, "gains", name))));
   }
   body.replaceChildren(...rows);
 }
@@ -121,6 +123,10 @@ async function poll(id: number): Promise<void> {
   }
 }
 
+function objectiveOf(v: string): "rms" | "rms+energy" | "max" {
+  return v === "rms+energy" || v === "max" ? v : "rms";
+}
+
 async function start(): Promise<void> {
   const budget = Number(($("tune-budget") as HTMLInputElement).value);
   const robust = Number(($("tune-robust") as HTMLInputElement).value);
@@ -134,8 +140,8 @@ async function start(): Promise<void> {
     const job = await api.tune({
       trajectory_ids: selected("tune-traj"),
       holdout_ids: selected("tune-hold"),
-      controller: ($("tune-controller") as HTMLSelectElement).value as "paper" | "model",
-      objective: ($("tune-objective") as HTMLSelectElement).value as "rms" | "rms+energy" | "max",
+      controller: ($("tune-controller") as HTMLSelectElement).value === "model" ? "model" : "paper",
+      objective: objectiveOf(($("tune-objective") as HTMLSelectElement).value),
       budget,
       robust,
     });
@@ -147,19 +153,24 @@ async function start(): Promise<void> {
   }
 }
 
-function foundGains(): { controller: string; gains: Record<string, number> } | null {
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any -- as above
-  const res = current?.result as Record<string, any> | null | undefined;
-  if (!res) return null;
-  const names = SEARCHED[res.controller] ?? [];
-  return { controller: res.controller, gains: Object.fromEntries(names.map((n) => [n, Number(res.gains[n])])) };
+function foundGains(): { controller: "paper" | "model"; gains: Record<string, number> } | null {
+  const res = current?.result;
+  const ctl = stringAt(res, "controller");
+  if (!res || (ctl !== "paper" && ctl !== "model")) return null;
+  const names = SEARCHED[ctl] ?? [];
+  return { controller: ctl, gains: Object.fromEntries(names.map((n) => [n, numberAt(res, "gains", n) ?? NaN])) };
+}
+
+/** The found gains as a gains body: the controller's own key. */
+function gainsBody(found: { controller: "paper" | "model"; gains: Record<string, number> }): GainsUpdate {
+  return found.controller === "paper" ? { paper: found.gains } : { model: found.gains };
 }
 
 async function apply(): Promise<void> {
   const found = foundGains();
   if (!found) return;
   try {
-    await api.patchGains({ [found.controller]: found.gains } as GainsUpdate);
+    await api.patchGains(gainsBody(found));
     $("tune-note").textContent = `Applied the found ${found.controller} gains (from the next period on).`;
   } catch (err) {
     $("tune-note").textContent = err instanceof Error ? err.message : String(err);
@@ -173,8 +184,8 @@ async function dryRun(): Promise<void> {
   try {
     const run = await api.startRun({
       trajectory_id: traj,
-      controller: found.controller as "paper" | "model",
-      gains: { [found.controller]: found.gains } as GainsUpdate,
+      controller: found.controller,
+      gains: gainsBody(found),
       preheat: true,
     });
     $("tune-note").textContent = `Dry run ${run.id} started with the found gains (this run only).`;

@@ -1,0 +1,106 @@
+/** The Gains section (the paper's controller, every wire): Kp, KD, KI, KT and the width rules,
+ * showing the gains in force; an edit applies when committed (Enter, or leaving the field).
+ * What is in force comes from the loop's gains_applied events (not a poll). Presets: the
+ * paper's and the user's own (saved in the browser). */
+import { api } from "../api";
+import { $, act, input, select, showError } from "../dom";
+import { GAIN_FIELDS, PAPER_PRESET, type PaperGainKey, type PaperGains, parseGain, parsePresets } from "../logic/gains";
+import { loadGains, store } from "../store";
+
+const PRESETS_KEY = "smalab.presets";
+
+/** The paper's gains out of an event's payload (null if one is missing). */
+export function paperGainsOf(g: Record<string, number>): PaperGains | null {
+  const out: Partial<Record<PaperGainKey, number>> = {};
+  for (const f of GAIN_FIELDS) {
+    const v = g[f.key];
+    if (typeof v !== "number") return null;
+    out[f.key] = v;
+  }
+  const full = { ...PAPER_PRESET, ...out };
+  return full;
+}
+
+function showGains(g: PaperGains | null): void {
+  if (!g) return;
+  for (const f of GAIN_FIELDS) {
+    const inp = input(`gain-${f.key}`);
+    if (document.activeElement !== inp) inp.value = String(g[f.key]);
+  }
+}
+
+async function commitGain(key: PaperGainKey, inp: HTMLInputElement): Promise<void> {
+  const field = GAIN_FIELDS.find((f) => f.key === key);
+  if (!field) return;
+  const parsed = parseGain(field, inp.value);
+  if (!parsed.ok) {
+    showError(parsed.error);
+    showGains(store.get("gains"));
+    return;
+  }
+  // The answer is what was asked; the gains_applied event says when it is in force.
+  await act(() => api.patchGains({ paper: { [key]: parsed.value } }));
+}
+
+function buildGains(): void {
+  const form = $("gains");
+  form.replaceChildren();
+  for (const f of GAIN_FIELDS) {
+    const id = `gain-${f.key}`;
+    const label = document.createElement("label");
+    const name = document.createElement("span");
+    name.textContent = f.label;
+    const inp = document.createElement("input");
+    inp.id = id;
+    inp.inputMode = "decimal";
+    inp.setAttribute("aria-label", f.label);
+    const unit = document.createElement("small");
+    unit.textContent = f.unit;
+    label.htmlFor = id;
+    label.append(name, inp, unit);
+    form.append(label);
+    // `change` fires when an edit is committed: Enter, or leaving the field.
+    inp.addEventListener("change", () => void commitGain(f.key, inp));
+    inp.addEventListener("keydown", (e) => {
+      if (e.key === "Enter") {
+        e.preventDefault();
+        inp.blur();
+      }
+    });
+  }
+  form.addEventListener("submit", (e) => e.preventDefault());
+}
+
+function presets(): { name: string; gains: PaperGains }[] {
+  return [{ name: "paper", gains: PAPER_PRESET }, ...parsePresets(localStorage.getItem(PRESETS_KEY))];
+}
+
+function showPresets(): void {
+  select("presets").replaceChildren(...presets().map((p) => new Option(p.name, p.name)));
+}
+
+/** The loop's gains_applied: every wire's (wire null) are the form's. */
+export function onGainsApplied(data: { paper: Record<string, number>; wire: number | null }): void {
+  if (data.wire !== null) return;
+  const g = paperGainsOf(data.paper);
+  if (g) store.set("gains", g);
+  else void loadGains();
+}
+
+export function mountGains(): void {
+  buildGains();
+  showPresets();
+  store.on("gains", showGains);
+  $("preset-load").onclick = () => {
+    const p = presets().find((x) => x.name === select("presets").value);
+    if (p) void act(() => api.patchGains({ paper: p.gains }));
+  };
+  $("preset-save").onclick = () => {
+    const name = prompt("Name of the preset")?.trim();
+    if (!name) return;
+    const gains = Object.fromEntries(GAIN_FIELDS.map((f) => [f.key, Number(input(`gain-${f.key}`).value)]));
+    const saved = parsePresets(localStorage.getItem(PRESETS_KEY)).filter((p) => p.name !== name);
+    localStorage.setItem(PRESETS_KEY, JSON.stringify([...saved, { name, gains }]));
+    showPresets();
+  };
+}

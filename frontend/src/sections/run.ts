@@ -1,0 +1,224 @@
+/** The Run section: what Start runs (the selected trajectory, the controller, the other wires'
+ * programs, preheat, the run's metadata), Start / Stop / Reset / Take control, the run in
+ * words, the queue (what runs next, each removable), and the record of the live (else the
+ * latest) run: each wire's program, its figures, and every gain change with its run time. */
+import { api, lease, setLease, type Run } from "../api";
+import { $, act, button, buttonEl, input, listItems, select, showError } from "../dom";
+import { type MetaFields, metadataOf } from "../logic/metadata";
+import { gainChanges } from "../logic/record";
+import { type Controller, type WireChoice, runBody, runRecordLines, wireProgramText } from "../logic/wires";
+import { loadHealth, loadRuns, store } from "../store";
+
+export function metaFields(prefix: "meta" | "edit"): MetaFields {
+  const value = (k: string): string => input(`${prefix}-${k}`).value;
+  const notes = $(`${prefix}-notes`);
+  return {
+    sample: value("sample"),
+    operator: value("operator"),
+    notes: notes instanceof HTMLTextAreaElement ? notes.value : "",
+    tags: value("tags"),
+  };
+}
+
+const controllerOf = (v: string): Controller => (v === "model" ? "model" : "paper");
+
+function wireChoices(): WireChoice[] {
+  const out: WireChoice[] = [];
+  for (let w = 1; ; w++) {
+    const traj = document.getElementById(`wire-traj-${w}`);
+    const ctl = document.getElementById(`wire-ctl-${w}`);
+    if (!(traj instanceof HTMLSelectElement) || !(ctl instanceof HTMLSelectElement)) return out;
+    const v = traj.value;
+    out.push({ trajectory: v === "same" || v === "off" ? v : Number(v), controller: controllerOf(ctl.value) });
+  }
+}
+
+/** The Run form's program for each wire after the first (a one-wire rig has none). */
+function showWirePrograms(): void {
+  const rig = store.get("rig");
+  const n = rig?.n_wires ?? 1;
+  const kept = wireChoices();
+  $("wire-programs").replaceChildren(
+    ...Array.from({ length: n - 1 }, (_, k) => {
+      const w = k + 1;
+      const traj = document.createElement("select");
+      traj.id = `wire-traj-${w}`;
+      traj.setAttribute("aria-label", `wire ${w} trajectory`);
+      traj.append(new Option("as wire 0", "same"), new Option("held off", "off"));
+      traj.append(...store.get("trajectories").map((t) => new Option(`#${t.id} ${t.name ?? t.kind}`, String(t.id))));
+      const ctl = document.createElement("select");
+      ctl.id = `wire-ctl-${w}`;
+      ctl.setAttribute("aria-label", `wire ${w} controller`);
+      ctl.append(new Option("paper", "paper"), new Option("model", "model"));
+      const was = kept[k];
+      traj.value = was === undefined ? "same" : String(was.trajectory);
+      ctl.value = was?.controller ?? select("controller").value;
+      const p = document.createElement("p");
+      p.append(document.createTextNode(`${rig?.wire_names[w] ?? `wire ${w}`}: `), traj, ctl);
+      return p;
+    }),
+  );
+}
+
+function say(text: string): void {
+  $("run-message").textContent = text;
+}
+
+/** Where a run just queued waits: behind the last one queued before it, else the running one. */
+function queuedBehind(run: Run): string {
+  const q = store.get("queue");
+  const ids = q?.data.map((r) => r.id) ?? [];
+  const at = ids.indexOf(run.id);
+  const ahead = at > 0 ? ids[at - 1] : (q?.running ?? store.get("health")?.run_id ?? null);
+  return ahead != null ? `Run ${run.id} is queued behind run ${ahead}.` : `Run ${run.id} is queued.`;
+}
+
+async function start(): Promise<void> {
+  const selected = store.get("selected");
+  if (!selected) return showError("choose or upload a trajectory first");
+  const body = runBody(selected.id, controllerOf(select("controller").value), wireChoices(), input("preheat").checked);
+  const metadata = metadataOf(metaFields("meta"));
+  const run = await act(() => api.startRun(metadata ? { ...body, metadata } : body));
+  if (!run) return;
+  store.set("viewing", null);
+  await loadRuns();
+  say(run.state === "queued" ? queuedBehind(run) : `Run ${run.id} started.`);
+  void loadHealth();
+}
+
+/** Stop the running run; with a run queued behind it, first ask: it would start at once. */
+function stop(): void {
+  const id = store.get("health")?.run_id;
+  if (!id) return;
+  const next = store.get("queue")?.data[0];
+  if (!next) {
+    void act(() => api.stopRun(id)).then(() => loadRuns());
+    return;
+  }
+  const dialog = $("stop-dialog");
+  if (!(dialog instanceof HTMLDialogElement)) return;
+  const queued = store.get("queue")?.data ?? [];
+  $("stop-text").textContent =
+    `Run ${next.id} is queued next and starts heating as soon as run ${id} stops` +
+    (queued.length > 1 ? ` (${queued.length} runs are queued).` : ".");
+  buttonEl("stop-go").textContent = `Stop and start run ${next.id}`;
+  dialog.onclose = () => {
+    const answer = dialog.returnValue;
+    if (answer === "go") void act(() => api.stopRun(id)).then(() => loadRuns());
+    if (answer === "clear") {
+      void act(async () => {
+        for (const r of queued) await api.unqueue(r.id); // the queue first: nothing starts after the stop
+        return api.stopRun(id);
+      }).then(() => loadRuns());
+    }
+  };
+  dialog.returnValue = "";
+  dialog.showModal();
+}
+
+function showQueue(): void {
+  const q = store.get("queue");
+  const list = $("queue");
+  const runs = q?.data ?? [];
+  $("queue-empty").hidden = runs.length > 0;
+  list.replaceChildren(
+    ...runs.map((r, k) => {
+      const li = document.createElement("li");
+      const what = r.wires.find((w) => w.controller !== "off");
+      li.append(
+        document.createTextNode(`run ${r.id}: ${what ? wireProgramText(what) : r.controller}${k === 0 ? " — next" : ""} `),
+        button(
+          "Remove",
+          () => void act(() => api.unqueue(r.id)).then(() => loadRuns()),
+          `Remove run ${r.id} from the queue`,
+        ),
+      );
+      return li;
+    }),
+  );
+}
+
+/** The record's run, what it was drawn for, and the gain changes the event stream announced for it
+ * (the run's file gets each a moment later: read again until it has them). */
+const record = { run: null as number | null, key: "", announced: 0, retry: undefined as ReturnType<typeof setTimeout> | undefined };
+
+/** The live run's (else the latest run's) record: each wire's program, its figures once ended,
+ * and the gain changes during it (from the run's events). */
+function showRecord(): void {
+  const runs = store.get("runs");
+  const live = store.get("health")?.run_id ?? null;
+  const run = runs.find((r) => r.id === live) ?? runs.find((r) => r.state !== "queued");
+  const el = $("run-wires");
+  el.dataset.run = run ? String(run.id) : "";
+  el.dataset.state = run?.state ?? "";
+  listItems(el, run ? runRecordLines(run) : []);
+  const key = run ? `${run.id} ${run.state}` : "";
+  if (key !== record.key) {
+    if (record.run !== (run?.id ?? null)) record.announced = 0;
+    record.key = key;
+    record.run = run?.id ?? null;
+    void loadGainChanges();
+  }
+}
+
+/** The loop applied gains during run `runId` (its gains_applied event). */
+export function onRunGainsApplied(runId: number | null): void {
+  if (runId === null || runId !== record.run) return;
+  record.announced += 1;
+  void loadGainChanges();
+}
+
+/** The record's gain changes, read from the run's events (at a change, at its end). */
+export async function loadGainChanges(tries = 10): Promise<void> {
+  const id = record.run;
+  const el = $("run-gains");
+  clearTimeout(record.retry);
+  if (id === null) return listItems(el, []);
+  const run = store.get("runs").find((r) => r.id === id);
+  try {
+    const events = await api.runEvents(id);
+    if (record.run !== id) return;
+    listItems(el, gainChanges(run?.gains, events.data));
+    const inFile = events.data.filter((e) => e["kind"] === "gains_applied").length;
+    if (inFile < record.announced && tries > 0) record.retry = setTimeout(() => void loadGainChanges(tries - 1), 1000);
+  } catch {
+    /* the offline banner says it */
+  }
+}
+
+function showHealth(): void {
+  const h = store.get("health");
+  if (!h) return;
+  const mine = lease() !== null && h.lease !== null && h.lease !== undefined;
+  buttonEl("take").textContent = mine ? "Release control" : "Take control";
+  $("progress").textContent = h.run_id ? `Run ${h.run_id} is running.` : "No run.";
+}
+
+export function mountRun(): void {
+  buttonEl("start").disabled = true;
+  $("start").onclick = () => void start();
+  $("stop").onclick = stop;
+  $("reset").onclick = () => void act(() => api.reset()).then(() => loadHealth());
+  $("take").onclick = () => {
+    if (lease()) {
+      void act(() => api.releaseLease()).then(() => setLease(null)).then(() => loadHealth());
+    } else {
+      void act(() => api.takeLease("panel")).then((l) => {
+        if (l) setLease(l.token);
+        void loadHealth();
+      });
+    }
+  };
+  store.on("selected", (t) => (buttonEl("start").disabled = t === null));
+  store.on("trajectories", showWirePrograms);
+  store.on("rig", showWirePrograms);
+  store.on("queue", showQueue);
+  store.on("runs", showRecord);
+  store.on("health", () => {
+    showHealth();
+    showRecord();
+  });
+  setInterval(() => {
+    if (lease()) void api.takeLease("panel").catch(() => setLease(null));
+  }, 10000);
+}

@@ -1,0 +1,98 @@
+/** The Runs section: every run with its state, programs, calibration, figures, reason and
+ * metadata; CSV and HDF5 downloads, Open (its plots), Replay 3D, and Edit metadata (a dialog
+ * whose Save sends a merge patch). */
+import { api, type Run } from "../api";
+import { $, act, button, input, link } from "../dom";
+import { runCsvToColumns } from "../logic/csv";
+import { fieldsOf, metadataText, patchOf } from "../logic/metadata";
+import { wireMetric, wireProgramText } from "../logic/wires";
+import { wireLabel } from "../plots";
+import { loadRuns, store } from "../store";
+import { metaFields } from "./run";
+
+async function openRun(run: Run): Promise<void> {
+  const text = await act(() => api.runCsv(run.id));
+  if (text === undefined) return;
+  store.set("viewing", { run, cols: runCsvToColumns(text) });
+}
+
+/** The runs table's edit: a dialog with the run's fields; Save sends them as a merge patch. */
+function editMetadata(run: Run): void {
+  const f = fieldsOf(run.metadata);
+  for (const k of ["sample", "operator", "tags"] as const) input(`edit-${k}`).value = f[k];
+  const notes = $("edit-notes");
+  if (notes instanceof HTMLTextAreaElement) notes.value = f.notes;
+  $("meta-title").textContent = `Run ${run.id} metadata`;
+  const dialog = $("meta-dialog");
+  if (!(dialog instanceof HTMLDialogElement)) return;
+  dialog.onclose = () => {
+    if (dialog.returnValue !== "save") return;
+    void act(() => api.patchRun(run.id, patchOf(metaFields("edit"), run.metadata))).then(() => loadRuns());
+  };
+  dialog.returnValue = "";
+  dialog.showModal();
+}
+
+/** A runs-table cell with one line per wire ("wire 1: …"), or the one text of a one-wire run. */
+function perWireCell(r: Run, text: (wire: number) => string, key?: string): HTMLTableCellElement {
+  const td = document.createElement("td");
+  if (key) td.dataset.metric = key;
+  if (r.wires.length <= 1) {
+    td.textContent = text(0);
+    return td;
+  }
+  td.append(
+    ...r.wires.map((w) => {
+      const line = document.createElement("div");
+      line.dataset.wire = String(w.wire);
+      line.textContent = `${wireLabel(w.wire, store.get("rig")?.wire_names[w.wire])}: ${text(w.wire)}`;
+      return line;
+    }),
+  );
+  return td;
+}
+
+function showRuns(runs: Run[]): void {
+  $("runs").replaceChildren(
+    ...runs.map((r) => {
+      const tr = document.createElement("tr");
+      const text = (c: string) => {
+        const td = document.createElement("td");
+        td.textContent = c;
+        return td;
+      };
+      const program = (w: number) => {
+        const p = r.wires[w];
+        return p ? wireProgramText(p) : r.controller;
+      };
+      tr.append(
+        text(String(r.id)),
+        text(r.state),
+        r.purpose === "calibration_thermal" ? text("open loop (thermal calibration)") : perWireCell(r, program),
+        text(r.calibration_version === null ? "rig file" : `version ${r.calibration_version}`),
+        perWireCell(r, (w) => wireMetric(r, w, "rms_temperature_error_C", 3), "rms_temperature_error_C"),
+        perWireCell(r, (w) => wireMetric(r, w, "rms_strain_error", 3), "rms_strain_error"),
+        text(r.reason ?? ""),
+        text(metadataText(r.metadata)),
+      );
+      const actions = document.createElement("td");
+      if (r.state !== "queued") {
+        actions.append(
+          link("CSV", r.links.csv),
+          document.createTextNode(" "),
+          link("HDF5", r.links.h5),
+          document.createTextNode(" "),
+          button("Open", () => void openRun(r)),
+          button("Replay 3D", () => void act(() => api.replay(r.id, 5))),
+        );
+      }
+      actions.append(button("Edit metadata", () => editMetadata(r), `Edit run ${r.id} metadata`));
+      tr.append(actions);
+      return tr;
+    }),
+  );
+}
+
+export function mountRuns(): void {
+  store.on("runs", showRuns);
+}

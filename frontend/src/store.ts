@@ -1,0 +1,93 @@
+/** What the page's sections share: a small typed store. Each key holds one value; a section
+ * sets what it learned and the others that subscribed to that key redraw. The loaders here
+ * fetch a key's value from the API (the sections call them after an action or an event). */
+import { api, type Gains, type Health, type Queue, type Rig, type Run, type Trajectory, type TrajectorySummary } from "./api";
+import type { Columns } from "./logic/series";
+
+/** An old run shown in the plots instead of the live data. */
+export interface Viewing {
+  run: Run;
+  cols: Columns;
+}
+
+export interface State {
+  rig: Rig | null;
+  health: Health | null;
+  online: boolean;
+  trajectories: TrajectorySummary[];
+  selected: Trajectory | null;
+  runs: Run[]; // newest first
+  queue: Queue | null;
+  gains: Gains["paper"] | null; // every wire's paper gains in force
+  viewing: Viewing | null;
+}
+
+type Listener<T> = (value: T) => void;
+
+export class Store<S extends object> {
+  private readonly listeners: { [K in keyof S]?: Listener<S[K]>[] } = {};
+
+  constructor(private readonly state: S) {}
+
+  get<K extends keyof S>(key: K): S[K] {
+    return this.state[key];
+  }
+
+  set<K extends keyof S>(key: K, value: S[K]): void {
+    this.state[key] = value;
+    for (const l of this.listeners[key] ?? []) l(value);
+  }
+
+  /** Call `l` at every set of `key` (not now). */
+  on<K extends keyof S>(key: K, l: Listener<S[K]>): void {
+    (this.listeners[key] ??= []).push(l);
+  }
+}
+
+export const store = new Store<State>({
+  rig: null,
+  health: null,
+  online: false,
+  trajectories: [],
+  selected: null,
+  runs: [],
+  queue: null,
+  gains: null,
+  viewing: null,
+});
+
+export async function loadHealth(): Promise<void> {
+  try {
+    store.set("health", await api.health());
+    store.set("online", true);
+  } catch {
+    store.set("online", false);
+  }
+}
+
+/** The runs and the queue, together (the queue is the runs not yet started). */
+export async function loadRuns(): Promise<void> {
+  try {
+    const [runs, queue] = await Promise.all([api.runs(), api.queue()]);
+    store.set("queue", queue);
+    store.set("runs", runs.data.slice().reverse());
+  } catch {
+    /* the offline banner says it */
+  }
+}
+
+export async function loadTrajectories(): Promise<void> {
+  try {
+    store.set("trajectories", (await api.trajectories()).data);
+  } catch {
+    /* the offline banner says it */
+  }
+}
+
+export async function loadGains(): Promise<void> {
+  try {
+    store.set("gains", (await api.gains()).paper);
+  } catch {
+    /* the offline banner says it */
+  }
+}
