@@ -71,6 +71,9 @@ def test_an_emergency_stop_keeps_the_runs_plots(browser: Browser, server: Server
         page.wait_for_function("(window.__smalab.plot('temp').data[0].at(-1) ?? 0) > 5", timeout=60000)
         held.hold = True
         before = times(page)
+        # The run's first rows are there too, whichever of them and its run_started came first
+        # (a run_started after its rows cleared them: the plots began at 0.08-0.11 s).
+        assert before[0] < 0.05, before[:3]
         page.get_by_role("button", name="Emergency stop").click()
         # The panel learns the run ended (health, events) while its last rows are held back.
         expect(page.locator("#trip")).to_contain_text("emergency stop", timeout=30000)
