@@ -3,13 +3,9 @@
  * before and after, and Apply (live gains) / Dry run (a run with the found gains). The
  * result is saved as a gains preset by the backend; the section says its name. */
 import { api, ApiError, type GainsUpdate, type TuneJob } from "../api";
+import { $, buttonEl, input, select } from "../dom";
 import { fields, numberAt, stringAt } from "../logic/json";
 
-const $ = (id: string): HTMLElement => {
-  const el = document.getElementById(id);
-  if (!el) throw new Error(`missing #${id}`);
-  return el;
-};
 const SEARCHED: Record<string, string[]> = {
   paper: ["kp", "kd", "ki_coeff", "kt"],
   model: ["lead_s", "ki_per_s", "observer_gain", "integral_enable_C"],
@@ -19,14 +15,14 @@ let timer: ReturnType<typeof setInterval> | undefined;
 let current: TuneJob | null = null;
 
 function selected(id: string): number[] {
-  return Array.from(($(id) as HTMLSelectElement).selectedOptions, (o) => Number(o.value));
+  return Array.from(select(id).selectedOptions, (o) => Number(o.value));
 }
 
 async function refreshTrajectories(): Promise<void> {
   try {
     const list = await api.trajectories();
     for (const id of ["tune-traj", "tune-hold"]) {
-      const sel = $(id) as HTMLSelectElement;
+      const sel = select(id);
       const keep = new Set(selected(id));
       sel.replaceChildren(
         ...list.data.map((t) => {
@@ -95,7 +91,8 @@ function showResult(job: TuneJob): void {
 function show(job: TuneJob): void {
   current = job;
   const running = job.state === "queued" || job.state === "running";
-  ($("tune-progress") as HTMLProgressElement).value = job.progress;
+  const progress = $("tune-progress");
+  if (progress instanceof HTMLProgressElement) progress.value = job.progress;
   const left = job.eta_s === null ? "" : `, about ${Math.ceil(job.eta_s)} s left`;
   const best = job.best === null ? "" : `, best ${fmt(job.best)}`;
   let text = `Tuning ${job.id}: ${job.state}, ${job.evaluations} of ${job.budget} candidates${best}${running ? left : ""}.`;
@@ -105,11 +102,11 @@ function show(job: TuneJob): void {
   $("tune-status").dataset.state = job.state;
   drawCurve(job.best_so_far);
   showResult(job);
-  ($("tune-start") as HTMLButtonElement).disabled = running;
-  ($("tune-stop") as HTMLButtonElement).disabled = !running;
+  buttonEl("tune-start").disabled = running;
+  buttonEl("tune-stop").disabled = !running;
   const done = job.result !== null;
-  ($("tune-apply") as HTMLButtonElement).disabled = !done;
-  ($("tune-dry") as HTMLButtonElement).disabled = !done;
+  buttonEl("tune-apply").disabled = !done;
+  buttonEl("tune-dry").disabled = !done;
 }
 
 async function poll(id: number): Promise<void> {
@@ -128,8 +125,8 @@ function objectiveOf(v: string): "rms" | "rms+energy" | "max" {
 }
 
 async function start(): Promise<void> {
-  const budget = Number(($("tune-budget") as HTMLInputElement).value);
-  const robust = Number(($("tune-robust") as HTMLInputElement).value);
+  const budget = Number(input("tune-budget").value);
+  const robust = Number(input("tune-robust").value);
   const problems: string[] = [];
   if (selected("tune-traj").length === 0) problems.push("pick at least one trajectory to tune on");
   if (!Number.isInteger(budget) || budget < 1 || budget > 20000) problems.push("budget must be a whole number 1..20000");
@@ -140,8 +137,8 @@ async function start(): Promise<void> {
     const job = await api.tune({
       trajectory_ids: selected("tune-traj"),
       holdout_ids: selected("tune-hold"),
-      controller: ($("tune-controller") as HTMLSelectElement).value === "model" ? "model" : "paper",
-      objective: objectiveOf(($("tune-objective") as HTMLSelectElement).value),
+      controller: select("tune-controller").value === "model" ? "model" : "paper",
+      objective: objectiveOf(select("tune-objective").value),
       budget,
       robust,
     });
