@@ -1,4 +1,5 @@
-// Generates src/generated/{openapi,ws}.ts from schema/{openapi,ws.schema}.json
+// Generates src/generated/{openapi,ws}.ts from schema/{openapi,ws.schema}.json, and
+// src/generated/ranges.ts (each schema property's minimum and maximum) from schema/openapi.json
 // (written by `python -m backend.api.export_schemas frontend/schema`).
 // With --check, writes nothing and exits 1 if a generated file is stale.
 import { readFileSync, writeFileSync, existsSync } from "node:fs";
@@ -30,9 +31,29 @@ async function wsTypes() {
   return compile(schema, "WsMessage", { additionalProperties: false, bannerComment: banner.trim() });
 }
 
+/** Each schema property's range (minimum, maximum), for forms that check before they send. */
+function ranges() {
+  const schemas = JSON.parse(readFileSync(join(root, "schema/openapi.json"), "utf8")).components.schemas;
+  const out = {};
+  for (const [name, schema] of Object.entries(schemas).sort(([a], [b]) => a.localeCompare(b))) {
+    for (const [key, prop] of Object.entries(schema.properties ?? {}).sort(([a], [b]) => a.localeCompare(b))) {
+      const c = [prop, ...(prop.anyOf ?? [])].find((x) => typeof x.minimum === "number" && typeof x.maximum === "number");
+      if (c) (out[name] ??= {})[key] = { min: c.minimum, max: c.maximum };
+    }
+  }
+  return (
+    banner +
+    "/** Each schema property's range as the API enforces it: RANGES[schema][property]. */\n" +
+    "export const RANGES: Record<string, Record<string, { min: number; max: number }>> = " +
+    JSON.stringify(out, null, 2) +
+    ";\n"
+  );
+}
+
 const outputs = {
   "src/generated/openapi.ts": await openapiTypes(),
   "src/generated/ws.ts": await wsTypes(),
+  "src/generated/ranges.ts": ranges(),
 };
 let stale = [];
 for (const [rel, text] of Object.entries(outputs)) {

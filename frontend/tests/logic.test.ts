@@ -189,3 +189,14 @@ describe("every problem of a trajectory", () => {
     expect(r.ok ? [] : r.errors).toEqual(["sample interval 20 s is longer than the duration 10 s"]);
   });
 });
+
+describe("the gains' ranges", () => {
+  it("come from the API's schema", async () => {
+    const { schemaRange } = await import("../src/logic/ranges");
+    const kp = GAIN_FIELDS.find((f) => f.key === "kp")!;
+    expect([kp.min, kp.max]).toEqual([0, 1000]);
+    expect(GAIN_FIELDS.find((f) => f.key === "ki_coeff")!.max).toBe(0.01);
+    expect(schemaRange({ G: { a: { min: 1, max: 2 } } }, "G", "a")).toEqual({ min: 1, max: 2 });
+    expect(() => schemaRange({ G: {} }, "G", "b")).toThrow(/no range for G.b/);
+  });
+});

@@ -2,6 +2,8 @@
  * form checked before it is sent, and the fits' records (GET /api/calibration)
  * read into table rows. The records are untyped in the API (free dicts), so they
  * are read here defensively: a missing or non-numeric entry shows as "—". */
+import { RANGES } from "../generated/ranges";
+import { schemaRange } from "./ranges";
 import { type Checked, parseNumber } from "./poly";
 
 /** A number to `sig` significant figures, without trailing zeros' noise. */
@@ -28,9 +30,10 @@ export function formatSd(v: unknown, sd: unknown, unit = ""): string {
 
 // -- the thermal plan -------------------------------------------------------------
 /** The API's ranges (ThermalCalibrationCreate). */
+/** The plan's ranges: hold and cool from the API's schema (ThermalCalibrationCreate). */
 export const PLAN_LIMITS = {
-  hold_s: { label: "hold", min: 10, max: 1200 },
-  cool_s: { label: "cool", min: 10, max: 1200 },
+  hold_s: { label: "hold", ...schemaRange(RANGES, "ThermalCalibrationCreate", "hold_s") },
+  cool_s: { label: "cool", ...schemaRange(RANGES, "ThermalCalibrationCreate", "cool_s") },
   maxWidths: 30,
 } as const;
 

@@ -1,4 +1,6 @@
 /** The gains form: what the inputs hold, their ranges, and saved presets. */
+import { RANGES } from "../generated/ranges";
+import { schemaRange } from "./ranges";
 
 export type PaperGainKey =
   | "kp"
@@ -18,17 +20,20 @@ export interface GainField {
   max: number;
 }
 
-/** The same ranges the API enforces (backend/api/schemas.py). */
-export const GAIN_FIELDS: GainField[] = [
-  { key: "kp", label: "Kp", unit: "ms/°C", min: 0, max: 1000 },
-  { key: "kd", label: "KD", unit: "ms per °C/ms", min: 0, max: 1e6 },
-  { key: "ki_coeff", label: "KI", unit: "× T_d", min: 0, max: 0.01 },
-  { key: "kt", label: "KT", unit: "ms/°C²", min: 0, max: 1e5 },
-  { key: "band_ms", label: "Width band", unit: "ms above Δt_h", min: 0, max: 200 },
-  { key: "overshoot_factor", label: "Overshoot factor", unit: "× Δt_h", min: 0, max: 1 },
-  { key: "boost_C", label: "Boost error", unit: "°C", min: 0, max: 20 },
-  { key: "integral_enable_C", label: "Integral on within", unit: "°C", min: 0, max: 10 },
+const FIELDS: Omit<GainField, "min" | "max">[] = [
+  { key: "kp", label: "Kp", unit: "ms/°C" },
+  { key: "kd", label: "KD", unit: "ms per °C/ms" },
+  { key: "ki_coeff", label: "KI", unit: "× T_d" },
+  { key: "kt", label: "KT", unit: "ms/°C²" },
+  { key: "band_ms", label: "Width band", unit: "ms above Δt_h" },
+  { key: "overshoot_factor", label: "Overshoot factor", unit: "× Δt_h" },
+  { key: "boost_C", label: "Boost error", unit: "°C" },
+  { key: "integral_enable_C", label: "Integral on within", unit: "°C" },
 ];
+
+/** The form's fields, each with the range the API enforces, from its OpenAPI schema
+ * (generated from the backend's), not copied by hand. */
+export const GAIN_FIELDS: GainField[] = FIELDS.map((f) => ({ ...f, ...schemaRange(RANGES, "PaperGainsUpdate", f.key) }));
 
 export type PaperGains = Record<PaperGainKey, number>;
 
