@@ -19,6 +19,7 @@ export interface State {
   runs: Run[]; // newest first
   queue: Queue | null;
   gains: Gains["paper"] | null; // every wire's paper gains in force
+  modelGains: Record<string, number> | null; // and the model controller's
   viewing: Viewing | null;
 }
 
@@ -53,6 +54,7 @@ export const store = new Store<State>({
   runs: [],
   queue: null,
   gains: null,
+  modelGains: null,
   viewing: null,
 });
 
@@ -86,7 +88,9 @@ export async function loadTrajectories(): Promise<void> {
 
 export async function loadGains(): Promise<void> {
   try {
-    store.set("gains", (await api.gains()).paper);
+    const g = await api.gains();
+    store.set("modelGains", g.model);
+    store.set("gains", g.paper);
   } catch {
     /* the offline banner says it */
   }

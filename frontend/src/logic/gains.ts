@@ -12,8 +12,16 @@ export type PaperGainKey =
   | "overshoot_factor"
   | "integral_enable_C";
 
-export interface GainField {
-  key: PaperGainKey;
+export type ModelGainKey =
+  | "lead_s"
+  | "ki_per_s"
+  | "observer_gain"
+  | "integral_enable_C"
+  | "integral_max_C"
+  | "max_rate_C_per_s";
+
+export interface GainField<K extends string = PaperGainKey> {
+  key: K;
   label: string;
   unit: string;
   min: number;
@@ -49,7 +57,21 @@ export const PAPER_PRESET: PaperGains = {
   integral_enable_C: 1,
 };
 
-export function parseGain(field: GainField, text: string): { ok: true; value: number } | { ok: false; error: string } {
+/** The model controller's gains (backend/control/model.py), each with the API's range. */
+const MODEL: Omit<GainField<ModelGainKey>, "min" | "max">[] = [
+  { key: "lead_s", label: "Model lead", unit: "s ahead" },
+  { key: "ki_per_s", label: "Model KI", unit: "1/s" },
+  { key: "observer_gain", label: "Observer gain", unit: "per period" },
+  { key: "integral_enable_C", label: "Model integral on within", unit: "°C" },
+  { key: "integral_max_C", label: "Model integral clamp", unit: "± °C" },
+  { key: "max_rate_C_per_s", label: "Model max heating rate", unit: "°C/s" },
+];
+export const MODEL_GAIN_FIELDS: GainField<ModelGainKey>[] = MODEL.map((f) => ({
+  ...f,
+  ...schemaRange(RANGES, "ModelGainsUpdate", f.key),
+}));
+
+export function parseGain<K extends string>(field: GainField<K>, text: string): { ok: true; value: number } | { ok: false; error: string } {
   const s = text.trim();
   const v = Number(s);
   if (s === "" || !Number.isFinite(v)) return { ok: false, error: `${field.label}: "${s}" is not a number` };

@@ -1,10 +1,20 @@
-/** The Gains section (the paper's controller, every wire): Kp, KD, KI, KT and the width rules,
- * showing the gains in force; an edit applies when committed (Enter, or leaving the field).
+/** The Gains section (every wire): the paper's controller (Kp, KD, KI, KT and the width rules)
+ * and the model controller's, showing the gains in force; an edit applies when committed
+ * (Enter, or leaving the field); each field's range is the API's.
  * What is in force comes from the loop's gains_applied events (not a poll). Presets: the
  * paper's and the user's own (saved in the browser). */
 import { api } from "../api";
 import { $, act, input, select, showError } from "../dom";
-import { GAIN_FIELDS, PAPER_PRESET, type PaperGainKey, type PaperGains, parseGain, parsePresets } from "../logic/gains";
+import {
+  GAIN_FIELDS,
+  type GainField,
+  MODEL_GAIN_FIELDS,
+  PAPER_PRESET,
+  type PaperGainKey,
+  type PaperGains,
+  parseGain,
+  parsePresets,
+} from "../logic/gains";
 import { loadGains, store } from "../store";
 
 const PRESETS_KEY = "smalab.presets";
@@ -21,32 +31,48 @@ export function paperGainsOf(g: Record<string, number>): PaperGains | null {
   return full;
 }
 
-function showGains(g: PaperGains | null): void {
+type Controller = "paper" | "model";
+const idOf = (controller: Controller, key: string): string =>
+  controller === "paper" ? `gain-${key}` : `gain-model-${key}`;
+
+function showValues(controller: Controller, fieldsOf: GainField<string>[], g: Record<string, number> | null): void {
   if (!g) return;
-  for (const f of GAIN_FIELDS) {
-    const inp = input(`gain-${f.key}`);
-    if (document.activeElement !== inp) inp.value = String(g[f.key]);
+  for (const f of fieldsOf) {
+    const inp = input(idOf(controller, f.key));
+    const v = g[f.key];
+    if (document.activeElement !== inp && v !== undefined) inp.value = String(v);
   }
 }
 
-async function commitGain(key: PaperGainKey, inp: HTMLInputElement): Promise<void> {
-  const field = GAIN_FIELDS.find((f) => f.key === key);
-  if (!field) return;
+const showGains = (g: PaperGains | null): void => showValues("paper", GAIN_FIELDS, g);
+const showModelGains = (g: Record<string, number> | null): void => showValues("model", MODEL_GAIN_FIELDS, g);
+
+async function commitGain(controller: Controller, field: GainField<string>, inp: HTMLInputElement): Promise<void> {
   const parsed = parseGain(field, inp.value);
   if (!parsed.ok) {
     showError(parsed.error);
     showGains(store.get("gains"));
+    showModelGains(store.get("modelGains"));
     return;
   }
   // The answer is what was asked; the gains_applied event says when it is in force.
-  await act(() => api.patchGains({ paper: { [key]: parsed.value } }));
+  const change = { [field.key]: parsed.value };
+  await act(() => api.patchGains(controller === "paper" ? { paper: change } : { model: change }));
 }
 
 function buildGains(): void {
   const form = $("gains");
   form.replaceChildren();
-  for (const f of GAIN_FIELDS) {
-    const id = `gain-${f.key}`;
+  const group = (controller: Controller, fieldsOf: GainField<string>[]): void => {
+    if (controller === "model") {
+      const h = document.createElement("h3");
+      h.textContent = "Model controller";
+      form.append(h);
+    }
+    for (const f of fieldsOf) field(controller, f);
+  };
+  const field = (controller: Controller, f: GainField<string>): void => {
+    const id = idOf(controller, f.key);
     const label = document.createElement("label");
     const name = document.createElement("span");
     name.textContent = f.label;
@@ -59,15 +85,18 @@ function buildGains(): void {
     label.htmlFor = id;
     label.append(name, inp, unit);
     form.append(label);
+    inp.title = `${f.min} to ${f.max} ${f.unit}`;
     // `change` fires when an edit is committed: Enter, or leaving the field.
-    inp.addEventListener("change", () => void commitGain(f.key, inp));
+    inp.addEventListener("change", () => void commitGain(controller, f, inp));
     inp.addEventListener("keydown", (e) => {
       if (e.key === "Enter") {
         e.preventDefault();
         inp.blur();
       }
     });
-  }
+  };
+  group("paper", GAIN_FIELDS);
+  group("model", MODEL_GAIN_FIELDS);
   form.addEventListener("submit", (e) => e.preventDefault());
 }
 
@@ -80,9 +109,14 @@ function showPresets(): void {
 }
 
 /** The loop's gains_applied: every wire's (wire null) are the form's. */
-export function onGainsApplied(data: { paper: Record<string, number>; wire: number | null }): void {
+export function onGainsApplied(data: {
+  paper: Record<string, number>;
+  model: Record<string, number>;
+  wire: number | null;
+}): void {
   if (data.wire !== null) return;
   const g = paperGainsOf(data.paper);
+  store.set("modelGains", data.model);
   if (g) store.set("gains", g);
   else void loadGains();
 }
@@ -91,6 +125,7 @@ export function mountGains(): void {
   buildGains();
   showPresets();
   store.on("gains", showGains);
+  store.on("modelGains", showModelGains);
   $("preset-load").onclick = () => {
     const p = presets().find((x) => x.name === select("presets").value);
     if (p) void act(() => api.patchGains({ paper: p.gains }));
