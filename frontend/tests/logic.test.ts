@@ -200,3 +200,12 @@ describe("the gains' ranges", () => {
     expect(() => schemaRange({ G: {} }, "G", "b")).toThrow(/no range for G.b/);
   });
 });
+
+describe("the model controller's gain fields", () => {
+  it("are every one the schema has, each with its range", async () => {
+    const { MODEL_GAIN_FIELDS } = await import("../src/logic/gains");
+    const { RANGES } = await import("../src/generated/ranges");
+    expect(MODEL_GAIN_FIELDS.map((f) => f.key).sort()).toEqual(Object.keys(RANGES["ModelGainsUpdate"] ?? {}).sort());
+    expect(MODEL_GAIN_FIELDS.find((f) => f.key === "lead_s")).toMatchObject({ label: "Model lead", min: 0, max: 5 });
+  });
+});

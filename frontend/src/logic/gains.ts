@@ -12,14 +12,6 @@ export type PaperGainKey =
   | "overshoot_factor"
   | "integral_enable_C";
 
-export type ModelGainKey =
-  | "lead_s"
-  | "ki_per_s"
-  | "observer_gain"
-  | "integral_enable_C"
-  | "integral_max_C"
-  | "max_rate_C_per_s";
-
 export interface GainField<K extends string = PaperGainKey> {
   key: K;
   label: string;
@@ -57,8 +49,9 @@ export const PAPER_PRESET: PaperGains = {
   integral_enable_C: 1,
 };
 
-/** The model controller's gains (backend/control/model.py), each with the API's range. */
-const MODEL: Omit<GainField<ModelGainKey>, "min" | "max">[] = [
+/** The model controller's gains (backend/control/model.py): every one the API's schema has
+ * (ModelGainsUpdate), with its range; these named, any other by its key. */
+const MODEL: Omit<GainField<string>, "min" | "max">[] = [
   { key: "lead_s", label: "Model lead", unit: "s ahead" },
   { key: "ki_per_s", label: "Model KI", unit: "1/s" },
   { key: "observer_gain", label: "Observer gain", unit: "per period" },
@@ -66,10 +59,12 @@ const MODEL: Omit<GainField<ModelGainKey>, "min" | "max">[] = [
   { key: "integral_max_C", label: "Model integral clamp", unit: "± °C" },
   { key: "max_rate_C_per_s", label: "Model max heating rate", unit: "°C/s" },
 ];
-export const MODEL_GAIN_FIELDS: GainField<ModelGainKey>[] = MODEL.map((f) => ({
-  ...f,
-  ...schemaRange(RANGES, "ModelGainsUpdate", f.key),
-}));
+export const MODEL_GAIN_FIELDS: GainField<string>[] = [
+  ...MODEL.filter((f) => RANGES["ModelGainsUpdate"]?.[f.key]),
+  ...Object.keys(RANGES["ModelGainsUpdate"] ?? {})
+    .filter((k) => !MODEL.some((f) => f.key === k))
+    .map((k) => ({ key: k, label: `Model ${k}`, unit: "" })),
+].map((f) => ({ ...f, ...schemaRange(RANGES, "ModelGainsUpdate", f.key) }));
 
 export function parseGain<K extends string>(field: GainField<K>, text: string): { ok: true; value: number } | { ok: false; error: string } {
   const s = text.trim();
