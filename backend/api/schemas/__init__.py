@@ -41,7 +41,9 @@ from smalab.backend.api.schemas.health import (
     StallRequest,
 )
 from smalab.backend.api.schemas.runs import (
+    QueuePublic,
     RunCreate,
+    RunEventsPublic,
     RunLinks,
     RunMetadata,
     RunPublic,
@@ -86,9 +88,11 @@ __all__ = [
     "PaperGainsPublic",
     "PaperGainsUpdate",
     "Preview",
+    "QueuePublic",
     "ReplayRequest",
     "RigPublic",
     "RunCreate",
+    "RunEventsPublic",
     "RunLinks",
     "RunMetadata",
     "RunPublic",

@@ -120,3 +120,19 @@ class RunPublic(BaseModel):
 class RunsPublic(BaseModel):
     data: list[RunPublic]
     count: int
+
+
+class RunEventsPublic(BaseModel):
+    """A run's events as its file holds them (kind, tick, t_s, wall_s, then the kind's fields),
+    each with `run_t_s`, its time from the run's start, s."""
+
+    data: list[dict[str, Any]]
+    count: int
+
+
+class QueuePublic(BaseModel):
+    """The queued runs, in the order they will start: the first starts when the rig is free."""
+
+    data: list[RunPublic]
+    count: int
+    running: int | None = Field(description="the run the queue waits behind (null: none running)")

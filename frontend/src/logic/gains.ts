@@ -1,4 +1,6 @@
 /** The gains form: what the inputs hold, their ranges, and saved presets. */
+import { RANGES } from "../generated/ranges";
+import { schemaRange } from "./ranges";
 
 export type PaperGainKey =
   | "kp"
@@ -10,25 +12,28 @@ export type PaperGainKey =
   | "overshoot_factor"
   | "integral_enable_C";
 
-export interface GainField {
-  key: PaperGainKey;
+export interface GainField<K extends string = PaperGainKey> {
+  key: K;
   label: string;
   unit: string;
   min: number;
   max: number;
 }
 
-/** The same ranges the API enforces (backend/api/schemas.py). */
-export const GAIN_FIELDS: GainField[] = [
-  { key: "kp", label: "Kp", unit: "ms/°C", min: 0, max: 1000 },
-  { key: "kd", label: "KD", unit: "ms per °C/ms", min: 0, max: 1e6 },
-  { key: "ki_coeff", label: "KI", unit: "× T_d", min: 0, max: 0.01 },
-  { key: "kt", label: "KT", unit: "ms/°C²", min: 0, max: 1e5 },
-  { key: "band_ms", label: "Width band", unit: "ms above Δt_h", min: 0, max: 200 },
-  { key: "overshoot_factor", label: "Overshoot factor", unit: "× Δt_h", min: 0, max: 1 },
-  { key: "boost_C", label: "Boost error", unit: "°C", min: 0, max: 20 },
-  { key: "integral_enable_C", label: "Integral on within", unit: "°C", min: 0, max: 10 },
+const FIELDS: Omit<GainField, "min" | "max">[] = [
+  { key: "kp", label: "Kp", unit: "ms/°C" },
+  { key: "kd", label: "KD", unit: "ms per °C/ms" },
+  { key: "ki_coeff", label: "KI", unit: "× T_d" },
+  { key: "kt", label: "KT", unit: "ms/°C²" },
+  { key: "band_ms", label: "Width band", unit: "ms above Δt_h" },
+  { key: "overshoot_factor", label: "Overshoot factor", unit: "× Δt_h" },
+  { key: "boost_C", label: "Boost error", unit: "°C" },
+  { key: "integral_enable_C", label: "Integral on within", unit: "°C" },
 ];
+
+/** The form's fields, each with the range the API enforces, from its OpenAPI schema
+ * (generated from the backend's), not copied by hand. */
+export const GAIN_FIELDS: GainField[] = FIELDS.map((f) => ({ ...f, ...schemaRange(RANGES, "PaperGainsUpdate", f.key) }));
 
 export type PaperGains = Record<PaperGainKey, number>;
 
@@ -44,7 +49,24 @@ export const PAPER_PRESET: PaperGains = {
   integral_enable_C: 1,
 };
 
-export function parseGain(field: GainField, text: string): { ok: true; value: number } | { ok: false; error: string } {
+/** The model controller's gains (backend/control/model.py): every one the API's schema has
+ * (ModelGainsUpdate), with its range; these named, any other by its key. */
+const MODEL: Omit<GainField<string>, "min" | "max">[] = [
+  { key: "lead_s", label: "Model lead", unit: "s ahead" },
+  { key: "ki_per_s", label: "Model KI", unit: "1/s" },
+  { key: "observer_gain", label: "Observer gain", unit: "per period" },
+  { key: "integral_enable_C", label: "Model integral on within", unit: "°C" },
+  { key: "integral_max_C", label: "Model integral clamp", unit: "± °C" },
+  { key: "max_rate_C_per_s", label: "Model max heating rate", unit: "°C/s" },
+];
+export const MODEL_GAIN_FIELDS: GainField<string>[] = [
+  ...MODEL.filter((f) => RANGES["ModelGainsUpdate"]?.[f.key]),
+  ...Object.keys(RANGES["ModelGainsUpdate"] ?? {})
+    .filter((k) => !MODEL.some((f) => f.key === k))
+    .map((k) => ({ key: k, label: `Model ${k}`, unit: "" })),
+].map((f) => ({ ...f, ...schemaRange(RANGES, "ModelGainsUpdate", f.key) }));
+
+export function parseGain<K extends string>(field: GainField<K>, text: string): { ok: true; value: number } | { ok: false; error: string } {
   const s = text.trim();
   const v = Number(s);
   if (s === "" || !Number.isFinite(v)) return { ok: false, error: `${field.label}: "${s}" is not a number` };

@@ -2,13 +2,10 @@
  * (POST /api/tune), its progress, time left and best-so-far curve, the predicted figure
  * before and after, and Apply (live gains) / Dry run (a run with the found gains). The
  * result is saved as a gains preset by the backend; the section says its name. */
-import { api, ApiError, type GainsUpdate, type TuneJob } from "./api";
+import { api, ApiError, type GainsUpdate, type TuneJob } from "../api";
+import { $, buttonEl, input, select } from "../dom";
+import { fields, numberAt, stringAt } from "../logic/json";
 
-const $ = (id: string): HTMLElement => {
-  const el = document.getElementById(id);
-  if (!el) throw new Error(`missing #${id}`);
-  return el;
-};
 const SEARCHED: Record<string, string[]> = {
   paper: ["kp", "kd", "ki_coeff", "kt"],
   model: ["lead_s", "ki_per_s", "observer_gain", "integral_enable_C"],
@@ -18,14 +15,14 @@ let timer: ReturnType<typeof setInterval> | undefined;
 let current: TuneJob | null = null;
 
 function selected(id: string): number[] {
-  return Array.from(($(id) as HTMLSelectElement).selectedOptions, (o) => Number(o.value));
+  return Array.from(select(id).selectedOptions, (o) => Number(o.value));
 }
 
 async function refreshTrajectories(): Promise<void> {
   try {
     const list = await api.trajectories();
     for (const id of ["tune-traj", "tune-hold"]) {
-      const sel = $(id) as HTMLSelectElement;
+      const sel = select(id);
       const keep = new Set(selected(id));
       sel.replaceChildren(
         ...list.data.map((t) => {
@@ -60,8 +57,7 @@ function drawCurve(points: number[][]): void {
 }
 
 function showResult(job: TuneJob): void {
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any -- the result's shape is backend.tuning.TuneResult
-  const res = job.result as Record<string, any> | null;
+  const res = job.result;
   const body = $("tune-result").querySelector("tbody")!;
   if (!res) {
     body.replaceChildren();
@@ -76,16 +72,18 @@ function showResult(job: TuneJob): void {
     }
     return tr;
   };
+  const at = (...path: string[]) => fmt(numberAt(res, ...path));
   const rows = [
-    row("searched: median over draws (°C)", fmt(res.current.median_C), fmt(res.found.median_C)),
-    row("searched: worst draw (°C)", fmt(res.current.worst_C), fmt(res.found.worst_C)),
+    row("searched: median over draws (°C)", at("current", "median_C"), at("found", "median_C")),
+    row("searched: worst draw (°C)", at("current", "worst_C"), at("found", "worst_C")),
   ];
-  if (res.holdout_found && res.holdout_current) {
-    rows.push(row("held out: median (°C)", fmt(res.holdout_current.median_C), fmt(res.holdout_found.median_C)));
-    rows.push(row("held out: worst (°C)", fmt(res.holdout_current.worst_C), fmt(res.holdout_found.worst_C)));
+  if (fields(res).get("holdout_found") && fields(res).get("holdout_current")) {
+    rows.push(row("held out: median (°C)", at("holdout_current", "median_C"), at("holdout_found", "median_C")));
+    rows.push(row("held out: worst (°C)", at("holdout_current", "worst_C"), at("holdout_found", "worst_C")));
   }
-  for (const name of SEARCHED[res.controller] ?? []) {
-    rows.push(row(name, Number(res.current_gains[name]).toPrecision(5), Number(res.gains[name]).toPrecision(5)));
+  const p5 = (v: number | null) => (v === null ? "—" : v.toPrecision(5));
+  for (const name of SEARCHED[stringAt(res, "controller") ?? ""] ?? []) {
+    rows.push(row(name, p5(numberAt(res, "current_gains", name)), p5(numberAt(res, "gains", name))));
   }
   body.replaceChildren(...rows);
 }
@@ -93,7 +91,8 @@ function showResult(job: TuneJob): void {
 function show(job: TuneJob): void {
   current = job;
   const running = job.state === "queued" || job.state === "running";
-  ($("tune-progress") as HTMLProgressElement).value = job.progress;
+  const progress = $("tune-progress");
+  if (progress instanceof HTMLProgressElement) progress.value = job.progress;
   const left = job.eta_s === null ? "" : `, about ${Math.ceil(job.eta_s)} s left`;
   const best = job.best === null ? "" : `, best ${fmt(job.best)}`;
   let text = `Tuning ${job.id}: ${job.state}, ${job.evaluations} of ${job.budget} candidates${best}${running ? left : ""}.`;
@@ -103,11 +102,11 @@ function show(job: TuneJob): void {
   $("tune-status").dataset.state = job.state;
   drawCurve(job.best_so_far);
   showResult(job);
-  ($("tune-start") as HTMLButtonElement).disabled = running;
-  ($("tune-stop") as HTMLButtonElement).disabled = !running;
+  buttonEl("tune-start").disabled = running;
+  buttonEl("tune-stop").disabled = !running;
   const done = job.result !== null;
-  ($("tune-apply") as HTMLButtonElement).disabled = !done;
-  ($("tune-dry") as HTMLButtonElement).disabled = !done;
+  buttonEl("tune-apply").disabled = !done;
+  buttonEl("tune-dry").disabled = !done;
 }
 
 async function poll(id: number): Promise<void> {
@@ -121,9 +120,13 @@ async function poll(id: number): Promise<void> {
   }
 }
 
+function objectiveOf(v: string): "rms" | "rms+energy" | "max" {
+  return v === "rms+energy" || v === "max" ? v : "rms";
+}
+
 async function start(): Promise<void> {
-  const budget = Number(($("tune-budget") as HTMLInputElement).value);
-  const robust = Number(($("tune-robust") as HTMLInputElement).value);
+  const budget = Number(input("tune-budget").value);
+  const robust = Number(input("tune-robust").value);
   const problems: string[] = [];
   if (selected("tune-traj").length === 0) problems.push("pick at least one trajectory to tune on");
   if (!Number.isInteger(budget) || budget < 1 || budget > 20000) problems.push("budget must be a whole number 1..20000");
@@ -134,8 +137,8 @@ async function start(): Promise<void> {
     const job = await api.tune({
       trajectory_ids: selected("tune-traj"),
       holdout_ids: selected("tune-hold"),
-      controller: ($("tune-controller") as HTMLSelectElement).value as "paper" | "model",
-      objective: ($("tune-objective") as HTMLSelectElement).value as "rms" | "rms+energy" | "max",
+      controller: select("tune-controller").value === "model" ? "model" : "paper",
+      objective: objectiveOf(select("tune-objective").value),
       budget,
       robust,
     });
@@ -147,19 +150,24 @@ async function start(): Promise<void> {
   }
 }
 
-function foundGains(): { controller: string; gains: Record<string, number> } | null {
-  // eslint-disable-next-line @typescript-eslint/no-explicit-any -- as above
-  const res = current?.result as Record<string, any> | null | undefined;
-  if (!res) return null;
-  const names = SEARCHED[res.controller] ?? [];
-  return { controller: res.controller, gains: Object.fromEntries(names.map((n) => [n, Number(res.gains[n])])) };
+function foundGains(): { controller: "paper" | "model"; gains: Record<string, number> } | null {
+  const res = current?.result;
+  const ctl = stringAt(res, "controller");
+  if (!res || (ctl !== "paper" && ctl !== "model")) return null;
+  const names = SEARCHED[ctl] ?? [];
+  return { controller: ctl, gains: Object.fromEntries(names.map((n) => [n, numberAt(res, "gains", n) ?? NaN])) };
+}
+
+/** The found gains as a gains body: the controller's own key. */
+function gainsBody(found: { controller: "paper" | "model"; gains: Record<string, number> }): GainsUpdate {
+  return found.controller === "paper" ? { paper: found.gains } : { model: found.gains };
 }
 
 async function apply(): Promise<void> {
   const found = foundGains();
   if (!found) return;
   try {
-    await api.patchGains({ [found.controller]: found.gains } as GainsUpdate);
+    await api.patchGains(gainsBody(found));
     $("tune-note").textContent = `Applied the found ${found.controller} gains (from the next period on).`;
   } catch (err) {
     $("tune-note").textContent = err instanceof Error ? err.message : String(err);
@@ -173,8 +181,8 @@ async function dryRun(): Promise<void> {
   try {
     const run = await api.startRun({
       trajectory_id: traj,
-      controller: found.controller as "paper" | "model",
-      gains: { [found.controller]: found.gains } as GainsUpdate,
+      controller: found.controller,
+      gains: gainsBody(found),
       preheat: true,
     });
     $("tune-note").textContent = `Dry run ${run.id} started with the found gains (this run only).`;
