@@ -32,6 +32,18 @@ export const RANGES: Record<string, Record<string, { min: number; max: number }>
       "min": 0,
       "max": 10
     },
+    "kick_gain": {
+      "min": 0,
+      "max": 2
+    },
+    "kick_max_step_C": {
+      "min": 0,
+      "max": 10
+    },
+    "kick_window_s": {
+      "min": 0,
+      "max": 2
+    },
     "lead_s": {
       "min": 0,
       "max": 5
