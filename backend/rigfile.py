@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.control.feedforward import Eq13
+from smalab.backend.rigfile_joints import JointSection, check_joints
 from smalab.backend.tomlfile import parse_toml, read_text
 from smalab.hardware import registry
 from smalab.hardware.s626_driver import S626Config, S626Wire
@@ -183,6 +184,7 @@ class RigFile(_Section):
     wires: list[WireChannel] = Field(
         default_factory=lambda: [WireChannel(channel=0)], min_length=1, max_length=8
     )
+    joint: list[JointSection] = Field(default_factory=list)  # the cannula: rigfile_joints.py
     sim: SimSection | None = None
     serial: SerialSection | None = None
     s626: S626Section | None = None
@@ -213,6 +215,7 @@ class RigFile(_Section):
             raise ValueError(
                 f'[driver_options] is for a lab\'s own driver; driver "{self.driver}" takes [{self.driver}]'
             )
+        check_joints(self)
         return self
 
 
