@@ -2,7 +2,8 @@
 
     smalab simulate TRAJECTORY [--wire W=FILE[:CONTROLLER]]... [--wires N]
                     [--controller paper|model] [--seed N] [--ambient C]
-                    [--noise C] [--preheat] [--wire-offset C] [--csv OUT] [--json]
+                    [--noise C] [--preheat] [--wire-offset C] [--load MPA] [--spring MPA]
+                    [--csv OUT] [--json]
                     [--h5 OUT.h5] [--meta KEY=VALUE]... [--tag T]...
     smalab serve [--port N] [--storage DIR] [--meta KEY=VALUE]... [--tag T]... ...
     smalab export RUN --to netcdf|csv|parquet [--out FILE] [--storage DIR]
@@ -32,7 +33,7 @@ from smalab.backend.headless import RunResult, RunSetup, run
 from smalab.backend.storage.errors import StorageError
 from smalab.backend.storage.metadata import from_pairs
 from smalab.backend.trajectories import Trajectory, TrajectoryError, parse_csv, parse_json, sample
-from smalab.sim.params import RigParams, RTDParams
+from smalab.sim.params import LoadParams, RigParams, RTDParams
 
 MAX_FILE_BYTES = 64 * 1024 * 1024
 
@@ -96,6 +97,16 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         metavar="C",
         help="the true wire's transformation temperatures minus the model's, °C (0)",
+    )
+    sim.add_argument(
+        "--load", type=_finite, default=0.0, metavar="MPA", help="a constant load on the wire, MPa (0)"
+    )
+    sim.add_argument(
+        "--spring",
+        type=_finite,
+        default=0.0,
+        metavar="MPA",
+        help="a spring load: its stiffness, MPa per unit strain recovered (0: none)",
     )
     sim.add_argument("--csv", type=Path, metavar="OUT.csv", help="write one row per 2 ms tick")
     sim.add_argument("--json", action="store_true", help="print the figures as one JSON object")
@@ -237,6 +248,8 @@ def wire_programs(
 def simulate(args: argparse.Namespace) -> int:
     if args.noise < 0:
         raise CliError(f"--noise must be >= 0, got {args.noise}")
+    if args.spring < 0:
+        raise CliError(f"--spring must be >= 0 MPa per unit strain, got {args.spring}")
     progs, n_wires = wire_programs(args)
     base = RigParams()
     rig = replace(
@@ -245,6 +258,9 @@ def simulate(args: argparse.Namespace) -> int:
         rtd=RTDParams(noise_C=args.noise),
         true_wire=base.true_wire.shifted(args.wire_offset),
         n_wires=n_wires,
+        load=LoadParams(
+            kind="spring" if args.spring else "constant", sigma_MPa=args.load, stiffness_MPa=args.spring
+        ),
     )
     setup = RunSetup(rig=rig, controller=args.controller, seed=args.seed, preheat=args.preheat)
     refs = [sample(progs[w][0], setup.limits()) if w in progs else None for w in range(n_wires)]

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
+from smalab.backend import one_way
 from smalab.sim import constitutive
 from smalab.sim.params import RigParams, WireParams
 
@@ -119,10 +120,17 @@ class RigLimits:
     period_ms: float = 200.0
     wire: WireParams = field(default_factory=WireParams)
     sigma_MPa: float = 0.0  # the load the strain conversion assumes
+    stiffness_MPa: float = 0.0  # a spring load's stiffness, MPa per unit strain (0: a constant load)
+    antagonist: bool = False  # every wire is in a joint: its antagonist straightens it (one_way.py)
 
     @classmethod
     def for_rig(
-        cls, rig: RigParams, model_wire: WireParams, max_temperature_C: float, period_ms: float
+        cls,
+        rig: RigParams,
+        model_wire: WireParams,
+        max_temperature_C: float,
+        period_ms: float,
+        antagonist: bool = False,
     ) -> RigLimits:
         return cls(
             ambient_C=rig.ambient_C,
@@ -131,6 +139,8 @@ class RigLimits:
             period_ms=period_ms,
             wire=model_wire,
             sigma_MPa=rig.load.sigma_MPa,
+            stiffness_MPa=rig.load.stiffness_MPa if rig.load.kind == "spring" else 0.0,
+            antagonist=antagonist,
         )
 
 
@@ -263,6 +273,17 @@ def _strain_to_temperature(t: Array, eps: Array, limits: RigLimits, allow_fast: 
                 f"strain rate {rate[i]:.3g} 1/s at t = {t[i]:g} s is above the quasi-static limit "
                 f"{QUASI_STATIC_STRAIN_RATE:g} 1/s; set allow_fast to run it anyway"
             )
+    if not limits.antagonist:
+        why = one_way.refusal(
+            t,
+            eps,
+            wire,
+            sigma_MPa=limits.sigma_MPa,
+            stiffness_MPa=limits.stiffness_MPa,
+            cold_C=limits.ambient_C,
+        )
+        if why is not None:
+            raise TrajectoryError(why)
     T = constitutive.temperature_for_strain(eps, limits.sigma_MPa, wire)
     unreachable = ~np.isfinite(T)
     if unreachable.any():

@@ -46,6 +46,7 @@ from smalab.backend.loop import messages as m
 from smalab.backend.loop.process import LoopConfig
 from smalab.backend.loop.safety import SafetyLimits
 from smalab.backend.rigfile import RigSpec
+from smalab.backend.rigfile_joints import all_wires_in_joints
 from smalab.backend.runtable import RunTable
 from smalab.backend.settings import Settings
 from smalab.backend.storage.index import Index, RunRow, TrajectoryRow
@@ -63,7 +64,11 @@ class Instrument:
         (self.storage / "runs").mkdir(parents=True, exist_ok=True)
         self.index = Index(self.storage / "index.sqlite")
         self.limits = RigLimits.for_rig(
-            self.rig, self.model_wire, settings.max_temperature_C, settings.period_ms
+            self.rig,
+            self.model_wire,
+            settings.max_temperature_C,
+            settings.period_ms,
+            antagonist=all_wires_in_joints(spec.file),
         )
         self.per = period_ticks(settings.period_ms, self.rig.tick_s)
         self.view = LoopView()
