@@ -213,6 +213,20 @@ def _state(server: Server) -> tuple[Any, Any, Any]:
             422,
             "limit",
         ),
+        (  # the wire straightening again as it cools: no load on the sim rig (issue 11 §1)
+            "post",
+            "/api/trajectories",
+            {
+                "json": {
+                    "kind": "table",
+                    "variable": "strain",
+                    "t_s": [0, 20, 60],
+                    "values": [0.015, 0.006, 0.015],
+                }
+            },
+            422,
+            "a one-way wire keeps its shape as it cools",
+        ),
         ("post", "/api/trajectories", {"content": "{not json"}, 422, "not valid JSON"),
         ("post", "/api/trajectories", {"json": [1, 2]}, 422, "JSON object"),
         (
