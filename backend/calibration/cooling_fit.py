@@ -215,3 +215,32 @@ def fit_cooling_run(
     if int(cooling.sum()) < MIN_COOLING_SAMPLES:
         return None
     return fit_cooling(T_true, eps, cooling, load, prior)
+
+
+def cooling_record(
+    t_s: Array, T_meas_C: Array, strain_measured: Array, load: LoadParams, lag_s: float, wire: WireParams
+) -> tuple[dict[str, object] | None, WireParams, dict[str, float]]:
+    """What a constitutive calibration keeps of the run's cooling branch: the record (None if
+    the run has none), the wire with the fitted M_s, M_f, C_M, and their sds."""
+    try:
+        fit = fit_cooling_run(t_s, T_meas_C, strain_measured, load, lag_s, wire)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        return (
+            {"fitted": False, "reason": str(exc), "residual_rms": None, "n_samples": 0, "params": {}},
+            wire,
+            {},
+        )
+    if fit is None:
+        return None, wire, {}
+    params = {
+        k: {"value": p.value, "sd": p.sd, "fitted": p.fitted, "note": p.note} for k, p in fit.params.items()
+    }
+    record: dict[str, object] = {
+        "fitted": True,
+        "reason": "",
+        "residual_rms": fit.residual_rms,
+        "n_samples": fit.n_samples,
+        "params": params,
+    }
+    sds = {k: p.sd for k, p in fit.params.items() if p.fitted}
+    return record, fit.wire, sds

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from smalab.backend.calibration.constitutive_fit import correct_lag
+from smalab.backend.calibration.cooling_fit import cooling_record
 from smalab.backend.calibration.experiment import (
     PlannedSegment,
     ThermalResult,
@@ -241,6 +242,9 @@ class CalibrationService:
         except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
             raise Invalid(f"run {rid}: {exc}") from None
         best = cmp.tanaka if cmp.better == "tanaka" else cmp.liang_rogers
+        cooling, wire, cooling_sd = cooling_record(
+            t, T, eps, self.rig.load, self.plant.sensor_lag_s, best.wire
+        )
 
         def law(fit: Any) -> dict[str, Any]:
             return {
@@ -259,8 +263,9 @@ class CalibrationService:
             "summary": cmp.summary,
             "tanaka": law(cmp.tanaka),
             "liang_rogers": law(cmp.liang_rogers),
-            "wire": asdict(best.wire),
-            "sd": {k: p.sd for k, p in best.params.items() if p.fitted},
+            "wire": asdict(wire),
+            "sd": {k: p.sd for k, p in best.params.items() if p.fitted} | cooling_sd,
+            "cooling": cooling,
         }
         T_fit = correct_lag(t, T, self.plant.sensor_lag_s)
         ok = np.isfinite(T_fit) & np.isfinite(eps)

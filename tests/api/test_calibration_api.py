@@ -169,6 +169,7 @@ def test_constitutive_fit_from_a_slow_heating_run(tmp_path: Path) -> None:
         assert p["A_f_C"]["value"] == pytest.approx(64.5, abs=1.0)
         assert p["eps_L"]["value"] == pytest.approx(0.0195, rel=0.03)
         assert not p["C_A_MPa_per_C"]["fitted"]  # one stress level: not identifiable, said so
+        assert con["cooling"] is None  # the run holds at 75 °C: no cooling branch to fit M_s, M_f, C_M
         assert "fig7.png" in r.json()["figures"]
         # a run that never heated through the transformation is refused in words
         cold = server.wait_run(server.start_run(server.upload({"kind": "steps", "steps": [

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from smalab.backend.calibration.cooling_fit import fit_cooling_run, model_strain
+from smalab.backend.calibration.cooling_fit import cooling_record, fit_cooling_run, model_strain
 from smalab.sim.params import LoadParams, WireParams
 
 PRIOR = WireParams()  # M_s 37, M_f 28 °C, C_M 8 MPa/°C
@@ -61,3 +61,15 @@ def test_no_load_is_refused_in_words_and_no_cooling_is_none() -> None:
         fit_cooling_run(t, T, eps, LoadParams(), 0.0, PRIOR)
     t, T, eps = run(140.0, cool=False)
     assert fit_cooling_run(t, T, eps, LoadParams(sigma_MPa=140.0), 0.0, PRIOR) is None
+
+
+def test_the_calibration_record_keeps_the_fit_or_says_why_not() -> None:
+    t, T, eps = run(140.0)
+    record, wire, sds = cooling_record(t, T, eps, LoadParams(sigma_MPa=140.0), 0.0, PRIOR)
+    assert record is not None and record["fitted"] is True and record["reason"] == ""
+    assert wire.M_s_C == pytest.approx(35.0, abs=0.1) and set(sds) == {"M_s_C", "M_f_C", "C_M_MPa_per_C"}
+    record, wire, sds = cooling_record(t, T, eps, LoadParams(), 0.0, PRIOR)
+    assert record is not None and record["fitted"] is False and "keeps its shape" in str(record["reason"])
+    assert wire == PRIOR and sds == {}
+    t, T, eps = run(140.0, cool=False)
+    assert cooling_record(t, T, eps, LoadParams(sigma_MPa=140.0), 0.0, PRIOR) == (None, PRIOR, {})

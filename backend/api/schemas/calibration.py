@@ -157,6 +157,16 @@ class WireModelPublic(_Record):
     law: Literal["tanaka", "liang_rogers"]
 
 
+class CoolingFitPublic(_Record):
+    """M_s, M_f and C_M from the run's cooling branch under load (docs/calibration.md §2a)."""
+
+    fitted: bool
+    reason: str = Field(description="why not fitted (no load, no M_s in the data); empty when fitted")
+    residual_rms: float | None = Field(description="strain, 1")
+    n_samples: int
+    params: dict[str, ParamEstimatePublic]
+
+
 class ConstitutiveFitPublic(_Record):
     """Tanaka and Liang-Rogers fitted to one heating run (Fig. 7); the better one is used."""
 
@@ -168,6 +178,9 @@ class ConstitutiveFitPublic(_Record):
     liang_rogers: LawFitPublic
     wire: WireModelPublic
     sd: dict[str, float | None] = Field(description="1 sd of each fitted parameter of the better law")
+    cooling: CoolingFitPublic | None = Field(
+        None, description="from the run's cooling branch, if it has one from austenite; null if not"
+    )
 
 
 class CalibrationJobPublic(BaseModel):

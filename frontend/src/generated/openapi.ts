@@ -750,6 +750,8 @@ export interface components {
              * @enum {string}
              */
             better: "tanaka" | "liang_rogers";
+            /** @description from the run's cooling branch, if it has one from austenite; null if not */
+            cooling?: components["schemas"]["CoolingFitPublic"] | null;
             /**
              * Delta Aic
              * @description AIC(worse) - AIC(better); > 10: decisive
@@ -769,6 +771,32 @@ export interface components {
             summary: string;
             tanaka: components["schemas"]["LawFitPublic"];
             wire: components["schemas"]["WireModelPublic"];
+        } & {
+            [key: string]: unknown;
+        };
+        /**
+         * CoolingFitPublic
+         * @description M_s, M_f and C_M from the run's cooling branch under load (docs/calibration.md §2a).
+         */
+        CoolingFitPublic: {
+            /** Fitted */
+            fitted: boolean;
+            /** N Samples */
+            n_samples: number;
+            /** Params */
+            params: {
+                [key: string]: components["schemas"]["ParamEstimatePublic"];
+            };
+            /**
+             * Reason
+             * @description why not fitted (no load, no M_s in the data); empty when fitted
+             */
+            reason: string;
+            /**
+             * Residual Rms
+             * @description strain, 1
+             */
+            residual_rms: number | null;
         } & {
             [key: string]: unknown;
         };
