@@ -39,6 +39,7 @@ Array = NDArray[np.float64]
 PARAMS = ("M_s_C", "M_f_C", "C_M_MPa_per_C")
 MIN_COOLING_SAMPLES = 50
 MIN_SPAN_C = 10.0  # °C a cooling branch has to span
+MAX_RESIDUAL_RATIO = 5.0  # a cooling fit this much worse than the heating fit is not used
 
 
 @dataclass(frozen=True)
@@ -218,10 +219,21 @@ def fit_cooling_run(
 
 
 def cooling_record(
-    t_s: Array, T_meas_C: Array, strain_measured: Array, load: LoadParams, lag_s: float, wire: WireParams
+    t_s: Array,
+    T_meas_C: Array,
+    strain_measured: Array,
+    load: LoadParams,
+    lag_s: float,
+    wire: WireParams,
+    heating_rms: float | None = None,
+    max_ratio: float = MAX_RESIDUAL_RATIO,
 ) -> tuple[dict[str, object] | None, WireParams, dict[str, float]]:
     """What a constitutive calibration keeps of the run's cooling branch: the record (None if
-    the run has none), the wire with the fitted M_s, M_f, C_M, and their sds."""
+    the run has none), the wire with the fitted M_s, M_f, C_M, and their sds.
+
+    A fit whose residual is more than `max_ratio` times the heating fit's (`heating_rms`) is
+    kept in the record but not used: the wire does not cool as the hysteretic model says
+    (the simulated single wire, which follows its heating curve back, gives about 90x)."""
     try:
         fit = fit_cooling_run(t_s, T_meas_C, strain_measured, load, lag_s, wire)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
@@ -235,12 +247,21 @@ def cooling_record(
     params = {
         k: {"value": p.value, "sd": p.sd, "fitted": p.fitted, "note": p.note} for k, p in fit.params.items()
     }
+    reason = ""
+    if heating_rms is not None and fit.residual_rms > max_ratio * heating_rms:
+        reason = (
+            f"the cooling branch does not follow the hysteretic model: residual {fit.residual_rms:.2g} "
+            f"against the heating fit's {heating_rms:.2g} (more than {max_ratio:g}x); M_s, M_f, C_M "
+            "are kept at their priors"
+        )
     record: dict[str, object] = {
-        "fitted": True,
-        "reason": "",
+        "fitted": not reason,
+        "reason": reason,
         "residual_rms": fit.residual_rms,
         "n_samples": fit.n_samples,
         "params": params,
     }
+    if reason:
+        return record, wire, {}
     sds = {k: p.sd for k, p in fit.params.items() if p.fitted}
     return record, fit.wire, sds

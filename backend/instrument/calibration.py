@@ -243,7 +243,7 @@ class CalibrationService:
             raise Invalid(f"run {rid}: {exc}") from None
         best = cmp.tanaka if cmp.better == "tanaka" else cmp.liang_rogers
         cooling, wire, cooling_sd = cooling_record(
-            t, T, eps, self.rig.load, self.plant.sensor_lag_s, best.wire
+            t, T, eps, self.rig.load, self.plant.sensor_lag_s, best.wire, best.residual_rms
         )
 
         def law(fit: Any) -> dict[str, Any]:

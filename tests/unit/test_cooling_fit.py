@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from smalab.backend.calibration.cooling_fit import cooling_record, fit_cooling_run, model_strain
+from smalab.sim import constitutive
 from smalab.sim.params import LoadParams, WireParams
 
 PRIOR = WireParams()  # M_s 37, M_f 28 °C, C_M 8 MPa/°C
@@ -73,3 +74,20 @@ def test_the_calibration_record_keeps_the_fit_or_says_why_not() -> None:
     assert wire == PRIOR and sds == {}
     t, T, eps = run(140.0, cool=False)
     assert cooling_record(t, T, eps, LoadParams(sigma_MPa=140.0), 0.0, PRIOR) == (None, PRIOR, {})
+
+
+def test_a_wire_that_cools_back_along_its_heating_curve_is_not_used() -> None:
+    # What the simulated single wire does today (no hysteresis): the paper's heating law both ways.
+    T = np.concatenate(
+        [
+            22 + 0.5 * np.arange(0, 116, DT),
+            np.full(500, 80.0),
+            22 + 58 * np.exp(-0.047 * np.arange(0, 90, DT)),
+        ]
+    )
+    t = np.arange(T.size) * DT
+    eps = np.round(constitutive.strain(T, np.full(T.shape, 140.0), PRIOR) / QUANTUM) * QUANTUM
+    record, wire, sds = cooling_record(t, T, eps, LoadParams(sigma_MPa=140.0), 0.0, PRIOR, heating_rms=2e-5)
+    assert record is not None and record["fitted"] is False
+    assert "does not follow the hysteretic model" in str(record["reason"])
+    assert wire == PRIOR and sds == {}
