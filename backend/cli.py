@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--noise", type=_finite, default=0.02, metavar="C", help="RTD noise sigma, °C (0.02)")
     sim.add_argument(
+        "--period-ms", type=_finite, default=200.0, metavar="MS", help="PWM period, ms (200; 20-1000)"
+    )
+    sim.add_argument(
         "--preheat",
         action="store_true",
         help="hold the first value until the wire reaches it (+10 s), then start the trajectory",
@@ -262,7 +265,13 @@ def simulate(args: argparse.Namespace) -> int:
             kind="spring" if args.spring else "constant", sigma_MPa=args.load, stiffness_MPa=args.spring
         ),
     )
-    setup = RunSetup(rig=rig, controller=args.controller, seed=args.seed, preheat=args.preheat)
+    if not 20.0 <= args.period_ms <= 1000.0 or abs(args.period_ms / 2.0 - round(args.period_ms / 2.0)) > 1e-9:
+        raise CliError(
+            f"--period-ms must be a whole number of 2 ms ticks in 20-1000 ms, got {args.period_ms:g}"
+        )
+    setup = RunSetup(
+        rig=rig, controller=args.controller, seed=args.seed, preheat=args.preheat, period_ms=args.period_ms
+    )
     refs = [sample(progs[w][0], setup.limits()) if w in progs else None for w in range(n_wires)]
     controllers: list[ControllerName] = [
         progs[w][1] if w in progs else args.controller for w in range(n_wires)

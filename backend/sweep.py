@@ -115,8 +115,10 @@ class StudyFile(_Strict):
     @classmethod
     def _periods(cls, value: list[float]) -> list[float]:
         for p in value:
-            if not 2.0 <= p <= 10_000.0:
-                raise ValueError(f"period_ms {p:g} is outside 2..10000 ms")
+            if not 20.0 <= p <= 1000.0:
+                raise ValueError(f"period_ms {p:g} is outside 20..1000 ms (as in a rig file)")
+            if abs(p / 2.0 - round(p / 2.0)) > 1e-9:
+                raise ValueError(f"period_ms {p:g} is not a whole number of the loop's 2 ms ticks")
         return value
 
 

@@ -9,12 +9,14 @@ a study run on a cluster equals the local one. `runner_for` picks one from
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Sequence
 from typing import Any, Protocol
 
 from smalab.backend.batch import Member, MemberResult, run_batch
 
 SCHEDULER_ENV = "SMALAB_DASK_SCHEDULER"
+CONNECT_TIMEOUT_S = 10.0  # Dask's connect timeout; the handshake gets 5 s more
 
 
 class Runner(Protocol):
@@ -69,8 +71,24 @@ def runner_for(scheduler: str | None, threads: int = 1) -> tuple[Runner, Any]:
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - a dependency of the project
         raise ValueError(f"--scheduler needs dask distributed: {exc}") from None
-    try:
-        client = Client(address, timeout=10)  # type: ignore[no-untyped-call]
-    except (OSError, TimeoutError) as exc:
-        raise ValueError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
-    return DaskRunner(client), client
+    got: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            got["client"] = Client(address, timeout=CONNECT_TIMEOUT_S)  # type: ignore[no-untyped-call]
+        except Exception as exc:  # said below, in the caller's thread
+            got["error"] = exc
+
+    # Client's own timeout covers the TCP connect only: a port that accepts and never
+    # speaks Dask (a web server) kept it waiting for the handshake for good.
+    thread = threading.Thread(target=connect, name="dask-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT_S + 5.0)
+    if "client" in got:
+        return DaskRunner(got["client"]), got["client"]
+    if "error" in got:
+        raise ValueError(f"cannot reach the Dask scheduler at {address}: {got['error']}")
+    raise ValueError(
+        f"no Dask scheduler answered at {address} within {CONNECT_TIMEOUT_S + 5.0:g} s "
+        "(something listens there, but it does not speak Dask)"
+    )

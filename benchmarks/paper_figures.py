@@ -1,4 +1,4 @@
-"""The paper's figures on the simulated rig, and the rig's own checks (SPEC.md).
+"""The paper's figures on the simulated rig, and the rig's own checks (the design brief's).
 
     python -m benchmarks.paper_figures [--seeds 5] [--period-ms P] [--rig RIG.toml [--calibrate]]
     python -m benchmarks.paper_figures --plots DIR [--tuned PRESET.json]
@@ -241,6 +241,8 @@ def main() -> None:
     args = parser.parse_args()
     if not 20.0 <= args.period_ms <= 1000.0:
         raise SystemExit("--period-ms must be in [20, 1000] ms, as in a rig file")
+    if args.seeds < 1:
+        raise SystemExit("--seeds must be at least 1")
     print(f"machine: {describe()}")
     if args.plots is not None:
         for path in plots(args.plots, args.tuned, model_period_ms=args.period_ms):

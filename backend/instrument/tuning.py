@@ -161,6 +161,11 @@ class TuningJobs:
         finally:
             if client is not None:
                 client.close()
+        job.result = res.to_dict()
+        job.eta_s = 0.0
+        if res.stopped and job.evaluations == 0:  # nothing was searched: the "found" gains are the current
+            job.state, job.error = "stopped", "stopped before any candidate was evaluated: no preset saved"
+            return
         name = f"tune-{job.id}-{req.controller}-{int(time.time())}"
         preset = res.preset(name)
         try:
@@ -171,8 +176,6 @@ class TuningJobs:
             job.preset = name
         except OSError as exc:
             job.error = f"the preset could not be saved: {exc}"
-        job.result = res.to_dict()
-        job.eta_s = 0.0
         job.state = "stopped" if res.stopped else "done"
 
     def get(self, jid: int) -> TuneJob:

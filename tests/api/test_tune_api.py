@@ -72,6 +72,8 @@ def test_bad_tuning_requests_are_refused_and_start_nothing(tmp_path: Path) -> No
             ({}, 422),
             ({"trajectories": [POLY6], "budget": 0}, 422),
             ({"trajectories": [POLY6], "objective": "fast"}, 422),
+            ({"trajectories": [POLY6], "budget": True}, 422),  # never coerced to 1
+            ({"trajectory_ids": [True]}, 422),
             ({"trajectory_ids": [999]}, 404),
             ({"trajectories": [{"kind": "open_loop", "width_ms": 50, "duration_s": 10}]}, 422),
             ({"trajectories": [dict(POLY6, coefficients=[300.0])]}, 422),
@@ -111,3 +113,18 @@ def test_a_tuning_job_with_an_unreachable_cluster_fails_in_words(tmp_path: Path)
         assert r.status_code == 202, r.text
         job, _ = wait_tune(server, r.json()["id"], timeout_s=120)
         assert job["state"] == "failed" and "cannot reach the Dask scheduler" in job["error"], job
+
+
+def test_a_stop_before_any_candidate_saves_no_preset(tmp_path: Path) -> None:
+    """Stopped inside the first generation (38,400 runs), the "found" gains are the current
+    ones: no preset is saved under a tuned name."""
+    with Server(tmp_path / "data") as server:
+        body = {"trajectories": [POLY6] * 20, "budget": 20000, "robust": 32}
+        r = server.http.post("/api/tune", json=body)
+        assert r.status_code == 202, r.text
+        jid = r.json()["id"]
+        assert server.http.post(f"/api/tune/jobs/{jid}/stop").status_code == 200
+        job, _ = wait_tune(server, jid, timeout_s=120)
+        assert job["state"] == "stopped" and job["evaluations"] == 0, job
+        assert job["preset"] is None and "no preset saved" in job["error"], job
+        assert server.http.get("/api/tune/presets").json() == []

@@ -93,3 +93,18 @@ def test_bad_input_one_line_exit_2(
     assert len(lines) == 1 and lines[0].startswith("smalab: error:"), p.stderr
     assert message in lines[0]
     assert "Traceback" not in p.stderr
+
+
+def test_simulate_takes_the_pwm_period() -> None:
+    """--period-ms reaches the run (the model controller tracks the steps closer at 20 ms),
+    and a period a rig file would refuse is refused in words."""
+    figures = {}
+    for period in ("20", "200"):
+        p = smalab("simulate", str(EXAMPLES / "steps_paper.json"), "--controller", "model", "--json",
+                   "--period-ms", period)  # fmt: skip
+        assert p.returncode == 0, p.stderr
+        figures[period] = json.loads(p.stdout)["rms_temperature_error_C"]
+    assert figures["20"] < figures["200"] - 0.002, figures
+    for bad in ("10", "25", "2000"):
+        p = smalab("simulate", str(EXAMPLES / "steps_paper.json"), "--period-ms", bad)
+        assert p.returncode == 2 and "--period-ms must be a whole number of 2 ms ticks" in p.stderr

@@ -70,7 +70,9 @@ def test_a_study_runs_every_combination_and_writes_its_outputs(tmp_path: Path) -
         ("seeds = [0, 1]", None),
         ('seeds = "many"', "line 5, seeds: Input should be a valid list"),
         ("period_ms = [200]\nbogus = 1", "line 6, bogus: Extra inputs are not permitted"),
-        ("period_ms = [1]", "line 5, period_ms: period_ms 1 is outside 2..10000 ms"),
+        ("period_ms = [1]", "line 5, period_ms: period_ms 1 is outside 20..1000 ms"),
+        ("period_ms = [10]", "line 5, period_ms: period_ms 10 is outside 20..1000 ms"),
+        ("period_ms = [25]", "line 5, period_ms: period_ms 25 is not a whole number of the loop's 2 ms"),
     ],
 )
 def test_a_bad_study_file_names_its_line_and_field(tmp_path: Path, change: str, message: str | None) -> None:
@@ -103,3 +105,23 @@ def test_a_local_cluster_of_two_workers_gives_the_local_results(tmp_path: Path) 
         assert len(client.scheduler_info()["workers"]) == 2
         remote = sweep.rows(study, sweep.run_study(study, DaskRunner(client, chunk=3)))
     assert remote == local
+
+
+def test_a_port_that_does_not_speak_dask_is_refused_in_words() -> None:
+    """A listener that accepts and never answers (a web server, say): Client waited for
+    the handshake for good, so a tune job hung and blocked every later one."""
+    import socket
+    import threading
+
+    from smalab.backend.sweep_runners import runner_for
+
+    server = socket.create_server(("127.0.0.1", 0))
+    accepted: list[socket.socket] = []
+    threading.Thread(target=lambda: accepted.append(server.accept()[0]), daemon=True).start()
+    try:
+        with pytest.raises(ValueError, match=r"does not speak Dask"):
+            runner_for(f"tcp://127.0.0.1:{server.getsockname()[1]}")
+    finally:
+        for conn in accepted:
+            conn.close()
+        server.close()

@@ -17,7 +17,7 @@ from typing import Any, Literal
 
 from fastapi import APIRouter, Depends
 from fastapi import Path as PathParam
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StrictInt
 
 from smalab.backend.api.deps import InstrumentDep, may_change, trajectory_row
 from smalab.backend.errors import Invalid
@@ -45,15 +45,17 @@ class TuneCreate(BaseModel):
         allow_inf_nan=False,
         json_schema_extra={"examples": [{"trajectory_ids": [1], "controller": "paper", "budget": 200}]},
     )
-    trajectory_ids: list[int] = Field(default_factory=list, max_length=20)
+    trajectory_ids: list[StrictInt] = Field(default_factory=list, max_length=20)
     trajectories: list[dict[str, Any]] = Field(default_factory=list, max_length=20)
-    holdout_ids: list[int] = Field(default_factory=list, max_length=20)
+    holdout_ids: list[StrictInt] = Field(default_factory=list, max_length=20)
     holdout: list[dict[str, Any]] = Field(default_factory=list, max_length=20)
     controller: Literal["paper", "model"] = "paper"
     objective: Literal["rms", "rms+energy", "max"] = "rms"
-    budget: int = Field(200, ge=1, le=20_000, description="candidate gain sets")
-    robust: int = Field(1, ge=1, le=32, description="plant draws from the active calibration's uncertainty")
-    seed: int = Field(0, ge=0, le=2**31 - 1)
+    budget: int = Field(200, ge=1, le=20_000, strict=True, description="candidate gain sets")
+    robust: int = Field(
+        1, ge=1, le=32, strict=True, description="plant draws from the active calibration's uncertainty"
+    )
+    seed: int = Field(0, ge=0, le=2**31 - 1, strict=True)
 
 
 class TuneFiguresPublic(BaseModel):
