@@ -22,7 +22,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from smalab.backend.planning.kinematics import MAX_JOINTS, Cannula
@@ -40,13 +48,13 @@ class JointSection(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    name: str = Field("", max_length=60)
-    wires: tuple[int, int]  # (a, b): indices into [[wires]]; a bends the joint toward + angles
+    name: str = Field("", max_length=60)  # "" names it "joint k"
+    wires: tuple[StrictInt, StrictInt]  # (a, b): indices into [[wires]]; a bends the joint toward + angles
     segment_mm: float = Field(ge=0.0, le=1000.0)  # the straight segment after the joint, mm
     range_deg: tuple[float, float] = (-35.0, 35.0)  # lowest, highest angle, deg
     mount: float = Field(0.5, gt=0.0, lt=1.0)  # each wire's neutral strain share (sim/joint_model.py)
     sensor: Literal["encoder", "camera"] = "encoder"
-    encoder_channel: int | None = Field(None, ge=0, le=MAX_COUNTER_CHANNEL)  # its counter
+    encoder_channel: int | None = Field(None, ge=0, le=MAX_COUNTER_CHANNEL, strict=True)  # its counter
     counts_per_deg: float | None = Field(None, gt=0.0)  # the encoder's counts per joint degree
 
     @field_validator("wires")
@@ -90,8 +98,14 @@ def check_joints(f: RigFile) -> None:
     """The checks across joints and wires (raises a ValidationError at the joint's field)."""
     if len(f.joint) > MAX_JOINTS:
         raise _located(
-            ("joint", MAX_JOINTS), f"a cannula has 1 to {MAX_JOINTS} joints; this is joint {len(f.joint)}"
+            ("joint", MAX_JOINTS), f"a cannula has 1 to {MAX_JOINTS} joints; this file has {len(f.joint)}"
         )
+    named: dict[str, int] = {}
+    for j, joint in enumerate(f.joint):
+        name = joint.name or f"joint {j}"
+        if name in named:
+            raise _located(("joint", j, "name"), f"joint name {name!r} is already joint {named[name]}'s")
+        named[name] = j
     owner: dict[int, int] = {}
     counters = {w.counter_channel for w in f.wires if w.counter_channel is not None}
     encoders: dict[int, int] = {}

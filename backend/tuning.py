@@ -45,6 +45,9 @@ OBJECTIVES: tuple[Objective, ...] = ("rms", "rms+energy", "max")
 PENALTY_C = 5.0  # a run with no figure counts as this RMS, °C
 ENERGY_WEIGHT_C_PER_W = 0.05  # rms+energy: °C of RMS worth one watt of mean heating power
 CHUNK_RUNS = 256  # runs per batch call: bounds a generation's memory; a stop acts between chunks
+CHUNK_SIM_S = (
+    256 * 300.0
+)  # simulated s per batch call at most (about 1 s of CPU): long trajectories, smaller chunks
 
 # The gains searched and their bounds (the rule constants stay as they are).
 SPACES: dict[ControllerName, tuple[tuple[str, float, float], ...]] = {
@@ -241,15 +244,18 @@ class _Evaluator:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(RMS °C, mean heating power W), each shaped (gain sets, trajectories, draws).
 
-        The runs go to the runner CHUNK_RUNS at a time: a generation of many gain sets x
+        The runs go to the runner CHUNK_RUNS at a time (fewer for long trajectories, so that a
+        chunk is at most CHUNK_SIM_S simulated seconds): a generation of many gain sets x
         trajectories x draws never holds more than one chunk's batch in memory, and a stop
         acts between chunks (raising _Stopped), not only after a whole generation."""
         members = self.members(gains)
         results: list[MemberResult] = []
-        for i in range(0, len(members), CHUNK_RUNS):
+        longest_s = max((ref.duration_s for ref in self.refs), default=0.0)
+        chunk = max(1, min(CHUNK_RUNS, int(CHUNK_SIM_S // max(longest_s, 1.0))))
+        for i in range(0, len(members), chunk):
             if should_stop is not None and should_stop():
                 raise _Stopped
-            results.extend(self.runner.run(members[i : i + CHUNK_RUNS]))
+            results.extend(self.runner.run(members[i : i + chunk]))
         shape = (len(gains), len(self.refs), len(self.rigs))
         rms = np.array([_rms(r) for r in results]).reshape(shape)
         power = np.array([r.energy_J[0] / r.duration_s if r.duration_s > 0 else 0.0 for r in results])

@@ -235,6 +235,8 @@ class CalibrationService:
             raise NotFound(f"no run {rid}")
         if run.state in ("queued", "running"):
             raise Conflict(f"run {rid} is {run.state}; fit it when it has finished")
+        if run.state == "incomplete":
+            raise Invalid(f"run {rid} is incomplete ({run.reason}): fit a run that ended as a run does")
         table = self.run_table(run)
         t, T, eps = table.t_s, table.T_meas_C[:, 0], table.strain_measured[:, 0]
         try:

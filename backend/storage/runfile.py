@@ -372,6 +372,16 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]], list[dict
     return attrs, cols, events
 
 
+def read_events(path: Path) -> list[dict[str, Any]]:
+    """A run file's events only (the per-tick columns, ~35 kB per run second, are not read).
+    Raises CorruptRunFile as `read` does."""
+    with open_for_read(path) as f:
+        try:
+            return [_event(e) for e in f["events"][:]]
+        except _READ_ERRORS as exc:
+            raise CorruptRunFile(path, _why(exc)) from None
+
+
 def _event(raw: bytes | str) -> dict[str, Any]:
     """One stored event. An older file's event cut at 4096 bytes is kept as its text."""
     text = raw.rstrip(b"\0").decode("utf-8", "replace") if isinstance(raw, bytes) else raw

@@ -54,6 +54,8 @@ def test_gains_are_numbers_only(server: Server) -> None:
         r = server.http.post("/api/runs", json=run)  # ids and seeds are integers, never coerced
         assert r.status_code == 422, (run, r.text)
     assert server.http.get("/api/runs").json() == runs  # nothing started or queued
+    r = server.http.post("/api/calibration/constitutive", json={"run_id": True})
+    assert r.status_code == 422, r.text  # not run 1
     assert requested(server) == before
     r = server.http.patch("/api/gains", json={"paper": {"kp": 56}})  # an integer is a number
     assert r.status_code == 200 and r.json()["paper"]["kp"] == 56.0

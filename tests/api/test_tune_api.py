@@ -74,6 +74,7 @@ def test_bad_tuning_requests_are_refused_and_start_nothing(tmp_path: Path) -> No
             ({"trajectories": [POLY6], "objective": "fast"}, 422),
             ({"trajectories": [POLY6], "budget": True}, 422),  # never coerced to 1
             ({"trajectory_ids": [True]}, 422),
+            ({"trajectories": [{"kind": "steps", "steps": [{"T_C": 30, "hold_s": 100_000}]}]}, 422),
             ({"trajectory_ids": [999]}, 404),
             ({"trajectories": [{"kind": "open_loop", "width_ms": 50, "duration_s": 10}]}, 422),
             ({"trajectories": [dict(POLY6, coefficients=[300.0])]}, 422),

@@ -105,7 +105,7 @@ FIVE = (
             "line 10, joint[0].wires: wire 4 is not one of the rig's wires (0 to 3",
         ),
         # 5 joints: the fifth (its header)
-        (FIVE, "line 41, joint[4]: a cannula has 1 to 4 joints; this is joint 5"),
+        (FIVE, "line 41, joint[4]: a cannula has 1 to 4 joints; this file has 5"),
         # a negative length
         (
             FOUR_WIRES + joint("[0, 1]", segment="-3.0"),
@@ -134,6 +134,16 @@ FIVE = (
             "line 19, joint[1].encoder_channel: counter 0 is already joint 0's encoder",
         ),
         (FOUR_WIRES + joint("[0, 1]", extra="angle = 3\n"), "line 15, joint[0].angle: Extra inputs"),
+        # a bool or a float is no wire index (TOML's true was wire 1)
+        (FOUR_WIRES + joint("[true, 1]"), "line 10, joint[0].wires[0]: Input should be a valid integer"),
+        (FOUR_WIRES + joint("[2.0, 3]"), "line 10, joint[0].wires[0]: Input should be a valid integer"),
+        # two joints of one name (an empty name is "joint k")
+        (
+            FOUR_WIRES
+            + joint("[0, 1]", extra='name = "p"\n')
+            + joint("[2, 3]", extra='name = "p"\n').replace("channel = 0", "channel = 1"),
+            "joint[1].name: joint name 'p' is already joint 0's",
+        ),
     ],
 )
 def test_a_wrong_joint_names_the_line_and_the_field(text: str, message: str) -> None:

@@ -81,7 +81,7 @@ def run_events(inst: InstrumentDep, rid: int = RunId) -> s.RunEventsPublic:
     path = Path(run.path)
     if not path.exists():
         return s.RunEventsPublic(data=[], count=0)  # queued, or refused before its file
-    _, _, events = runfile.read(path)
+    events = runfile.read_events(path)
     t0 = next((e["t_s"] for e in events if e.get("kind") == "run_started" and "t_s" in e), None)
     data = [{**e, "run_t_s": e["t_s"] - t0 if t0 is not None and "t_s" in e else None} for e in events]
     return s.RunEventsPublic(data=data, count=len(data))

@@ -23,7 +23,7 @@ from smalab.backend.api.deps import InstrumentDep, may_change, trajectory_row
 from smalab.backend.errors import Invalid
 from smalab.backend.instrument import Instrument
 from smalab.backend.instrument.tuning import TuningJobs
-from smalab.backend.trajectories import Sampled, TrajectoryError, parse_json, sample
+from smalab.backend.trajectories import Sampled, TrajectoryError, check_duration, parse_json, sample
 
 router = APIRouter(tags=["tune"])
 MAX_ID = 2**53 - 1
@@ -91,7 +91,9 @@ def _refs(inst: Instrument, ids: list[int], inline: list[dict[str, Any]], what: 
         out.append(replace(ref, name=ref.name or row.name or f"trajectory {tid}"))
     for i, data in enumerate(inline):
         try:
-            out.append(sample(parse_json(data), inst.limits))
+            traj = parse_json(data)
+            check_duration(traj, inst.settings.max_trajectory_s)  # as an upload is checked
+            out.append(sample(traj, inst.limits))
         except TrajectoryError as exc:
             raise Invalid(f"{what}[{i}]: {exc}") from None
     return tuple(out)

@@ -26,7 +26,9 @@ class ThermalCalibrationCreate(_In):
 
 
 class ConstitutiveCalibrationCreate(_In):
-    run_id: int = Field(ge=1, le=MAX_ID, description="a finished run that heated the wire, with an encoder")
+    run_id: int = Field(
+        ge=1, le=MAX_ID, strict=True, description="a finished run that heated the wire, with an encoder"
+    )
 
 
 # -- the records a calibration version holds (backend/instrument/calibration.py writes them) ------
