@@ -69,3 +69,20 @@ def test_the_panel_fits_the_screen(sized: tuple[Page, int]) -> None:
     overlaps: list[str] = page.evaluate(OVERLAPS)
     assert overlaps == [], overlaps[:10]
     expect(page.get_by_role("button", name="Emergency stop")).to_be_in_viewport()
+
+
+def test_the_plots_shrink_with_the_window(browser: Browser, server: Server) -> None:
+    """Loaded at 1440 wide, then the window made 1024 wide (a docked window, a tablet turned):
+    the plots drawn at 1440 widened the page to 1340 px and cut off their right side."""
+    ctx = browser.new_context(viewport={"width": 1440, "height": 900})
+    ctx.add_init_script("localStorage.setItem('smalab.show3d', 'off')")
+    page = ctx.new_page()
+    try:
+        page.goto(server.url + "/")
+        expect(page.get_by_text("connected", exact=True)).to_be_visible(timeout=15000)
+        page.set_viewport_size({"width": 1024, "height": 768})
+        page.wait_for_function("document.documentElement.scrollWidth <= 1024", timeout=10000)
+        chart = page.locator("#chart-temp").bounding_box()
+        assert chart is not None and chart["x"] + chart["width"] <= 1024, chart
+    finally:
+        ctx.close()

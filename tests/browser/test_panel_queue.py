@@ -73,6 +73,10 @@ def test_a_stop_by_hand_asks_before_the_queued_run_starts(page: Page, server: Se
     assert server.wait_run(first)["state"] == "stopped"
     assert server.http.get(f"/api/runs/{queued}").json()["state"] == "stopped"
     assert queued_ids(server) == []
+    # The record is the run that was stopped, not the one taken out of the queue (which never
+    # ran), and the message no longer says a run is queued.
+    expect(page.locator("#run-wires")).to_have_attribute("data-run", str(first), timeout=30000)
+    expect(page.locator("#run-message")).not_to_contain_text("queued behind", timeout=30000)
 
     # The other answer: the queued one runs next.
     start.click()

@@ -60,8 +60,24 @@ function showWirePrograms(): void {
   );
 }
 
-function say(text: string): void {
+/** What the run message is about: it is cleared once that is no longer so. */
+const said = { run: null as number | null, queued: false, seenRunning: false }; // seen queued / running
+
+function say(text: string, run: number | null = null, queued = false): void {
   $("run-message").textContent = text;
+  said.run = run;
+  said.queued = queued;
+  said.seenRunning = false;
+}
+
+/** "Run K is queued behind run N" once K left the queue, "Run K started" once K ended: cleared. */
+function clearStaleMessage(): void {
+  if (said.run === null) return;
+  const now = said.queued
+    ? (store.get("queue")?.data ?? []).some((r) => r.id === said.run)
+    : store.get("health")?.run_id === said.run;
+  said.seenRunning ||= now;
+  if (said.seenRunning && !now) say(""); // a report from before it was so must not clear it
 }
 
 /** Where a run just queued waits: behind the last one queued before it, else the running one. */
@@ -82,7 +98,7 @@ async function start(): Promise<void> {
   if (!run) return;
   store.set("viewing", null);
   await loadRuns();
-  say(run.state === "queued" ? queuedBehind(run) : `Run ${run.id} started.`);
+  say(run.state === "queued" ? queuedBehind(run) : `Run ${run.id} started.`, run.id, run.state === "queued");
   void loadHealth();
 }
 
@@ -117,6 +133,7 @@ function stop(): void {
 }
 
 function showQueue(): void {
+  clearStaleMessage();
   const q = store.get("queue");
   const list = $("queue");
   const runs = q?.data ?? [];
@@ -147,7 +164,8 @@ const record = { run: null as number | null, key: "", announced: 0, retry: undef
 function showRecord(): void {
   const runs = store.get("runs");
   const live = store.get("health")?.run_id ?? null;
-  const run = runs.find((r) => r.id === live) ?? runs.find((r) => r.state !== "queued");
+  // The live run, else the newest that ran (not one taken out of the queue before it started).
+  const run = runs.find((r) => r.id === live) ?? runs.find((r) => r.state !== "queued" && r.started_s != null);
   const el = $("run-wires");
   el.dataset.run = run ? String(run.id) : "";
   el.dataset.state = run?.state ?? "";
@@ -217,6 +235,7 @@ export function mountRun(): void {
   store.on("health", () => {
     showHealth();
     showRecord();
+    clearStaleMessage();
   });
   setInterval(() => {
     if (lease()) void api.takeLease("panel").catch(() => setLease(null));
