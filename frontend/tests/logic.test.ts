@@ -75,6 +75,11 @@ describe("limits", () => {
 describe("polynomial editor", () => {
   it("parses coefficients in any separator", () => {
     expect(parseCoefficients("38, 0; 0.005  1e-6")).toEqual({ ok: true, value: [38, 0, 0.005, 1e-6] });
+    expect(parseCoefficients(" 38, 2, ")).toEqual({ ok: true, value: [38, 2] });
+  });
+  it("takes a doubled comma as an empty coefficient, not as nothing", () => {
+    const r = parseCoefficients("38,,0.001");
+    expect(r.ok ? [] : r.errors).toContain("coefficient c1 is empty");
   });
   it("says what is wrong, in words", () => {
     const r = polynomialSpec({ coefficients: "38, x", duration_s: "-5", sample_s: "", variable: "temperature" });

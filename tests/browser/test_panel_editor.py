@@ -54,3 +54,14 @@ def test_allow_fast_heating_and_a_sample_longer_than_the_duration(page: Page, se
     expect(page.locator("#selected")).to_contain_text("polynomial (editor)")
     tid = max(t["id"] for t in server.http.get("/api/trajectories").json()["data"])
     assert server.http.get(f"/api/trajectories/{tid}").json()["spec"]["allow_fast"] is True
+
+
+def test_a_duration_far_over_the_limit_is_refused_in_words(page: Page, server: Server) -> None:
+    """1e12 s at 2 s samples: the page sampled it itself and hung, saying nothing."""
+    page.get_by_text("Polynomial editor").click()
+    preview(page, "38, x", "120")  # a problem listed first: it must not stay
+    problems = page.get_by_role("list", name="Trajectory problems")
+    expect(problems).to_contain_text('"x" is not a number')
+    preview(page, "38, 0.1", "1e12")
+    expect(problems).to_contain_text("the limit is 86400 s", timeout=15000)
+    expect(problems).not_to_contain_text("is not a number")

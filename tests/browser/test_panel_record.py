@@ -36,3 +36,11 @@ def test_the_run_record_lists_each_gain_change_with_its_time(page: Page, server:
     expect(changes).to_have_count(2, timeout=30000)
     expect(changes.nth(1)).to_contain_text(f"t = {t1:.1f} s")
     server.http.patch("/api/gains", json={"paper": {"kp": 55}})
+    # A later run, then the first one opened from the runs table: the record is the opened run's.
+    later = server.start_run(traj["id"])
+    expect(page.locator("#run-wires")).to_have_attribute("data-run", str(later["id"]), timeout=30000)
+    server.http.post(f"/api/runs/{later['id']}/stop")
+    assert server.wait_run(later["id"])["state"] == "stopped"
+    page.get_by_role("button", name=f"Open run {run['id']}", exact=True).click()
+    expect(page.locator("#run-wires")).to_have_attribute("data-run", str(run["id"]), timeout=30000)
+    expect(changes).to_have_count(2, timeout=30000)

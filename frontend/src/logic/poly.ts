@@ -30,7 +30,10 @@ export function parseNumber(label: string, text: string): Checked<number> {
 }
 
 export function parseCoefficients(text: string): Checked<number[]> {
-  const parts = text.split(/[\s,;]+/).filter((p) => p !== "");
+  // Commas or semicolons separate (a doubled one is an empty coefficient, not skipped), as do
+  // spaces; one trailing separator is allowed.
+  const parts = text.trim() === "" ? [] : text.trim().split(/\s*[,;]\s*|\s+/);
+  if (parts.length > 1 && parts[parts.length - 1] === "") parts.pop();
   if (parts.length === 0) return { ok: false, errors: ["give at least one coefficient (c0)"] };
   const errors: string[] = [];
   const values: number[] = [];

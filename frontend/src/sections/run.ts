@@ -164,8 +164,13 @@ const record = { run: null as number | null, key: "", announced: 0, retry: undef
 function showRecord(): void {
   const runs = store.get("runs");
   const live = store.get("health")?.run_id ?? null;
-  // The live run, else the newest that ran (not one taken out of the queue before it started).
-  const run = runs.find((r) => r.id === live) ?? runs.find((r) => r.state !== "queued" && r.started_s != null);
+  // A run opened from the table, else the live run, else the newest that ran (not one taken out
+  // of the queue before it started).
+  const opened = store.get("viewing")?.run.id;
+  const run =
+    runs.find((r) => r.id === opened) ??
+    runs.find((r) => r.id === live) ??
+    runs.find((r) => r.state !== "queued" && r.started_s != null);
   const el = $("run-wires");
   el.dataset.run = run ? String(run.id) : "";
   el.dataset.state = run?.state ?? "";
@@ -232,6 +237,7 @@ export function mountRun(): void {
   store.on("rig", showWirePrograms);
   store.on("queue", showQueue);
   store.on("runs", showRecord);
+  store.on("viewing", showRecord);
   store.on("health", () => {
     showHealth();
     showRecord();

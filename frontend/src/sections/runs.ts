@@ -82,7 +82,7 @@ function showRuns(runs: Run[]): void {
           document.createTextNode(" "),
           link("HDF5", r.links.h5),
           document.createTextNode(" "),
-          button("Open", () => void openRun(r)),
+          button("Open", () => void openRun(r), `Open run ${r.id}`),
           button("Replay 3D", () => void act(() => api.replay(r.id, 5))),
         );
       }

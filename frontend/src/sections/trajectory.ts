@@ -66,6 +66,8 @@ function polyForm(): PolyForm {
 
 /** Check the editor's polynomial: the form, every rule on its samples (temperature), then the
  * server's own check (it knows the strain model). Resolves to the spec when it may be used. */
+const MAX_LOCAL_SAMPLES = 200_000;
+
 async function polyPreview(): Promise<PolySpec | null> {
   const spec = polynomialSpec(polyForm());
   const errors = $("poly-errors");
@@ -75,7 +77,9 @@ async function polyPreview(): Promise<PolySpec | null> {
   }
   const allowFast = spec.value.allow_fast === true;
   let local: string[] = [];
-  if (spec.value.variable === "temperature") {
+  // Sampled here only when that is cheap (1e12 s at 2 s hung the page); the server refuses
+  // a duration over its limit in words.
+  if (spec.value.variable === "temperature" && spec.value.duration_s / spec.value.sample_s <= MAX_LOCAL_SAMPLES) {
     const { t, T } = polynomialSamples(spec.value);
     local = showPreview(t, T, allowFast);
   }
