@@ -230,8 +230,11 @@ class Instrument:
     def stop_run(self, rid: int) -> RunRow:
         return self.queue.stop(rid)
 
-    def queued_runs(self) -> list[RunRow]:
-        return self.queue.queued()
+    def queued_runs(self) -> tuple[list[RunRow], int | None]:
+        """(the queued runs in start order, the run they wait behind): one consistent view, not
+        one taken while start_next moves a run from the one to the other."""
+        with self._lock:
+            return self.queue.queued(), self.run_id
 
     def remove_queued(self, rid: int) -> RunRow:
         with self._lock:  # not while start_next is taking it off the queue

@@ -17,13 +17,16 @@ server, page = fixtures.server, fixtures.page  # the module's server and page
 def test_both_controllers_gains_from_their_events(page: Page, server: Server) -> None:
     kp = page.get_by_label("Kp", exact=True)
     expect(kp).to_have_value("55", timeout=15000)
+    expect(page.get_by_text("connected", exact=True)).to_be_visible(timeout=15000)
     asked: list[str] = []
     page.on("request", lambda r: asked.append(r.url) if r.url.endswith("/api/gains") else None)
     # Another client's change: the panel learns it from the gains_applied event.
     assert server.http.patch("/api/gains", json={"paper": {"kp": 58}}).status_code == 200
     expect(kp).to_have_value("58", timeout=15000)
-    page.wait_for_timeout(3000)  # the old poll asked every 2 s
-    assert asked == [], asked
+    page.wait_for_timeout(5000)  # the old poll asked every 2 s: 2 or 3 times in this
+    # One read is the panel's own after a socket (re)connect (the page's first load on a busy
+    # machine); a poll would be more.
+    assert len(asked) <= 1, asked
 
     lead = page.get_by_label("Model lead", exact=True)
     before = server.http.get("/api/gains").json()["model"]["lead_s"]

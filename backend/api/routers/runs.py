@@ -19,6 +19,7 @@ from smalab.backend.control.program import WireGains
 from smalab.backend.errors import NotFound
 from smalab.backend.instrument import WireProgram
 from smalab.backend.storage import metadata, runfile
+from smalab.backend.storage.errors import CorruptRunFile
 
 router = APIRouter(tags=["runs"])
 
@@ -81,7 +82,12 @@ def run_events(inst: InstrumentDep, rid: int = RunId) -> s.RunEventsPublic:
     path = Path(run.path)
     if not path.exists():
         return s.RunEventsPublic(data=[], count=0)  # queued, or refused before its file
-    events = runfile.read_events(path)
+    try:
+        events = runfile.read_events(path)
+    except CorruptRunFile:
+        if run.state not in ("queued", "running"):
+            raise
+        events = []  # the file made a moment ago, its events dataset not yet
     t0 = next((e["t_s"] for e in events if e.get("kind") == "run_started" and "t_s" in e), None)
     data = [{**e, "run_t_s": e["t_s"] - t0 if t0 is not None and "t_s" in e else None} for e in events]
     return s.RunEventsPublic(data=data, count=len(data))
@@ -90,8 +96,9 @@ def run_events(inst: InstrumentDep, rid: int = RunId) -> s.RunEventsPublic:
 @router.get("/api/queue", response_model=s.QueuePublic)
 def list_queue(inst: InstrumentDep) -> s.QueuePublic:
     """The queued runs, in the order they will start, and the run they wait behind."""
-    data = [run_public(r, inst.rig.n_wires) for r in inst.queued_runs()]
-    return s.QueuePublic(data=data, count=len(data), running=inst.run_id)
+    queued, running = inst.queued_runs()
+    data = [run_public(r, inst.rig.n_wires) for r in queued]
+    return s.QueuePublic(data=data, count=len(data), running=running)
 
 
 @router.delete("/api/queue/{rid}", response_model=s.RunPublic, dependencies=[Depends(may_change)])
