@@ -61,13 +61,13 @@ function showWirePrograms(): void {
 }
 
 /** What the run message is about: it is cleared once that is no longer so. */
-const said = { run: null as number | null, queued: false, seenRunning: false }; // seen queued / running
+const said = { run: null as number | null, queued: false, seen: false }; // seen: seen queued (or running) yet
 
 function say(text: string, run: number | null = null, queued = false): void {
   $("run-message").textContent = text;
   said.run = run;
   said.queued = queued;
-  said.seenRunning = false;
+  said.seen = false;
 }
 
 /** "Run K is queued behind run N" once K left the queue, "Run K started" once K ended: cleared. */
@@ -76,8 +76,8 @@ function clearStaleMessage(): void {
   const now = said.queued
     ? (store.get("queue")?.data ?? []).some((r) => r.id === said.run)
     : store.get("health")?.run_id === said.run;
-  said.seenRunning ||= now;
-  if (said.seenRunning && !now) say(""); // a report from before it was so must not clear it
+  said.seen ||= now;
+  if (said.seen && !now) say(""); // a report from before it was so must not clear it
 }
 
 /** Where a run just queued waits: behind the last one queued before it, else the running one. */
