@@ -21,6 +21,9 @@ export interface State {
   gains: Gains["paper"] | null; // every wire's paper gains in force
   modelGains: Record<string, number> | null; // and the model controller's
   viewing: Viewing | null;
+  /** The run time (s) of the plots' shared cursor, null when none: a plot sets it on hover,
+   * the replay timeline while it plays or is scrubbed; every plot draws its cursor there. */
+  cursorS: number | null;
 }
 
 type Listener<T> = (value: T) => void;
@@ -56,6 +59,7 @@ export const store = new Store<State>({
   gains: null,
   modelGains: null,
   viewing: null,
+  cursorS: null,
 });
 
 export async function loadHealth(): Promise<void> {
