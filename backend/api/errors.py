@@ -14,6 +14,8 @@ from smalab.backend.errors import Conflict, InstrumentError, Invalid, NotFound, 
 from smalab.backend.storage.errors import CorruptRunFile, StorageError, StorageFull
 from smalab.backend.trajectories import TrajectoryError
 
+TOO_MANY_DIGITS = "a number in the JSON has more than 4300 digits"
+
 STATUS: dict[type[Exception], int] = {
     NotFound: 404,
     Conflict: 409,
@@ -74,6 +76,10 @@ async def _http_error(_: Request, exc: Exception) -> JSONResponse:
         # the routes that parse their own (uploads.py)
         words = "JSON nested too deeply" if isinstance(cause, RecursionError) else "not UTF-8 text"
         return JSONResponse({"detail": f"request body: {words}"}, status_code=422)
+    if exc.status_code == 400 and isinstance(cause, ValueError):
+        # json.loads' int limit (a number of more than 4300 digits): a ValueError, not a
+        # JSONDecodeError, so FastAPI answers it as a bare "error parsing the body"
+        return JSONResponse({"detail": f"request body: {TOO_MANY_DIGITS}"}, status_code=422)
     return JSONResponse({"detail": str(exc.detail)}, status_code=exc.status_code)
 
 

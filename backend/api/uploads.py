@@ -19,7 +19,7 @@ from python_multipart import parse_form
 from python_multipart.multipart import Field as FormField
 from python_multipart.multipart import File
 
-from smalab.backend.api.errors import ApiError
+from smalab.backend.api.errors import TOO_MANY_DIGITS, ApiError
 from smalab.backend.errors import Invalid
 from smalab.backend.trajectories import parse_csv
 
@@ -119,6 +119,8 @@ def _json(raw: bytes, what: str) -> Any:
         raise Invalid(f"{what}: not valid JSON: {exc}") from None
     except RecursionError:
         raise Invalid(f"{what}: JSON nested too deeply") from None
+    except ValueError:  # Python's int limit: a number of more than 4300 digits
+        raise Invalid(f"{what}: {TOO_MANY_DIGITS}") from None
 
 
 def _multipart_file(ctype: str, body: bytes) -> tuple[str, bytes]:

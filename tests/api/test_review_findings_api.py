@@ -68,7 +68,7 @@ def requested(server: Server) -> dict[str, dict[str, float]]:
     return {"paper": g["paper"], "model": g["model"]}
 
 
-def test_a_body_nested_too_deeply_or_not_utf8_is_a_422_everywhere(server: Server) -> None:
+def test_a_body_nested_too_deeply_not_utf8_or_with_a_huge_number_is_a_422_everywhere(server: Server) -> None:
     before = requested(server)
     deep = "[" * 100_000
     json_type = {"Content-Type": "application/json"}
@@ -77,6 +77,11 @@ def test_a_body_nested_too_deeply_or_not_utf8_is_a_422_everywhere(server: Server
         assert r.status_code == 422 and "nested too deeply" in r.json()["detail"], (path, r.text)
         r = server.http.request(method, path, content=b'{"paper": "\xff\xfe"}', headers=json_type)
         assert r.status_code == 422 and "UTF-8" in r.json()["detail"], (path, r.text)
+        r = server.http.request(method, path, content='{"seed": ' + "9" * 5000 + "}", headers=json_type)
+        assert r.status_code == 422 and "4300 digits" in r.json()["detail"], (path, r.text)
+    huge = '{"kind": "steps", "n": ' + "9" * 5000 + "}"
+    r = server.http.post("/api/trajectories", content=huge, headers=json_type)
+    assert r.status_code == 422 and "4300 digits" in r.json()["detail"], r.text
     assert requested(server) == before
 
 
