@@ -90,9 +90,20 @@ export async function loadTrajectories(): Promise<void> {
   }
 }
 
+/** The gains_applied events seen. A read of the gains begun before one is older than the
+ * event, yet its answer can reach the page after it (another connection; seen on a busy
+ * machine): such an answer is dropped, not shown over the event's newer gains. */
+let gainsEvents = 0;
+
+export function gainsEventSeen(): void {
+  gainsEvents += 1;
+}
+
 export async function loadGains(): Promise<void> {
+  const asked = gainsEvents;
   try {
     const g = await api.gains();
+    if (asked !== gainsEvents) return; // an event came meanwhile: it is newer
     store.set("modelGains", g.model);
     store.set("gains", g.paper);
   } catch {

@@ -22,8 +22,9 @@ def test_both_controllers_gains_from_their_events(page: Page, server: Server) ->
     page.on("request", lambda r: asked.append(r.url) if r.url.endswith("/api/gains") else None)
     # Another client's change: the panel learns it from the gains_applied event.
     assert server.http.patch("/api/gains", json={"paper": {"kp": 58}}).status_code == 200
-    # By its event; on a busy machine the socket may be dropped as too slow and the change comes
-    # with the read at its reconnect (seen once with one core busy: 55 after 15 s).
+    # By its event. Seen once with one core busy: 55 after 15 s. Found since: the panel's read at
+    # its socket's connect, answered 55 before the change, reached the page after the event and
+    # was shown over it (store.ts now drops a read older than an event; frontend/tests/store.test.ts).
     expect(kp).to_have_value("58", timeout=45000)
     page.wait_for_timeout(5000)  # the old poll asked every 2 s: 2 or 3 times in this
     # One read is the panel's own after a socket (re)connect (the page's first load on a busy

@@ -15,7 +15,7 @@ import {
   parseGain,
   parsePresets,
 } from "../logic/gains";
-import { loadGains, store } from "../store";
+import { gainsEventSeen, loadGains, store } from "../store";
 
 const PRESETS_KEY = "smalab.presets";
 
@@ -115,6 +115,7 @@ export function onGainsApplied(data: {
   wire: number | null;
 }): void {
   if (data.wire !== null) return;
+  gainsEventSeen();
   const g = paperGainsOf(data.paper);
   store.set("modelGains", data.model);
   if (g) store.set("gains", g);
