@@ -22,7 +22,7 @@ def test_both_controllers_gains_from_their_events(page: Page, server: Server) ->
     page.on("request", lambda r: asked.append(r.url) if r.url.endswith("/api/gains") else None)
     # Another client's change: the panel learns it from the gains_applied event.
     assert server.http.patch("/api/gains", json={"paper": {"kp": 58}}).status_code == 200
-    # By its event. Seen once with one core busy: 55 after 15 s. Found since: the panel's read at
+    # By its event. Seen once with one core busy: 55 after 15 s. A race that gives it: the read at
     # its socket's connect, answered 55 before the change, reached the page after the event and
     # was shown over it (store.ts now drops a read older than an event; frontend/tests/store.test.ts).
     expect(kp).to_have_value("58", timeout=45000)
