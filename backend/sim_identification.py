@@ -7,14 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from smalab.backend.calibration.thermal_fit import (
-    Array,
-    PlanSegment,
-    SegmentFit,
-    SegmentPattern,
-    fit_segment,
-    segment_switch,
-)
+from smalab.backend.calibration.thermal_plan import PlanSegment, SegmentPattern, segment_switch
+from smalab.backend.calibration.thermal_segment import Array, SegmentFit, fit_segment
 from smalab.sim.params import RigParams
 from smalab.sim.rig import SimRig, conversion_ticks
 

@@ -35,6 +35,7 @@ import numpy as np
 
 from benchmarks.machine import describe
 from smalab.backend.calibration import thermal_fit as tf
+from smalab.backend.calibration import thermal_plan as tp
 from smalab.backend.calibration.experiment import feedforward_line, operating_range
 from smalab.backend.control.controllers import ControllerName, PlantKnowledge
 from smalab.backend.control.feedforward import Eq13
@@ -66,7 +67,7 @@ def identify(rig: RigParams, seed: int, hold_s: float = 60.0, cool_s: float = 15
     The plan keeps the default model's prediction at <= 75 °C from a 22 °C room, so a
     warmer room or a lower heat loss does not push the wire much past 80 °C.
     """
-    plan = tf.default_plan(
+    plan = tp.default_plan(
         rig.current_A, PERIOD_MS, tick_ms=rig.tick_s * 1e3, ambient_C=DEFAULT.ambient_C, max_temp_C=75.0
     )
     segs = fit_plan_on_sim(rig, plan, 100 * seed, period_ms=PERIOD_MS, hold_s=hold_s, cool_s=cool_s)

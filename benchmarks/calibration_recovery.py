@@ -23,7 +23,9 @@ from benchmarks.machine import describe
 from smalab.backend.calibration import constitutive_fit as cf
 from smalab.backend.calibration import force
 from smalab.backend.calibration import thermal_fit as tf
+from smalab.backend.calibration import thermal_plan as tp
 from smalab.backend.sim_identification import fit_plan_on_sim
+from smalab.sim import thermal as sim_thermal
 from smalab.sim.params import LoadParams, RigParams, ThermalParams, WireParams
 
 Rows = dict[str, list[tuple[float, float]]]  # name -> [(error, sd)] per seed
@@ -39,10 +41,10 @@ def thermal_rows(rig: RigParams, seeds: int, hold_s: float) -> tuple[Rows, dict[
         "a1_k1_per_A2": th.a1_k1_per_A2,
         "a1_c2": th.a1_c2,
         "a1_k2_per_A2": th.a1_k2_per_A2,
-        "rise_C@x=1.2": float(tf.thermal.steady_rise(1.2, th)),
+        "rise_C@x=1.2": float(sim_thermal.steady_rise(1.2, th)),
     }
     rows: Rows = {k: [] for k in truth}
-    plan = tf.default_plan(rig.current_A, 200.0, ambient_C=rig.ambient_C, prior=th)
+    plan = tp.default_plan(rig.current_A, 200.0, ambient_C=rig.ambient_C, prior=th)
     for seed in range(seeds):
         segs = fit_plan_on_sim(rig, plan, 1000 * seed, idle_s=5.0, hold_s=hold_s, cool_s=40.0)
         fit = tf.fit_thermal(segs, th.R_ohm, rig.current_A)

@@ -19,13 +19,9 @@ from smalab.backend.calibration.constitutive_fit import (
     compare_laws,
     correct_lag,
 )
-from smalab.backend.calibration.thermal_fit import (
-    SegmentFit,
-    ThermalFit,
-    default_plan,
-    fit_segment,
-    fit_thermal,
-)
+from smalab.backend.calibration.thermal_fit import ThermalFit, fit_thermal
+from smalab.backend.calibration.thermal_plan import default_plan
+from smalab.backend.calibration.thermal_segment import SegmentFit, fit_segment
 from smalab.sim.params import LoadParams, ThermalParams, WireParams
 from smalab.sim.thermal import power_for_rise
 

@@ -16,6 +16,8 @@ import pytest
 from smalab.backend.calibration import constitutive_fit as cf
 from smalab.backend.calibration import force
 from smalab.backend.calibration import thermal_fit as tf
+from smalab.backend.calibration import thermal_plan as tp
+from smalab.backend.calibration import thermal_segment as ts
 from smalab.backend.sim_identification import fit_plan_on_sim
 from smalab.sim import constitutive, thermal
 from smalab.sim.params import LoadParams, RigParams, ThermalParams, WireParams
@@ -24,19 +26,19 @@ RIG = RigParams()
 
 
 def run_plan(
-    rig: RigParams, plan: list[tf.PlanSegment], seed: int, hold_s: float = 60.0, cool_s: float = 15.0
-) -> list[tf.SegmentFit]:
+    rig: RigParams, plan: list[tp.PlanSegment], seed: int, hold_s: float = 60.0, cool_s: float = 15.0
+) -> list[ts.SegmentFit]:
     return fit_plan_on_sim(rig, plan, seed * 100, hold_s=hold_s, cool_s=cool_s)
 
 
 def test_plan_spans_x_and_stays_below_80C() -> None:
-    plan = tf.default_plan(2.0, 200.0)
+    plan = tp.default_plan(2.0, 200.0)
     x = np.array([p.x_A2 for p in plan])
     assert np.sum(x < 1.0) >= 4  # where the fast exponential lives
     assert len(set(x.round(6))) >= 8
     assert max(p.predicted_rise_C for p in plan) + 22.0 <= 80.0
     assert all(p.pulse_width_ms % 2.0 == 0 for p in plan)
-    pat = tf.segment_switch(plan[3].pulse_width_ms, 200.0, 2.0, 2.0, 10.0, 3.0)
+    pat = tp.segment_switch(plan[3].pulse_width_ms, 200.0, 2.0, 2.0, 10.0, 3.0)
     assert pat.switch.size == round(15.0 / 0.002)
     hold = pat.switch[round(pat.t_on_s / 0.002) : round(pat.t_off_s / 0.002)]
     assert hold.mean() * 4.0 == pytest.approx(pat.x_A2)
@@ -62,7 +64,7 @@ def test_plan_spans_x_and_stays_below_80C() -> None:
 def test_thermal_identification_recovers_truth(label: str, rig: RigParams) -> None:
     th = rig.thermal
     fit = tf.fit_thermal(
-        run_plan(rig, tf.default_plan(2.0, 200.0, ambient_C=rig.ambient_C, prior=th), seed=1),
+        run_plan(rig, tp.default_plan(2.0, 200.0, ambient_C=rig.ambient_C, prior=th), seed=1),
         th.R_ohm,
         rig.current_A,
         configured_ambient_C=22.0,
@@ -88,7 +90,7 @@ def test_thermal_identification_recovers_truth(label: str, rig: RigParams) -> No
 
 
 def test_short_segment_gives_rise_with_larger_sd() -> None:
-    seg = tf.default_plan()[6]
+    seg = tp.default_plan()[6]
     long = run_plan(RIG, [seg], seed=2, hold_s=90.0)[0]
     short = run_plan(RIG, [seg], seed=2, hold_s=12.0, cool_s=0.0)[0]
     true = float(thermal.steady_rise(seg.x_A2, RIG.thermal))
