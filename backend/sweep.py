@@ -42,7 +42,7 @@ from smalab.backend.headless import RunSetup
 from smalab.backend.rigfile import RigFileError, load_rig_file
 from smalab.backend.sweep_runners import LocalRunner, Runner
 from smalab.backend.tomlfile import key_lines, locate, parse_toml, read_text
-from smalab.backend.trajectories import Sampled, TrajectoryError, parse_csv, parse_json, sample
+from smalab.backend.trajectories import Sampled, StrictSpec, TrajectoryError, parse_csv, parse_json, sample
 from smalab.backend.tuning import Uncertainty, draw_rigs
 
 MAX_RUNS = 1_000_000
@@ -50,10 +50,6 @@ MAX_RUNS = 1_000_000
 
 class StudyError(ValueError):
     """A study file that cannot run; the message names the line and the field."""
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
 class GainsEntry(BaseModel):
@@ -81,7 +77,7 @@ class GainsEntry(BaseModel):
         return {k: v for k, v in self.model_dump().items() if k != "name" and v is not None}
 
 
-class StudyFile(_Strict):
+class StudyFile(StrictSpec):
     name: str = Field(default="study", max_length=200)
     controller: Literal["paper", "model"] = "paper"
     trajectories: list[str] = Field(min_length=1, max_length=1000)

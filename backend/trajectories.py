@@ -36,23 +36,25 @@ class TrajectoryError(ValueError):
     """A trajectory that cannot run; the message names the time and the value."""
 
 
-class _Strict(BaseModel):
+class StrictSpec(BaseModel):
+    """A spec read from a user's file: no unknown keys, no inf/NaN, immutable once read."""
+
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
-class Step(_Strict):
+class Step(StrictSpec):
     T_C: float = Field(description="Setpoint, °C")
     hold_s: float = Field(gt=0, description="How long the setpoint is held, s")
 
 
-class StepsTrajectory(_Strict):
+class StepsTrajectory(StrictSpec):
     kind: Literal["steps"]
     name: str | None = Field(default=None, max_length=200)
     steps: list[Step] = Field(min_length=1, max_length=10_000)
     allow_fast: bool = False
 
 
-class PolynomialTrajectory(_Strict):
+class PolynomialTrajectory(StrictSpec):
     kind: Literal["polynomial"]
     name: str | None = Field(default=None, max_length=200)
     variable: Literal["temperature", "strain"] = "temperature"
@@ -62,7 +64,7 @@ class PolynomialTrajectory(_Strict):
     allow_fast: bool = False
 
 
-class TableTrajectory(_Strict):
+class TableTrajectory(StrictSpec):
     kind: Literal["table"]
     name: str | None = Field(default=None, max_length=200)
     variable: Literal["temperature", "strain"] = "temperature"
@@ -72,12 +74,12 @@ class TableTrajectory(_Strict):
     allow_fast: bool = False
 
 
-class OpenLoopSegment(_Strict):
+class OpenLoopSegment(StrictSpec):
     width_ms: float = Field(ge=0, description="Pulse width, ms")
     duration_s: float = Field(gt=0, description="How long this width is held, s")
 
 
-class OpenLoopTrajectory(_Strict):
+class OpenLoopTrajectory(StrictSpec):
     """A fixed pulse width for duration_s (the paper's Fig. 11 experiments), or a
     list of segments of fixed widths one after another (an identification plan)."""
 
