@@ -270,30 +270,58 @@ def write_tables_hdf5(study: Study, results: Sequence[MemberResult], path: Path)
                 g.create_dataset(col, data=getattr(t, col), compression="gzip")
 
 
-def summary_figure(study: Study, table: list[dict[str, Any]], path: Path) -> None:
-    """The RMS temperature error per gain set and trajectory: median over the rest, and the spread."""
+@dataclass(frozen=True)
+class Bars:
+    """One series of the summary figure: per gain set, the median RMS and its min-max spread."""
+
+    label: str
+    median_C: list[float]  # °C, one per gain set (nan: no finite figure)
+    below_C: list[float]  # median - min, °C
+    above_C: list[float]  # max - median, °C
+
+
+def summary_bars(study: Study, table: list[dict[str, Any]]) -> list[Bars]:
+    """A series per trajectory, and per period when the study has more than one (a 20 ms
+    and a 200 ms run of the same gains are different figures, not one spread)."""
     import numpy as np
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     gains = [g.name for g in study.file.gains]
-    trajs = list(dict.fromkeys(r["trajectory"] for r in table))
-    fig = Figure(figsize=(max(6.0, 1.2 * len(gains) * len(trajs)), 4.5))
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    width = 0.8 / max(1, len(trajs))
-    for j, tr in enumerate(trajs):
+    by_period = len(study.file.period_ms) > 1
+    keys = list(dict.fromkeys((r["trajectory"], r["period_ms"] if by_period else None) for r in table))
+    out = []
+    for tr, period in keys:
         med, lo, hi = [], [], []
         for g in gains:
-            v = [r["rms_temperature_error_C"] for r in table if r["gains"] == g and r["trajectory"] == tr]
+            v = [
+                r["rms_temperature_error_C"] for r in table
+                if r["gains"] == g and r["trajectory"] == tr and (period is None or r["period_ms"] == period)
+            ]  # fmt: skip
             v = [x for x in v if x is not None and math.isfinite(x)]
             m = float(np.median(v)) if v else math.nan
             med.append(m)
             lo.append(m - min(v) if v else 0.0)
             hi.append(max(v) - m if v else 0.0)
+        out.append(Bars(tr if period is None else f"{tr}, {period:g} ms", med, lo, hi))
+    return out
+
+
+def summary_figure(study: Study, table: list[dict[str, Any]], path: Path) -> None:
+    """The RMS temperature error per gain set and series (`summary_bars`): median over the rest
+    (seeds, plant draws), and the spread."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    gains = [g.name for g in study.file.gains]
+    series = summary_bars(study, table)
+    fig = Figure(figsize=(max(6.0, 1.2 * len(gains) * len(series)), 4.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    width = 0.8 / max(1, len(series))
+    for j, b in enumerate(series):
         xs = np.arange(len(gains)) + j * width
-        ax.bar(xs, med, width, yerr=[lo, hi], capsize=3, label=tr)
-    ax.set_xticks(np.arange(len(gains)) + width * (len(trajs) - 1) / 2, gains)
+        ax.bar(xs, b.median_C, width, yerr=[b.below_C, b.above_C], capsize=3, label=b.label)
+    ax.set_xticks(np.arange(len(gains)) + width * (len(series) - 1) / 2, gains)
     ax.set_ylabel("RMS temperature error, °C (median; bars: min-max)")
     ax.set_title(f"{study.file.name}: {len(table)} runs")
     ax.legend(fontsize=8)

@@ -125,3 +125,20 @@ def test_a_port_that_does_not_speak_dask_is_refused_in_words() -> None:
         for conn in accepted:
             conn.close()
         server.close()
+
+
+def test_the_summary_keeps_each_period_apart() -> None:
+    """Two periods of the same gains and trajectory are two series of the figure, not one spread."""
+    f = sweep.parse_study(STUDY.replace("period_ms = [200]", "period_ms = [20, 200]"))
+    study = sweep.Study(f, Path("study.toml"), (), ())
+    table = [
+        {"gains": g, "trajectory": "poly", "period_ms": p, "rms_temperature_error_C": rms}
+        for g, p, rms in [("paper", 20, 0.1), ("paper", 20, 0.3), ("paper", 200, 0.5), ("stiffer", 200, 0.7)]
+    ]
+    bars = {b.label: b for b in sweep.summary_bars(study, table)}
+    assert set(bars) == {"poly, 20 ms", "poly, 200 ms"}
+    assert bars["poly, 20 ms"].median_C[0] == pytest.approx(0.2)
+    assert bars["poly, 20 ms"].below_C[0] == pytest.approx(0.1)
+    assert bars["poly, 200 ms"].median_C == pytest.approx([0.5, 0.7])
+    one = sweep.Study(sweep.parse_study(STUDY), Path("study.toml"), (), ())
+    assert [b.label for b in sweep.summary_bars(one, table[2:])] == ["poly"]  # one period: no suffix
