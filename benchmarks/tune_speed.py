@@ -69,7 +69,7 @@ def main() -> None:
         ("held out, current        ", res.holdout_current),
     ):
         assert f is not None
-        per = "; ".join(f"{p['name'][:28]} {p['median_C']:.4f}/{p['worst_C']:.4f}" for p in f.per_trajectory)
+        per = "; ".join(f"{p['name']} {p['median_C']:.4f}/{p['worst_C']:.4f}" for p in f.per_trajectory)
         print(f"  {label}: mean {f.median_C:.4f} °C median, {f.worst_C:.4f} worst  [{per}]")
 
 
