@@ -24,7 +24,7 @@ import math
 import secrets
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,8 +32,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smalab.backend import derived
+from smalab.backend.errors import Invalid
 from smalab.backend.instrument.listeners import Notification, Telemetry
+from smalab.backend.replayclock import ReplayClock
 from smalab.backend.runtable import RunTable
+from smalab.backend.viewreplay import Replay
 from smalab.sim import geometry
 from smalab.sim.params import RigParams, WireParams
 
@@ -170,8 +173,8 @@ class WireView:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._replay: threading.Thread | None = None
-        self._replay_stop = threading.Event()
+        self._play: Replay | None = None
+        self._replay_lock = threading.Lock()  # one start, move or stop of a replay at a time
         self.replaying: int | None = None
         self.updates = 0
         self.shapes: list[WireShape] = []
@@ -199,7 +202,7 @@ class WireView:
 
     def stop(self) -> None:
         self._stop.set()
-        self._replay_stop.set()
+        self.stop_replay()
         if self._thread is not None:
             self._thread.join(2.0)
         if self.server is not None:
@@ -311,39 +314,71 @@ class WireView:
                         self._z(w),
                     )
             T_text = ", ".join(f"{sh.T_C:.1f}" for sh in shapes)
-            mode = f"replaying run {self.replaying}" if self.replaying is not None else "live"
+            play = self._play if self.replaying is not None else None
+            mode = f"replaying run {play.run_id} at t = {play.shown_s:.1f} s" if play else "live"
             self.label.text = f"{mode}: T = {T_text} °C"
         self.shapes = shapes
         self.updates += 1
 
     # -- replay -------------------------------------------------------------------
-    def replay(self, run_id: int, table: RunTable, speed: float) -> None:
-        """Play a stored run into the view at `speed` times real time."""
-        self.stop_replay()
-        self._replay_stop = threading.Event()
-        stop = self._replay_stop
+    def replay(
+        self,
+        run_id: int,
+        load: Callable[[], RunTable],
+        *,
+        speed: float | None = None,
+        t_s: float | None = None,
+        paused: bool | None = None,
+        hold: bool | None = None,
+    ) -> None:
+        """Play stored run `run_id` into the view at `speed` times real time from run time `t_s`
+        (s), or move, pause or speed up the replay of it already going (what is None is kept;
+        a new replay starts at 0 s, playing, at 1x). `load` reads the run's table (only for a
+        new replay). Raises Invalid for a time outside the run (changing nothing)."""
+        with self._replay_lock:
+            play = self._play if self._play is not None and self._play.run_id == run_id else None
+            if play is not None and not play.alive:
+                play = None
+            table = play.table if play is not None else load()
+            if len(table.t_s) == 0:
+                raise Invalid(f"run {run_id} has no data to replay")
+            end_s = float(table.t_s[-1])
+            if t_s is not None and not 0.0 <= t_s <= end_s:
+                raise Invalid(f"t_s = {t_s:g} s is outside run {run_id}: 0 to {end_s:.3f} s")
+            now = time.monotonic()
+            if play is not None:
+                play.move(now, t_s=t_s, speed=speed, paused=paused, hold=hold)
+                return
+            self._stop_replay_locked()
+            clock = ReplayClock(
+                end_s=end_s, t_s=t_s or 0.0, speed=speed or 1.0, paused=bool(paused), at_s=now
+            )
 
-        def play() -> None:
+            def draw(k: int) -> None:
+                self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]))
+
+            self._play = Replay(run_id, table, clock, bool(hold), draw, self._replay_ended)
             self.replaying = run_id
-            try:
-                t0 = time.monotonic()
-                n = len(table.t_s)
-                while not stop.is_set() and not self._stop.is_set():
-                    k = int((time.monotonic() - t0) * speed / table.tick_s)
-                    if k >= n:
-                        break
-                    self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]))
-                    stop.wait(1.0 / REDRAW_HZ)
-            finally:
-                self.replaying = None
+            self._play.start()
 
-        self._replay = threading.Thread(target=play, name="smalab-replay", daemon=True)
-        self._replay.start()
+    def _replay_ended(self, play: Replay) -> None:
+        if self._play is play:
+            self.replaying = None
 
     def stop_replay(self) -> None:
-        self._replay_stop.set()
-        if self._replay is not None:
-            self._replay.join(2.0)
+        """Back to live telemetry."""
+        with self._replay_lock:
+            self._stop_replay_locked()
+
+    def _stop_replay_locked(self) -> None:
+        play, self._play = self._play, None
+        self.replaying = None
+        if play is not None:
+            play.stop()
+
+    def replay_state(self) -> dict[str, Any] | None:
+        play = self._play
+        return play.state() if play is not None and self.replaying == play.run_id else None
 
     def snapshot(self) -> dict[str, Any]:
         return {
@@ -351,6 +386,7 @@ class WireView:
             "updates": self.updates,
             "clients": len(self.server.get_clients()) if self.server is not None else 0,
             "replaying": self.replaying,
+            "replay": self.replay_state(),
             "wires": [
                 {
                     "curvature_model_per_mm": sh.kappa_model_per_mm,

@@ -56,8 +56,9 @@ export const api = {
     ok(`run ${id}`, client.PATCH("/api/runs/{rid}", { ...rid(id), body: patch })),
   runCsv: (id: number) =>
     ok(`run ${id}: its data`, client.GET("/api/runs/{rid}/data.csv", { ...rid(id), parseAs: "text" })),
-  replay: (id: number, speed: number) =>
-    ok(`replay run ${id}`, client.POST("/api/runs/{rid}/replay", { ...rid(id), body: { speed } })),
+  replayAt: (id: number, body: S["ReplayRequest"]) =>
+    ok(`replay run ${id}`, client.POST("/api/runs/{rid}/replay", { ...rid(id), body })),
+  stopReplay: () => ok("back to live", client.DELETE("/api/view/replay")),
   runEvents: (id: number) => ok(`run ${id}: its events`, client.GET("/api/runs/{rid}/events", rid(id))),
   queue: () => ok("queue", client.GET("/api/queue")),
   unqueue: (id: number) => ok(`remove run ${id}`, client.DELETE("/api/queue/{rid}", rid(id))),

@@ -11,6 +11,7 @@ import { mountRun, onRunGainsApplied } from "./sections/run";
 import { mountRuns } from "./sections/runs";
 import { mountStatus } from "./sections/status";
 import { mountTrajectory, previewData } from "./sections/trajectory";
+import { mountTimeline } from "./sections/timeline";
 import { mountTune } from "./sections/tune";
 import { mountView3d } from "./sections/view3d";
 import type { PlotData } from "./plots";
@@ -62,6 +63,7 @@ async function main(): Promise<void> {
   mountRuns();
   mountCalibration();
   mountView3d();
+  mountTimeline();
   mountTune();
   const socket = new TelemetrySocket(
     socketUrl("/ws/telemetry"),

@@ -165,6 +165,12 @@ def test_the_token_on_a_server_that_has_one(token_server: Server) -> None:
             ).status_code
             == 404
         )
+        proof = {"X-SMA-Lab": "1"}  # back to live: the same gate (a bodyless change needs the proof too)
+        assert c.delete("/api/view/replay", headers=proof).status_code == 401
+        assert (
+            c.delete("/api/view/replay", headers={**proof, "Authorization": f"Bearer {TOKEN}"}).status_code
+            == 200
+        )
         # preview is rate-limited: a burst of 3, then 0.5 a second
         codes = [c.post("/api/trajectories/preview", json=STEPS).status_code for _ in range(6)]
         assert codes[:3] == [200, 200, 200] and 429 in codes[3:], codes

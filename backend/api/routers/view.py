@@ -19,11 +19,27 @@ SIGN_IN = (
 
 @router.post("/api/runs/{rid}/replay", response_model=s.ViewPublic, status_code=202, tags=["runs", "view"])
 def replay_run(body: s.ReplayRequest, request: Request, lab: LabDep, rid: int = RunId) -> s.ViewPublic:
-    """Play a stored run into the 3D view (changes nothing on the rig, but what every watcher
-    sees: needs the token on a server with one)."""
+    """Play a stored run into the 3D view, or move / pause / speed up its replay (the panel's
+    timeline): changes nothing on the rig, but what every watcher sees, so it needs the token
+    on a server with one. A time outside the run is a 422."""
     lab.access.check_token(request)
-    table = lab.instrument.run_table(run_row(lab.instrument, rid))
-    lab.view.replay(rid, table, body.speed)
+    row = run_row(lab.instrument, rid)
+    lab.view.replay(
+        rid,
+        lambda: lab.instrument.run_table(row),
+        speed=body.speed,
+        t_s=body.t_s,
+        paused=body.paused,
+        hold=body.hold,
+    )
+    return s.ViewPublic(**lab.view.snapshot())
+
+
+@router.delete("/api/view/replay", response_model=s.ViewPublic, tags=["view"])
+def stop_replay(request: Request, lab: LabDep) -> s.ViewPublic:
+    """End the replay going (if any): the view shows live telemetry again."""
+    lab.access.check_token(request)
+    lab.view.stop_replay()
     return s.ViewPublic(**lab.view.snapshot())
 
 

@@ -61,6 +61,7 @@ from smalab.backend.api.schemas.trajectories import (
 )
 from smalab.backend.api.schemas.view import (
     ReplayRequest,
+    ReplayState,
     ViewPublic,
     WireDrawn,
 )
@@ -90,6 +91,7 @@ __all__ = [
     "Preview",
     "QueuePublic",
     "ReplayRequest",
+    "ReplayState",
     "RigPublic",
     "RunCreate",
     "RunEventsPublic",

@@ -2,13 +2,36 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from smalab.backend.api.schemas.base import _In
 
 
 class ReplayRequest(_In):
-    speed: float = Field(1.0, gt=0, le=100, description="times real time")
+    """Start a replay of the run, or move / pause / speed up the replay of it already going:
+    what is left out is kept (a new replay starts at 0 s, playing, at 1x)."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        json_schema_extra={"examples": [{"speed": 5}, {"t_s": 42.5, "paused": True, "hold": True}]},
+    )
+    speed: float | None = Field(None, gt=0, le=100, description="times real time")
+    t_s: float | None = Field(None, ge=0, description="the run time to show, s (0 to the run's end)")
+    paused: bool | None = Field(None, description="hold at t_s (scrubbing) rather than play on")
+    hold: bool | None = Field(
+        None,
+        description="at the run's end keep its last frame (until moved or stopped), not go back to live",
+    )
+
+
+class ReplayState(BaseModel):
+    run_id: int
+    t_s: float = Field(description="the run time the view shows now, s")
+    speed: float = Field(description="times real time")
+    paused: bool
+    end_s: float = Field(description="the run's last tick, s")
+    hold: bool
 
 
 class WireDrawn(BaseModel):
@@ -22,5 +45,6 @@ class ViewPublic(BaseModel):
     url: str | None = Field(description="where the view is served: a path on this server (/view/)")
     updates: int
     clients: int = Field(0, description="browsers connected to the view now")
-    replaying: int | None
+    replaying: int | None = Field(description="the run being replayed (null: live telemetry)")
+    replay: ReplayState | None = Field(None, description="where the replay is (null: live telemetry)")
     wires: list[WireDrawn]

@@ -457,8 +457,9 @@ export interface paths {
         put?: never;
         /**
          * Replay Run
-         * @description Play a stored run into the 3D view (changes nothing on the rig, but what every watcher
-         *     sees: needs the token on a server with one).
+         * @description Play a stored run into the 3D view, or move / pause / speed up its replay (the panel's
+         *     timeline): changes nothing on the rig, but what every watcher sees, so it needs the token
+         *     on a server with one. A time outside the run is a 422.
          */
         post: operations["replay_run_api_runs__rid__replay_post"];
         delete?: never;
@@ -687,6 +688,26 @@ export interface paths {
         put?: never;
         post?: never;
         delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/view/replay": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        /**
+         * Stop Replay
+         * @description End the replay going (if any): the view shows live telemetry again.
+         */
+        delete: operations["stop_replay_api_view_replay_delete"];
         options?: never;
         head?: never;
         patch?: never;
@@ -1230,14 +1251,64 @@ export interface components {
              */
             running: number | null;
         };
-        /** ReplayRequest */
+        /**
+         * ReplayRequest
+         * @description Start a replay of the run, or move / pause / speed up the replay of it already going:
+         *     what is left out is kept (a new replay starts at 0 s, playing, at 1x).
+         * @example {
+         *       "speed": 5
+         *     }
+         * @example {
+         *       "hold": true,
+         *       "paused": true,
+         *       "t_s": 42.5
+         *     }
+         */
         ReplayRequest: {
+            /**
+             * Hold
+             * @description at the run's end keep its last frame (until moved or stopped) rather than go back to live
+             */
+            hold?: boolean | null;
+            /**
+             * Paused
+             * @description hold at t_s (scrubbing) rather than play on
+             */
+            paused?: boolean | null;
             /**
              * Speed
              * @description times real time
-             * @default 1
              */
-            speed?: number;
+            speed?: number | null;
+            /**
+             * T S
+             * @description the run time to show, s (0 to the run's end)
+             */
+            t_s?: number | null;
+        };
+        /** ReplayState */
+        ReplayState: {
+            /**
+             * End S
+             * @description the run's last tick, s
+             */
+            end_s: number;
+            /** Hold */
+            hold: boolean;
+            /** Paused */
+            paused: boolean;
+            /** Run Id */
+            run_id: number;
+            /**
+             * Speed
+             * @description times real time
+             */
+            speed: number;
+            /**
+             * T S
+             * @description the run time the view shows now, s
+             */
+            t_s: number;
         };
         /** RigPublic */
         RigPublic: {
@@ -1975,7 +2046,12 @@ export interface components {
              * @default 0
              */
             clients?: number;
-            /** Replaying */
+            /** @description where the replay is (null: live telemetry) */
+            replay?: components["schemas"]["ReplayState"] | null;
+            /**
+             * Replaying
+             * @description the run being replayed (null: live telemetry)
+             */
             replaying: number | null;
             /** Updates */
             updates: number;
@@ -6452,6 +6528,107 @@ export interface operations {
         };
     };
     get_view_api_view_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ViewPublic"];
+                };
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    stop_replay_api_view_replay_delete: {
         parameters: {
             query?: never;
             header?: never;

@@ -83,7 +83,7 @@ function showRuns(runs: Run[]): void {
           link("HDF5", r.links.h5),
           document.createTextNode(" "),
           button("Open", () => void openRun(r), `Open run ${r.id}`),
-          button("Replay 3D", () => void act(() => api.replay(r.id, 5))),
+          button("Replay 3D", () => void act(() => api.replayAt(r.id, { speed: 5, t_s: 0, paused: false, hold: false }))),
         );
       }
       actions.append(button("Edit metadata", () => editMetadata(r), `Edit run ${r.id} metadata`));
