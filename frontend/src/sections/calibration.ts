@@ -4,6 +4,7 @@
 import { ApiError, api, type Calibration, type CalibrationJob, type Calibrations, type Run } from "../api";
 import { $, act, button, buttonEl, cell, input, listItems, message, row, select } from "../dom";
 import { LAW_NAMES, constitutiveTable, formatValue, jobFinished, jobText, thermalPlan, thermalRows } from "../logic/calibration";
+import { calibrationProgressText, clockSpeed } from "../logic/progress";
 import { loadHealth, loadRuns, store } from "../store";
 const FIGURES: Record<string, string> = {
   "fig9.png": "Fig. 9: each width's temperature and its fit",
@@ -16,6 +17,8 @@ const cal = {
   job: null as number | null,
   timer: undefined as ReturnType<typeof setInterval> | undefined,
   shown: "", // the calibration on the page, to redraw only when it changes
+  list: null as Calibrations | null, // the versions, as last read
+  lastJob: null as CalibrationJob | null, // the job last shown (redrawn with the versions)
 };
 
 
@@ -123,8 +126,10 @@ async function refreshCalibration(): Promise<void> {
     const key = JSON.stringify([current, list]);
     if (key === cal.shown) return;
     cal.shown = key;
+    cal.list = list;
     showCalibration(current);
     showVersions(list);
+    if (cal.lastJob?.state === "done") showJob(cal.lastJob);
   } catch {
     /* the offline banner says it */
   }
@@ -134,9 +139,27 @@ async function useCalibration(version: number | null): Promise<void> {
   if ((await act(() => api.useCalibration(version))) !== undefined) await refreshCalibration();
 }
 
+/** A finished calibration is put in use at once (the API's choice): say so, with what was in use
+ * before it and one click back to that. */
+function showJobDone(el: HTMLElement, job: CalibrationJob): void {
+  const made = cal.list?.data.find((v) => v.version === job.version);
+  if (job.version === null || made === undefined) return;
+  const before = made.parent_version;
+  const beforeText = before === null ? "the rig file values" : `version ${before}`;
+  el.append(` It was ${beforeText} until now; the next run uses version ${job.version}. `);
+  if (cal.list?.active !== job.version) return;
+  el.append(
+    button(`Go back to ${beforeText}`, () => void useCalibration(before), `Go back to ${beforeText} (undo calibration version ${job.version})`),
+  );
+}
+
 function showJob(job: CalibrationJob): void {
-  $("cal-job").textContent = jobText(job);
-  $("cal-job").dataset.state = job.state;
+  const el = $("cal-job");
+  const h = store.get("health");
+  el.replaceChildren(job.state === "running" && h ? calibrationProgressText(job, clockSpeed(h)) : jobText(job));
+  if (job.state === "done") showJobDone(el, job);
+  cal.lastJob = job;
+  el.dataset.state = job.state;
   buttonEl("cal-stop").disabled = jobFinished(job.state) || job.state === "fitting";
   buttonEl("cal-start").disabled = !jobFinished(job.state);
 }

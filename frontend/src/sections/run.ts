@@ -5,6 +5,7 @@
 import { api, lease, setLease, type Run } from "../api";
 import { $, act, button, buttonEl, input, listItems, select, showError } from "../dom";
 import { type MetaFields, metadataOf } from "../logic/metadata";
+import { clockSpeed, runProgressText } from "../logic/progress";
 import { gainChanges } from "../logic/record";
 import { type Controller, type WireChoice, runBody, runRecordLines, wireProgramText } from "../logic/wires";
 import { loadHealth, loadRuns, store } from "../store";
@@ -214,7 +215,12 @@ function showHealth(): void {
   if (!h) return;
   const mine = lease() !== null && h.lease !== null && h.lease !== undefined;
   buttonEl("take").textContent = mine ? "Release control" : "Take control";
-  $("progress").textContent = h.run_id ? `Run ${h.run_id} is running.` : "No run.";
+  const run = h.run_id ? store.get("runs").find((r) => r.id === h.run_id) : undefined;
+  $("progress").textContent = h.run_id
+    ? run
+      ? runProgressText(run, h.latest, clockSpeed(h))
+      : `Run ${h.run_id} is running.`
+    : "No run.";
 }
 
 export function mountRun(): void {
