@@ -7,6 +7,7 @@ import { $, act, button, buttonEl, input, listItems, select, showError } from ".
 import { type MetaFields, metadataOf } from "../logic/metadata";
 import { clockSpeed, runProgressText } from "../logic/progress";
 import { gainChanges } from "../logic/record";
+import { figuresMeaningful, runStateText } from "../logic/runs";
 import { type Controller, type WireChoice, runBody, runRecordLines, wireProgramText } from "../logic/wires";
 import { loadHealth, loadRuns, store } from "../store";
 
@@ -175,7 +176,10 @@ function showRecord(): void {
   const el = $("run-wires");
   el.dataset.run = run ? String(run.id) : "";
   el.dataset.state = run?.state ?? "";
-  listItems(el, run ? runRecordLines(run) : []);
+  const state = $("run-state");
+  state.textContent = run ? runStateText(run) : "";
+  state.dataset.state = run?.state ?? "";
+  listItems(el, run ? runRecordLines(figuresMeaningful(run) ? run : { ...run, metrics: null }) : []);
   const key = run ? `${run.id} ${run.state}` : "";
   if (key !== record.key) {
     if (record.run !== (run?.id ?? null)) record.announced = 0;

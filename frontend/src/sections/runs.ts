@@ -1,10 +1,12 @@
-/** The Runs section: every run with its state, programs, calibration, figures, reason and
- * metadata; CSV and HDF5 downloads, Open (its plots), Replay 3D, and Edit metadata (a dialog
- * whose Save sends a merge patch). */
+/** The Runs section: every run with its date, programs (trajectory and controller), duration,
+ * state, calibration, figures (none where they mean nothing), reason and metadata, searched and
+ * filtered by text, state and controller; CSV and HDF5 downloads, "Open run N" (its plots,
+ * scrolled to), Replay 3D, and Edit metadata (a dialog whose Save sends a merge patch). */
 import { api, type Run } from "../api";
-import { $, act, button, input, link } from "../dom";
+import { $, act, button, input, link, select } from "../dom";
 import { runCsvToColumns } from "../logic/csv";
 import { fieldsOf, metadataText, patchOf } from "../logic/metadata";
+import { type RunFilter, RUN_STATES, controllersOf, durationText, figuresMeaningful, matches, runDate } from "../logic/runs";
 import { wireMetric, wireProgramText } from "../logic/wires";
 import { wireLabel } from "../plots";
 import { loadRuns, store } from "../store";
@@ -14,6 +16,7 @@ async function openRun(run: Run): Promise<void> {
   const text = await act(() => api.runCsv(run.id));
   if (text === undefined) return;
   store.set("viewing", { run, cols: runCsvToColumns(text) });
+  $("plots").scrollIntoView({ block: "start" }); // where the run now shows
 }
 
 /** The runs table's edit: a dialog with the run's fields; Save sends them as a merge patch. */
@@ -52,26 +55,52 @@ function perWireCell(r: Run, text: (wire: number) => string, key?: string): HTML
   return td;
 }
 
-function showRuns(runs: Run[]): void {
+const NO_FIGURES = "an open-loop calibration run tracks no reference: no tracking figures";
+
+function readFilter(): RunFilter {
+  const state = select("runs-state").value;
+  const controller = select("runs-controller").value;
+  return {
+    text: input("runs-search").value,
+    state: RUN_STATES.find((s) => s === state) ?? "",
+    controller: controller === "paper" || controller === "model" || controller === "open loop" ? controller : "",
+  };
+}
+
+function showRuns(): void {
+  const all = store.get("runs");
+  const filter = readFilter();
+  const runs = all.filter((r) => matches(r, filter));
+  $("runs-count").textContent =
+    runs.length === all.length ? `${all.length} runs` : `Showing ${runs.length} of ${all.length} runs`;
   $("runs").replaceChildren(
     ...runs.map((r) => {
       const tr = document.createElement("tr");
-      const text = (c: string) => {
+      tr.dataset.run = String(r.id);
+      const text = (c: string, title?: string) => {
         const td = document.createElement("td");
         td.textContent = c;
+        if (title) td.title = title;
         return td;
       };
       const program = (w: number) => {
         const p = r.wires[w];
         return p ? wireProgramText(p) : r.controller;
       };
+      const figure = (key: string) =>
+        figuresMeaningful(r) ? perWireCell(r, (w) => wireMetric(r, w, key, 3), key) : text("", NO_FIGURES);
+      const state = text(r.state);
+      state.dataset.state = r.state;
       tr.append(
         text(String(r.id)),
-        text(r.state),
+        text(runDate(r), r.start_time ?? undefined),
         r.purpose === "calibration_thermal" ? text("open loop (thermal calibration)") : perWireCell(r, program),
+        text(durationText(r)),
+        text(controllersOf(r).join(", ")),
+        state,
         text(r.calibration_version === null ? "rig file" : `version ${r.calibration_version}`),
-        perWireCell(r, (w) => wireMetric(r, w, "rms_temperature_error_C", 3), "rms_temperature_error_C"),
-        perWireCell(r, (w) => wireMetric(r, w, "rms_strain_error", 3), "rms_strain_error"),
+        figure("rms_temperature_error_C"),
+        figure("rms_strain_error"),
         text(r.reason ?? ""),
         text(metadataText(r.metadata)),
       );
@@ -83,7 +112,11 @@ function showRuns(runs: Run[]): void {
           link("HDF5", r.links.h5),
           document.createTextNode(" "),
           button("Open", () => void openRun(r), `Open run ${r.id}`),
-          button("Replay 3D", () => void act(() => api.replayAt(r.id, { speed: 5, t_s: 0, paused: false, hold: false }))),
+          button(
+            "Replay 3D",
+            () => void act(() => api.replayAt(r.id, { speed: 5, t_s: 0, paused: false, hold: false })),
+            `Replay 3D: run ${r.id}`,
+          ),
         );
       }
       actions.append(button("Edit metadata", () => editMetadata(r), `Edit run ${r.id} metadata`));
@@ -94,5 +127,8 @@ function showRuns(runs: Run[]): void {
 }
 
 export function mountRuns(): void {
+  const state = select("runs-state");
+  state.append(...RUN_STATES.map((s) => new Option(s, s)));
+  for (const id of ["runs-search", "runs-state", "runs-controller"]) $(id).addEventListener("input", showRuns);
   store.on("runs", showRuns);
 }
