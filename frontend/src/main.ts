@@ -5,6 +5,7 @@ import { ApiError, api } from "./api";
 import { $ } from "./dom";
 import type { WsMessage } from "./generated/ws";
 import { mountCalibration } from "./sections/calibration";
+import { mountChartData } from "./sections/chartdata";
 import { mountGains, onGainsApplied } from "./sections/gains";
 import { mountPlots, onRunStarted, onTelemetry, plotData } from "./sections/plots";
 import { mountRun, onRunGainsApplied } from "./sections/run";
@@ -64,6 +65,7 @@ async function main(): Promise<void> {
   mountCalibration();
   mountView3d();
   mountTimeline();
+  mountChartData();
   mountTune();
   const socket = new TelemetrySocket(
     socketUrl("/ws/telemetry"),

@@ -22,6 +22,14 @@ export function metaFields(prefix: "meta" | "edit"): MetaFields {
   };
 }
 
+const HOLDER_KEY = "smalab.holder";
+
+/** The name this panel's user chose for holding control (null: none typed yet). */
+function holderName(): string | null {
+  const v = input("holder").value.trim();
+  return v === "" ? null : v.slice(0, 80);
+}
+
 const controllerOf = (v: string): Controller => (v === "model" ? "model" : "paper");
 
 function wireChoices(): WireChoice[] {
@@ -232,15 +240,24 @@ export function mountRun(): void {
   $("start").onclick = () => void start();
   $("stop").onclick = stop;
   $("reset").onclick = () => void act(() => api.reset()).then(() => loadHealth());
+  const name = input("holder");
+  name.value = localStorage.getItem(HOLDER_KEY) ?? "";
+  name.addEventListener("change", () => localStorage.setItem(HOLDER_KEY, name.value.trim()));
   $("take").onclick = () => {
     if (lease()) {
       void act(() => api.releaseLease()).then(() => setLease(null)).then(() => loadHealth());
-    } else {
-      void act(() => api.takeLease("panel")).then((l) => {
-        if (l) setLease(l.token);
-        void loadHealth();
-      });
+      return;
     }
+    const who = holderName();
+    if (who === null) {
+      showError("type your name first: the others watching see who holds control");
+      name.focus();
+      return;
+    }
+    void act(() => api.takeLease(who)).then((l) => {
+      if (l) setLease(l.token);
+      void loadHealth();
+    });
   };
   store.on("selected", (t) => (buttonEl("start").disabled = t === null));
   store.on("trajectories", showWirePrograms);
@@ -254,6 +271,6 @@ export function mountRun(): void {
     clearStaleMessage();
   });
   setInterval(() => {
-    if (lease()) void api.takeLease("panel").catch(() => setLease(null));
+    if (lease()) void api.takeLease(holderName() ?? "panel").catch(() => setLease(null));
   }, 10000);
 }

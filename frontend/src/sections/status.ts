@@ -1,8 +1,45 @@
 /** The header: the rig, the connection, safety (armed / TRIPPED and the trip banner), the
- * loop's timing, who holds control, and the Emergency stop (always there, needs no lease). */
-import { api, lease, type Health, type Rig } from "../api";
+ * loop's timing, who holds control, and the Emergency stop (always there, needs no lease).
+ * The status region (#announce, aria-live) says only changes of state; while another client
+ * holds control the controls that need it are disabled (their fieldsets) with the reason. */
+import { api, lease, type Health, type Rig, type Run } from "../api";
 import { $, act } from "../dom";
+import { type Watched, healthChanges, onlineChange, runChanges } from "../logic/announce";
 import { loadHealth, loadRuns, store } from "../store";
+
+const seen = {
+  health: null as Watched | null,
+  runs: null as Map<number, string> | null,
+  online: null as boolean | null,
+};
+
+const KEEP_SAID = 5;
+
+/** Say `lines` in the status region: a log whose additions a screen reader reads once each (the
+ * last few are kept). */
+function announce(lines: string[]): void {
+  if (!lines.length) return;
+  const el = $("announce");
+  const p = document.createElement("p");
+  p.textContent = lines.join(" ");
+  el.append(p);
+  while (el.childElementCount > KEEP_SAID) el.firstElementChild?.remove();
+  el.dataset.count = String(Number(el.dataset.count ?? 0) + 1);
+}
+
+/** Another client holds control: every control that needs it is disabled, and the banner says why. */
+function showLock(h: Health): void {
+  const holder = h.lease?.holder ?? null;
+  const other = holder !== null && lease() === null;
+  const left = h.lease ? Math.max(0, Math.round(h.lease.expires_in_s)) : 0;
+  const banner = $("lease-reason");
+  banner.hidden = !other;
+  const text = other
+    ? `${holder} holds control: you can watch, and use the Emergency stop; the other controls are disabled until they release it (or ${left} s after their last change).`
+    : "";
+  if (banner.textContent !== text) banner.textContent = text;
+  for (const f of document.querySelectorAll<HTMLFieldSetElement>("fieldset.needs-control")) f.disabled = other;
+}
 
 function setPill(id: string, text: string, good: boolean | null): void {
   const el = $(id);
@@ -27,6 +64,15 @@ function showHealth(h: Health | null): void {
   const holder = h.lease ? h.lease.holder : null;
   const mine = lease() !== null && holder !== null;
   setPill("control", holder ? `control: ${holder}${mine ? " (you)" : ""}` : "control: free", holder ? mine : null);
+  showLock(h);
+  const now: Watched = { tripped: s.tripped, reason: s.reason ?? null, holder, mine };
+  announce(healthChanges(seen.health, now));
+  seen.health = now;
+}
+
+function showRunChanges(runs: Run[]): void {
+  announce(runChanges(seen.runs, runs));
+  seen.runs = new Map(runs.map((r) => [r.id, r.state]));
 }
 
 function showRig(rig: Rig | null): void {
@@ -39,6 +85,8 @@ function showRig(rig: Rig | null): void {
 }
 
 function showOnline(online: boolean): void {
+  announce(onlineChange(seen.online, online));
+  seen.online = online;
   $("offline").hidden = online;
   setPill("conn", online ? "connected" : "offline", online);
 }
@@ -47,6 +95,7 @@ export function mountStatus(): void {
   store.on("health", showHealth);
   store.on("rig", showRig);
   store.on("online", showOnline);
+  store.on("runs", showRunChanges);
   $("estop").onclick = () =>
     void act(() => api.estop()).then(() => {
       void loadHealth();
