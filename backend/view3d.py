@@ -84,8 +84,11 @@ def tube_mesh(
     return verts.reshape(-1, 3).astype(np.float32), np.array(faces, dtype=np.uint32)
 
 
-def temperature_colour(T_C: float, cold_C: float = 22.0, hot_C: float = 75.0) -> tuple[int, int, int]:
-    """Blue at ambient through white to red at hot."""
+HOT_C = 75.0  # red from here up (the panel's legend reads the scale from GET /api/view)
+
+
+def temperature_colour(T_C: float, cold_C: float = 22.0, hot_C: float = HOT_C) -> tuple[int, int, int]:
+    """Blue at ambient through white (half way) to red at hot."""
     if not math.isfinite(T_C):
         return (128, 128, 128)
     u = min(max((T_C - cold_C) / (hot_C - cold_C), 0.0), 1.0)
@@ -193,9 +196,10 @@ class WireView:
             )
         self.port = int(self.server.get_port())
         drop_share_url(self.server)
-        self.server.gui.configure_theme(
-            control_layout="collapsible", control_width="small", show_logo=False, show_share_button=False
-        )
+        self.server.gui.configure_theme(control_width="small", show_logo=False, show_share_button=False)
+        panel = self.server.gui.main_panel  # viser's developer sidebar: docked, minimized (a click opens it)
+        panel.dock_right()
+        panel.minimize()
         self._build_scene()
         self._thread = threading.Thread(target=self._redraw_loop, name="smalab-view3d", daemon=True)
         self._thread.start()
@@ -337,8 +341,7 @@ class WireView:
         new replay). Raises Invalid for a time outside the run (changing nothing)."""
         with self._replay_lock:
             play = self._play if self._play is not None and self._play.run_id == run_id else None
-            if play is not None and not play.alive:
-                play = None
+            play = play if play is not None and play.alive else None
             table = play.table if play is not None else load()
             if len(table.t_s) == 0:
                 raise Invalid(f"run {run_id} has no data to replay")
@@ -350,9 +353,7 @@ class WireView:
                 play.move(now, t_s=t_s, speed=speed, paused=paused, hold=hold)
                 return
             self._stop_replay_locked()
-            clock = ReplayClock(
-                end_s=end_s, t_s=t_s or 0.0, speed=speed or 1.0, paused=bool(paused), at_s=now
-            )
+            clock = ReplayClock(end_s, t_s or 0.0, speed or 1.0, bool(paused), now)
 
             def draw(k: int) -> None:
                 self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]))
@@ -362,8 +363,7 @@ class WireView:
             self._play.start()
 
     def _replay_ended(self, play: Replay) -> None:
-        if self._play is play:
-            self.replaying = None
+        self.replaying = None if self._play is play else self.replaying
 
     def stop_replay(self) -> None:
         """Back to live telemetry."""
@@ -371,8 +371,7 @@ class WireView:
             self._stop_replay_locked()
 
     def _stop_replay_locked(self) -> None:
-        play, self._play = self._play, None
-        self.replaying = None
+        play, self._play, self.replaying = self._play, None, None
         if play is not None:
             play.stop()
 
@@ -387,6 +386,7 @@ class WireView:
             "clients": len(self.server.get_clients()) if self.server is not None else 0,
             "replaying": self.replaying,
             "replay": self.replay_state(),
+            "colour_scale": {"cold_C": self.rig.ambient_C, "hot_C": HOT_C},
             "wires": [
                 {
                     "curvature_model_per_mm": sh.kappa_model_per_mm,

@@ -58,6 +58,7 @@ export const api = {
     ok(`run ${id}: its data`, client.GET("/api/runs/{rid}/data.csv", { ...rid(id), parseAs: "text" })),
   replayAt: (id: number, body: S["ReplayRequest"]) =>
     ok(`replay run ${id}`, client.POST("/api/runs/{rid}/replay", { ...rid(id), body })),
+  view: () => ok("3D view", client.GET("/api/view")),
   stopReplay: () => ok("back to live", client.DELETE("/api/view/replay")),
   runEvents: (id: number) => ok(`run ${id}: its events`, client.GET("/api/runs/{rid}/events", rid(id))),
   queue: () => ok("queue", client.GET("/api/queue")),

@@ -28,10 +28,16 @@ ARGS = [
 def panel_page(browser: Browser, url: str, name: str, *, show_3d: bool = True) -> Iterator[Page]:
     """The panel open and connected; on leaving, a screenshot to test-artifacts/<name>.png
     and a failure if the page raised. show_3d=False starts it with the 3D view off
-    (the panel remembers the switch): headless chromium draws WebGL in software."""
+    (the panel remembers the switch): headless chromium draws WebGL in software. show_3d=True
+    is the user's choice to show it anyway (where no choice is stored, the panel starts it off
+    in a software renderer)."""
     ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
     if not show_3d:
         ctx.add_init_script("localStorage.setItem('smalab.show3d', 'off')")
+    else:  # chosen on (headless chromium's WebGL is software: the panel would start it off)
+        ctx.add_init_script(
+            "localStorage.getItem('smalab.show3d') ?? localStorage.setItem('smalab.show3d', 'on')"
+        )
     pg = ctx.new_page()
     errors: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))

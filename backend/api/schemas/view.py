@@ -41,10 +41,18 @@ class WireDrawn(BaseModel):
     drawn_tip_mm: list[float] = Field(description="the centre of the tube's last ring, as drawn")
 
 
+class ColourScale(BaseModel):
+    """How the wires are coloured by temperature: blue at cold_C, white half way, red at hot_C."""
+
+    cold_C: float = Field(description="the rig's ambient, °C")
+    hot_C: float
+
+
 class ViewPublic(BaseModel):
     url: str | None = Field(description="where the view is served: a path on this server (/view/)")
     updates: int
     clients: int = Field(0, description="browsers connected to the view now")
     replaying: int | None = Field(description="the run being replayed (null: live telemetry)")
     replay: ReplayState | None = Field(None, description="where the replay is (null: live telemetry)")
+    colour_scale: ColourScale
     wires: list[WireDrawn]

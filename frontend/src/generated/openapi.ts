@@ -814,6 +814,19 @@ export interface components {
             /** Data */
             data: components["schemas"]["CalibrationPublic"][];
         };
+        /**
+         * ColourScale
+         * @description How the wires are coloured by temperature: blue at cold_C, white half way, red at hot_C.
+         */
+        ColourScale: {
+            /**
+             * Cold C
+             * @description the rig's ambient, °C
+             */
+            cold_C: number;
+            /** Hot C */
+            hot_C: number;
+        };
         /** ConstitutiveCalibrationCreate */
         ConstitutiveCalibrationCreate: {
             /**
@@ -1267,7 +1280,7 @@ export interface components {
         ReplayRequest: {
             /**
              * Hold
-             * @description at the run's end keep its last frame (until moved or stopped) rather than go back to live
+             * @description at the run's end keep its last frame (until moved or stopped), not go back to live
              */
             hold?: boolean | null;
             /**
@@ -2046,6 +2059,7 @@ export interface components {
              * @default 0
              */
             clients?: number;
+            colour_scale: components["schemas"]["ColourScale"];
             /** @description where the replay is (null: live telemetry) */
             replay?: components["schemas"]["ReplayState"] | null;
             /**
