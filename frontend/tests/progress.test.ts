@@ -49,6 +49,9 @@ describe("progress in words", () => {
     expect(runProgressText(run, { flags: 5, t_traj_s: -1, T_meas_C: [31.25] }, 5)).toBe(
       "Run 5 is running: preheating to the first value (now 31.3 °C); then 120.0 s of tracking.",
     );
+    expect(runProgressText({ ...run, purpose: "calibration_thermal" }, latest, 5)).toBe(
+      "Run 5 is running: thermal calibration (open loop), t = 12.3 of 120.0 s; about 22 s left at 5x.",
+    );
     // no row yet: the run's own fraction
     expect(runProgressText(run, {}, 2)).toBe("Run 5 is running: tracking, t = 12.0 of 120.0 s; about 54 s left at 2x.");
   });

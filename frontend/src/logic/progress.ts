@@ -58,11 +58,12 @@ const speedText = (x: number): string => (Math.abs(x - 1) < 0.05 ? "" : ` at ${x
 
 /** "Run 5 is running: tracking, t = 12.3 of 120.0 s; about 22 s left at 5x." */
 export function runProgressText(
-  run: { id: number; progress: number; duration_s: number },
+  run: { id: number; progress: number; duration_s: number; purpose?: string },
   latest: LatestRow,
   speed: number,
 ): string {
-  const phase = phaseOf(latest);
+  // an open-loop calibration run tracks nothing: its segments are the Calibration section's
+  const phase = run.purpose === "calibration_thermal" ? "thermal calibration (open loop)" : phaseOf(latest);
   const T = run.duration_s;
   if (phase === "preheat") {
     const meas = nums(latest["T_meas_C"]).map((t) => t.toFixed(1));
