@@ -5,12 +5,14 @@ import { ApiError, api } from "./api";
 import { $ } from "./dom";
 import type { WsMessage } from "./generated/ws";
 import { mountCalibration } from "./sections/calibration";
+import { mountChartData } from "./sections/chartdata";
 import { mountGains, onGainsApplied } from "./sections/gains";
 import { mountPlots, onRunStarted, onTelemetry, plotData } from "./sections/plots";
 import { mountRun, onRunGainsApplied } from "./sections/run";
 import { mountRuns } from "./sections/runs";
 import { mountStatus } from "./sections/status";
 import { mountTrajectory, previewData } from "./sections/trajectory";
+import { mountTimeline } from "./sections/timeline";
 import { mountTune } from "./sections/tune";
 import { mountView3d } from "./sections/view3d";
 import type { PlotData } from "./plots";
@@ -62,6 +64,8 @@ async function main(): Promise<void> {
   mountRuns();
   mountCalibration();
   mountView3d();
+  mountTimeline();
+  mountChartData();
   mountTune();
   const socket = new TelemetrySocket(
     socketUrl("/ws/telemetry"),

@@ -5,7 +5,9 @@
 import { api, lease, setLease, type Run } from "../api";
 import { $, act, button, buttonEl, input, listItems, select, showError } from "../dom";
 import { type MetaFields, metadataOf } from "../logic/metadata";
+import { clockSpeed, runProgressText } from "../logic/progress";
 import { gainChanges } from "../logic/record";
+import { figuresMeaningful, runStateText } from "../logic/runs";
 import { type Controller, type WireChoice, runBody, runRecordLines, wireProgramText } from "../logic/wires";
 import { loadHealth, loadRuns, store } from "../store";
 
@@ -18,6 +20,14 @@ export function metaFields(prefix: "meta" | "edit"): MetaFields {
     notes: notes instanceof HTMLTextAreaElement ? notes.value : "",
     tags: value("tags"),
   };
+}
+
+const HOLDER_KEY = "smalab.holder";
+
+/** The name this panel's user chose for holding control (null: none typed yet). */
+function holderName(): string | null {
+  const v = input("holder").value.trim();
+  return v === "" ? null : v.slice(0, 80);
 }
 
 const controllerOf = (v: string): Controller => (v === "model" ? "model" : "paper");
@@ -174,7 +184,10 @@ function showRecord(): void {
   const el = $("run-wires");
   el.dataset.run = run ? String(run.id) : "";
   el.dataset.state = run?.state ?? "";
-  listItems(el, run ? runRecordLines(run) : []);
+  const state = $("run-state");
+  state.textContent = run ? runStateText(run) : "";
+  state.dataset.state = run?.state ?? "";
+  listItems(el, run ? runRecordLines(figuresMeaningful(run) ? run : { ...run, metrics: null }) : []);
   const key = run ? `${run.id} ${run.state}` : "";
   if (key !== record.key) {
     if (record.run !== (run?.id ?? null)) record.announced = 0;
@@ -214,7 +227,12 @@ function showHealth(): void {
   if (!h) return;
   const mine = lease() !== null && h.lease !== null && h.lease !== undefined;
   buttonEl("take").textContent = mine ? "Release control" : "Take control";
-  $("progress").textContent = h.run_id ? `Run ${h.run_id} is running.` : "No run.";
+  const run = h.run_id ? store.get("runs").find((r) => r.id === h.run_id) : undefined;
+  $("progress").textContent = h.run_id
+    ? run
+      ? runProgressText(run, h.latest, clockSpeed(h))
+      : `Run ${h.run_id} is running.`
+    : "No run.";
 }
 
 export function mountRun(): void {
@@ -222,15 +240,24 @@ export function mountRun(): void {
   $("start").onclick = () => void start();
   $("stop").onclick = stop;
   $("reset").onclick = () => void act(() => api.reset()).then(() => loadHealth());
+  const name = input("holder");
+  name.value = localStorage.getItem(HOLDER_KEY) ?? "";
+  name.addEventListener("change", () => localStorage.setItem(HOLDER_KEY, name.value.trim()));
   $("take").onclick = () => {
     if (lease()) {
       void act(() => api.releaseLease()).then(() => setLease(null)).then(() => loadHealth());
-    } else {
-      void act(() => api.takeLease("panel")).then((l) => {
-        if (l) setLease(l.token);
-        void loadHealth();
-      });
+      return;
     }
+    const who = holderName();
+    if (who === null) {
+      showError("type your name first: the others watching see who holds control");
+      name.focus();
+      return;
+    }
+    void act(() => api.takeLease(who)).then((l) => {
+      if (l) setLease(l.token);
+      void loadHealth();
+    });
   };
   store.on("selected", (t) => (buttonEl("start").disabled = t === null));
   store.on("trajectories", showWirePrograms);
@@ -244,6 +271,6 @@ export function mountRun(): void {
     clearStaleMessage();
   });
   setInterval(() => {
-    if (lease()) void api.takeLease("panel").catch(() => setLease(null));
+    if (lease()) void api.takeLease(holderName() ?? "panel").catch(() => setLease(null));
   }, 10000);
 }
