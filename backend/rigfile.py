@@ -25,7 +25,15 @@ from smalab.backend.tomlfile import parse_toml, read_text
 from smalab.hardware import registry
 from smalab.hardware.s626_driver import S626Config, S626Wire
 from smalab.hardware.serial_driver import SerialConfig
-from smalab.sim.params import EncoderParams, LoadParams, RigParams, RTDParams, ThermalParams, WireParams
+from smalab.sim.params import (
+    EncoderParams,
+    LoadParams,
+    RigParams,
+    RTDParams,
+    SimJoint,
+    ThermalParams,
+    WireParams,
+)
 
 
 class RigFileError(ValueError):
@@ -303,6 +311,10 @@ def resolve(f: RigFile, source: str = "built-in") -> RigSpec:
         encoder=EncoderParams(**f.encoder.model_dump()),
         true_wire=true_wire,
         load=load,
+        joints=tuple(
+            SimJoint(j.wires, j.mount, j.counts_per_deg if j.counts_per_deg is not None else 4096.0 / 360.0)
+            for j in f.joint
+        ),
     )
     plant = PlantKnowledge(
         ambient_C=f.ambient_C,

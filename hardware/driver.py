@@ -34,6 +34,7 @@ class Reading:
     conversion: int  # increases with each new RTD conversion
     encoder_counts: tuple[int, ...] | None = None  # per wire, where fitted
     T_true_C: tuple[float, ...] | None = None  # the simulated rig's truth (never on hardware)
+    joint_counts: tuple[int, ...] | None = None  # per joint (a rig's [[joint]]), its angle sensor's counts
     faults: frozenset[Fault] = field(default_factory=frozenset)
 
     def __post_init__(self) -> None:

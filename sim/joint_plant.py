@@ -67,6 +67,23 @@ def initial_state(jr: JointRig) -> JointPlantState:
     return JointPlantState(thermal=rig.initial_state(jr.thermal_rig), joint=joint_model.assembled(jr.joint))
 
 
+def balance_block(
+    joint: JointState,
+    T_C: Array,
+    p: JointParams,
+    moment_Nmm: float = 0.0,
+    heated: tuple[bool, bool] = (True, True),
+) -> JointState:
+    """The joint after a block of ticks whose true temperatures are T_C (n, 2): balanced at
+    the tick where each wire is hottest (the end of its on-window) and at the block's end.
+    A wire not `heated` in the block only cools: its hottest tick is not balanced separately."""
+    peaks = {int(np.argmax(T_C[:, w])) for w in (0, 1) if heated[w]}
+    ticks = sorted(peaks | {T_C.shape[0] - 1})
+    for k in ticks:
+        joint = joint_model.equilibrium(joint, float(T_C[k, 0]), float(T_C[k, 1]), p, moment_Nmm)
+    return joint
+
+
 def counts_for(angle_rad: float, jr: JointRig) -> int:
     return round(angle_rad / jr.angle_quantum_rad)
 
@@ -81,10 +98,7 @@ def advance(
     """Advance by len(switch) ticks; switch and noise_C are (n, 2) as for sim.rig.advance."""
     thermal, block = rig.advance(state.thermal, jr.thermal_rig, switch, noise_C)
     T = block.T_true_C
-    ticks = sorted({int(np.argmax(T[:, 0])), int(np.argmax(T[:, 1])), T.shape[0] - 1})
-    joint = state.joint
-    for k in ticks:
-        joint = joint_model.equilibrium(joint, float(T[k, 0]), float(T[k, 1]), jr.joint, moment_Nmm)
+    joint = balance_block(state.joint, T, jr.joint, moment_Nmm)
     energy = block.power_A2.sum(axis=0) * jr.thermal_rig.thermal.R_ohm * jr.thermal_rig.tick_s
     out = JointBlock(
         T_true_C=T,

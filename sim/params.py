@@ -141,6 +141,25 @@ class LoadParams:
 
 
 @dataclass(frozen=True)
+class SimJoint:
+    """A simulated antagonistic joint (a rig file's `[[joint]]`): its two wires and its encoder.
+
+    The wires are rig wire indices (a bends toward + angles); both are the rig's
+    true wire (sim/joint_model.py balances them); the encoder on the joint's
+    axis reads the true angle in whole counts of 1/counts_per_deg degree."""
+
+    wires: tuple[int, int]
+    mount: float = 0.5  # each wire's neutral strain share (sim/joint_model.py)
+    counts_per_deg: float = 4096.0 / 360.0
+
+    def __post_init__(self) -> None:
+        if self.wires[0] == self.wires[1] or min(self.wires) < 0:
+            raise ValueError(f"a joint's two wires must be distinct indices >= 0, got {self.wires}")
+        if not (0.0 < self.mount < 1.0 and self.counts_per_deg > 0.0):
+            raise ValueError("mount must be in (0, 1) and counts_per_deg > 0")
+
+
+@dataclass(frozen=True)
 class RigParams:
     """Everything the simulated rig needs: wires on one supply, sensors, room."""
 
@@ -154,9 +173,14 @@ class RigParams:
     # The wire as it really is; the controller's model is given separately.
     true_wire: WireParams = field(default_factory=WireParams)
     load: LoadParams = field(default_factory=LoadParams)
+    # Antagonistic joints (none: every wire on its own, as before).
+    joints: tuple[SimJoint, ...] = ()
 
     def __post_init__(self) -> None:
         if self.n_wires < 1:
             raise ValueError(f"n_wires must be >= 1, got {self.n_wires}")
+        paired = [w for j in self.joints for w in j.wires]
+        if len(set(paired)) != len(paired) or any(w >= self.n_wires for w in paired):
+            raise ValueError(f"joint wires {paired}: each a distinct wire of the {self.n_wires}")
         if not (self.tick_s > 0 and self.current_A > 0 and math.isfinite(self.ambient_C)):
             raise ValueError("tick_s and current_A must be > 0 and ambient_C finite")

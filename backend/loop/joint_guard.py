@@ -1,0 +1,72 @@
+"""The switch rule, enforced in the loop for every antagonistic pair (pure: no clock, no I/O).
+
+Each PWM period the run's program gives every wire its width; on a rig with
+joints the loop passes those widths through `guard` before it lays the
+windows. For each pair it applies the paper's rule (section 1;
+`backend/control/joint.py`'s `joint_step`): the wire asked for (width > 0) is
+heated only if it is the pair's active wire, or the active wire reads below
+its hand-over threshold (its M_f, or the early switch's); until then both are
+off. A period that asks for both wires of a pair heats only the active one
+(the first asked, when none is active yet): never both in one period,
+whatever the program. The run's creation refuses such a program
+(`backend/instrument/joint_runs.py`); this is the loop's own guarantee.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from smalab.backend.control.joint import JointState, Side, heated_side, joint_step
+
+
+@dataclass(frozen=True)
+class PairGuard:
+    """One joint's pair: the rig wire indices (a, b) and each wire's hand-over threshold, °C."""
+
+    wires: tuple[int, int]
+    thresholds_C: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Guarded:
+    widths_ms: list[float]
+    states: tuple[JointState, ...]
+    waiting: tuple[bool, ...]  # per pair: a wire was asked for and held off until the other cools
+    both_asked: tuple[bool, ...]  # per pair: the program asked for both wires this period
+
+
+def initial(pairs: Sequence[PairGuard]) -> tuple[JointState, ...]:
+    return tuple(JointState() for _ in pairs)
+
+
+def guard(
+    pairs: Sequence[PairGuard],
+    states: Sequence[JointState],
+    widths_ms: Sequence[float],
+    T_meas_C: Sequence[float],
+) -> Guarded:
+    """The widths the loop may lay this period, and each pair's rule state after it."""
+    out = [float(w) for w in widths_ms]
+    new_states: list[JointState] = []
+    waiting: list[bool] = []
+    both: list[bool] = []
+    for pair, state in zip(pairs, states, strict=True):
+        a, b = pair.wires
+        asked = [side for side, w in ((0, a), (1, b)) if out[w] > 0.0]
+        both.append(len(asked) == 2)
+        if not asked:
+            new_states.append(state)
+            waiting.append(False)
+            continue
+        requested: Side = 0 if asked[0] == 0 else 1
+        if len(asked) == 2 and state.active is not None:
+            requested = state.active
+        st = joint_step(state, requested, (float(T_meas_C[a]), float(T_meas_C[b])), pair.thresholds_C)
+        heated = heated_side(st)
+        for side, w in ((0, a), (1, b)):
+            if side != heated:
+                out[w] = 0.0
+        new_states.append(st)
+        waiting.append(st.waiting_for is not None)
+    return Guarded(out, tuple(new_states), tuple(waiting), tuple(both))
