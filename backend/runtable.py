@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import io
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
@@ -44,6 +44,8 @@ CSV_FORMATS = {
     "encoder_counts": "%.0f",
 }
 
+JOINT_FORMATS = {"joint_counts": "%.0f", "angle_deg": "%.3f", "angle_ref_deg": "%.3f"}
+
 
 @dataclass(frozen=True)
 class RunTable:
@@ -58,6 +60,9 @@ class RunTable:
     strain_measured: Array  # the encoder's strain (Eqs. 2, 1); NaN without one
     encoder_counts: NDArray[np.int64]
     tick_s: float
+    # A rig with joints: (n, joints) columns by name (backend/instrument/joint_tables.py), after
+    # the wires' in the CSV as NAME_jK.
+    joints: dict[str, Array] = field(default_factory=dict)
 
     @classmethod
     def build(
@@ -120,6 +125,7 @@ class RunTable:
                 out.append(metrics.held_off(self.T_true_C[:, w], self.T_meas_C[:, w]))
                 continue
             on = (self.t_traj_s >= -1e-9) & (self.t_traj_s < r.duration_s - 1e-9)
+            on &= np.isfinite(self.T_ref_C[:, w])  # a joint run's planned program: only where it heats
             out.append(
                 metrics.compute(
                     r.kind,
@@ -136,9 +142,11 @@ class RunTable:
         return tuple(out)
 
     def header(self) -> list[str]:
-        return ["t_s", "t_traj_s"] + [
-            c if w == 0 else f"{c}_{w}" for w in range(self.n_wires) for c in WIRE_COLUMNS
-        ]
+        return (
+            ["t_s", "t_traj_s"]
+            + [c if w == 0 else f"{c}_{w}" for w in range(self.n_wires) for c in WIRE_COLUMNS]
+            + [f"{c}_j{k}" for c, v in self.joints.items() for k in range(v.shape[1])]
+        )
 
     def write_csv(self, fh: TextIO) -> None:
         """One row per tick."""
@@ -149,6 +157,10 @@ class RunTable:
             for c in WIRE_COLUMNS:
                 cols.append(np.asarray(getattr(self, c)[:, w], dtype=np.float64))
                 fmt.append(CSV_FORMATS[c])
+        for c, v in self.joints.items():
+            for k in range(v.shape[1]):
+                cols.append(np.asarray(v[:, k], dtype=np.float64))
+                fmt.append(JOINT_FORMATS.get(c, "%.4f"))
         if len(self.t_s):
             np.savetxt(fh, np.column_stack(cols), delimiter=",", fmt=fmt)
 

@@ -52,7 +52,9 @@ def validation_detail(exc: RequestValidationError) -> str:
 
 
 async def _domain_error(_: Request, exc: Exception) -> JSONResponse:
-    return JSONResponse({"detail": str(exc)}, status_code=status_of(exc))
+    extra = getattr(exc, "extra", None)  # a refused plan's time and nearest version (joint_runs.py)
+    body = {"detail": str(exc), **(extra if isinstance(extra, dict) else {})}
+    return JSONResponse(body, status_code=status_of(exc))
 
 
 async def _api_error(_: Request, exc: Exception) -> JSONResponse:

@@ -122,6 +122,7 @@ def run_public(run: RunRow, n_wires: int) -> s.RunPublic:
             h5=f"/api/runs/{run.id}/data.h5",
             nc=f"/api/runs/{run.id}/data.nc",
         ),
+        joint_run=(run.job or {}).get("joint_run"),
     )
 
 

@@ -27,7 +27,10 @@ from smalab.backend.control.controllers import (
 )
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
+from smalab.backend.control.segmented import SegmentedController
 from smalab.backend.trajectories import Sampled
+
+PLANNED = "joint_plan"  # a reference's kind: a joint planner's program, NaN where the wire is off
 
 
 @dataclass(frozen=True)
@@ -78,7 +81,9 @@ class RunProgram:
         self.period_s = plant.period_ms / 1000.0
         self.duration_s = max(r.duration_s for r in self.refs if r is not None)
         self.controllers: list[Controller] = [
-            make_controller(name, r, plant) if r is not None else HeldOff()
+            (SegmentedController(name, r, plant) if r.kind == PLANNED else make_controller(name, r, plant))
+            if r is not None
+            else HeldOff()
             for name, r in zip(names, self.refs, strict=True)
         ]
         self.set_gains(paper_gains, model_gains)
@@ -104,6 +109,8 @@ class RunProgram:
             c.gains = paper
         elif isinstance(c, ModelController) and model is not None:
             c.gains = model
+        elif isinstance(c, SegmentedController):
+            c.set_gains(paper, model)
 
     @property
     def t_traj_s(self) -> float:

@@ -35,6 +35,8 @@ from smalab.backend.instrument.calibration import CalibrationService
 from smalab.backend.instrument.dispatch import EventDispatch
 from smalab.backend.instrument.gains import GainRequest, GainsBook
 from smalab.backend.instrument.health import LoopView, health_report
+from smalab.backend.instrument.joint_runs import check_pairs
+from smalab.backend.instrument.joint_service import JointService
 from smalab.backend.instrument.link import LoopLink
 from smalab.backend.instrument.listeners import Listener
 from smalab.backend.instrument.programs import WireProgram, check_wire_change, shorthand
@@ -74,7 +76,8 @@ class Instrument:
         self.view = LoopView()
         self._lock = threading.RLock()
         self._sampled: dict[int, Sampled] = {}
-        self.link = LoopLink(self.rig.n_wires)
+        self.link = LoopLink(self.rig.n_wires, n_joints=len(self.rig.joints))
+        self.joints = JointService(self)  # the rig's [[joint]] pairs: plans and joint runs
         self.gains = GainsBook(self.send)
         self.tables = RunTables(self.rig, self.model_wire, self.limits, self.per)
         self.calibration = CalibrationService(
@@ -84,6 +87,7 @@ class Instrument:
             self.index, self.storage, self.rig.n_wires, self.rig.tick_s, settings.storage_min_free_mb,
             self.tables.metrics, lambda reason: self.send(m.Trip(reason)), self.calibration.run_finished,
             lambda p: self.tables.derived_columns(p, self.sensing_wire, self.sensing_param_sd),
+            n_joints=len(self.rig.joints),
         )  # fmt: skip
         self.queue = RunQueue(
             self.index, self.storage, self.rig.n_wires, self.limits, self.max_width_ms, settings.sim_seed,
@@ -208,6 +212,9 @@ class Instrument:
             if trajectory_id is None:
                 raise Conflict("a run needs a trajectory or per-wire programs")
             wires = shorthand(trajectory_id, controller, self.rig.n_wires)
+        check_pairs(
+            [p.wire for p in wires if p.trajectory_id is not None or p.plan is not None], self.joints.cannula
+        )
         with self._lock:
             if self.view.tripped is not None:
                 raise Conflict(f"the rig is tripped ({self.view.tripped}); reset first")

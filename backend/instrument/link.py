@@ -27,8 +27,9 @@ RESPAWN_MIN_S = 2.0  # a loop that dies at once is not restarted in a tight circ
 
 
 class LoopLink:
-    def __init__(self, n_wires: int, capacity: int = RING_CAPACITY) -> None:
+    def __init__(self, n_wires: int, capacity: int = RING_CAPACITY, n_joints: int = 0) -> None:
         self.n_wires = n_wires
+        self.n_joints = n_joints
         self.capacity = capacity
         self._ctx = mp.get_context("spawn")
         self._lock = threading.Lock()  # the command pipe is written from several threads
@@ -42,7 +43,7 @@ class LoopLink:
 
     def spawn(self, cfg: LoopConfig) -> None:
         if self.ring is None:
-            self.ring = TelemetryRing.create(self.n_wires, self.capacity)
+            self.ring = TelemetryRing.create(self.n_wires, self.capacity, self.n_joints)
         self._last_spawn = time.monotonic()
         parent, child = self._ctx.Pipe()
         if self._events is not None:

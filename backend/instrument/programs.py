@@ -16,8 +16,9 @@ from typing import Any, cast
 from smalab.backend.control.controllers import CONTROLLERS, ControllerName
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
-from smalab.backend.control.program import WireGains
+from smalab.backend.control.program import PLANNED, WireGains
 from smalab.backend.errors import Conflict, Invalid, NotFound
+from smalab.backend.instrument.joint_runs import references as joint_references
 from smalab.backend.storage.index import RunRow, TrajectoryRow
 from smalab.backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
 
@@ -127,7 +128,11 @@ def refs_from_attrs(
     if "programs" in attrs:
         progs = decode(attrs["programs"])
         return tuple(
-            sample(parse_json(p["trajectory"]), limits) if p.get("trajectory") is not None else None
+            joint_references([p])[0]
+            if p.get("kind") == PLANNED  # a joint run's planned program (joint_runs.py)
+            else sample(parse_json(p["trajectory"]), limits)
+            if p.get("trajectory") is not None
+            else None
             for p in progs
         )
     return (sample(parse_json(decode(attrs["trajectory"])), limits),) * n_wires

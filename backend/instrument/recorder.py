@@ -72,8 +72,10 @@ class Recorder:
         trip: Callable[[str], None],
         finished: Finished,
         derived: Derived | None = None,
+        n_joints: int = 0,
     ) -> None:
         self.index = index
+        self.n_joints = n_joints
         self.storage = storage
         self.n_wires = n_wires
         self.tick_s = tick_s
@@ -111,8 +113,9 @@ class Recorder:
         if fault is None:
             try:
                 writer = runfile.RunWriter(
-                    path, self.n_wires, attrs, tick0, self.tick_s, min_free_mb=self.min_free_mb
-                )
+                    path, self.n_wires, attrs, tick0, self.tick_s, min_free_mb=self.min_free_mb,
+                    n_joints=self.n_joints,
+                )  # fmt: skip
             except (StorageError, OSError) as exc:
                 fault = f"the run file could not be created: {exc}"
         start_s = None if attrs.get("preheat") else 0.0

@@ -14,11 +14,13 @@ from smalab.backend import __version__
 from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
-from smalab.backend.control.program import ProgramOptions
+from smalab.backend.control.program import PLANNED, ProgramOptions
 from smalab.backend.errors import Conflict, Invalid, NotFound
 from smalab.backend.instrument import programs as pg
+from smalab.backend.instrument.joint_runs import references as joint_references
 from smalab.backend.instrument.programs import WireProgram
 from smalab.backend.loop import messages as m
+from smalab.backend.loop.joint_guard import PairGuard
 from smalab.backend.storage import runfile
 from smalab.backend.storage.index import FINAL_STATES, Index, RunRow, TrajectoryRow
 from smalab.backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
@@ -87,6 +89,24 @@ class RunQueue:
             self.path_for, purpose, job, wires=stored, metadata=metadata,
         )  # fmt: skip
 
+    def create_joint(
+        self,
+        stored: list[dict[str, Any]],
+        paper: PaperGains,
+        model: ModelGains,
+        seed: int | None,
+        job: dict[str, Any],
+        metadata: dict[str, Any] | None = None,
+    ) -> int:
+        """Queue a joint run: its planned programs (backend/instrument/joint_runs.py), checked."""
+        first = next(p for p in stored if p["kind"] != "off")
+        duration = max(p["duration_s"] for p in stored)
+        gains = {"paper": asdict(paper), "model": asdict(model)}
+        return self.index.add_run(
+            0, first["controller"], seed, False, duration, gains, self.path_for, "run", job,
+            wires=stored, metadata=metadata,
+        )  # fmt: skip
+
     def start_next(self, busy: bool) -> None:
         """Start the oldest queued run unless the rig is busy, tripped or has a run claimed."""
         if busy or self.claimed is not None:
@@ -104,7 +124,7 @@ class RunQueue:
         options = ProgramOptions(preheat=run.preheat, max_width_ms=self.max_width_ms)
         seed = run.seed if run.seed is not None else self.default_seed
         self.index.update_run(run.id, state="running", started_s=time.time(), calibration_version=version)
-        first = next(p for p in stored if p["trajectory"] is not None)
+        first = next((p for p in stored if p["trajectory"] is not None), stored[0])
         attrs = {
             **self._file_attrs(),
             "run_id": run.id,
@@ -120,6 +140,9 @@ class RunQueue:
             "calibration_version": version if version is not None else 0,
             "plant": asdict(plant),
         }
+        joint = (run.job or {}).get("joint_run")
+        if joint is not None:
+            attrs["joint_run"] = joint
         self.claimed = Claimed(run.id, self.path_for(run.id), attrs, run.duration_s)
         self._send(
             m.StartRun(
@@ -132,6 +155,12 @@ class RunQueue:
                 plant=plant,
                 controllers=pg.controllers(stored),
                 wire_gains=pg.wire_gains(stored),
+                pairs=tuple(
+                    PairGuard((a, b), (t[0], t[1]))
+                    for (a, b), t in zip(joint["pairs"], joint["thresholds_C"], strict=True)
+                )
+                if joint is not None
+                else (),
             )
         )
 
@@ -140,7 +169,9 @@ class RunQueue:
         stored = pg.stored_programs(run, self.n_wires)
         refs: list[Sampled | None] = []
         for p in stored:
-            if p["trajectory"] is not None:
+            if p.get("kind") == PLANNED:  # a joint run's own planned program
+                refs.extend(joint_references([p]))
+            elif p["trajectory"] is not None:
                 refs.append(sample(parse_json(p["trajectory"]), self.limits))
             elif p["trajectory_id"] is not None:  # a run queued before per-wire programs
                 row = self.index.trajectory(p["trajectory_id"])

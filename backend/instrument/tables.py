@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +13,7 @@ from numpy.typing import NDArray
 
 from smalab.backend import derived
 from smalab.backend.errors import NotFound
+from smalab.backend.instrument import joint_tables
 from smalab.backend.instrument.programs import refs_from_attrs
 from smalab.backend.runtable import RunTable
 from smalab.backend.storage import runfile
@@ -46,7 +48,17 @@ class RunTables:
         attrs, cols, _ = runfile.read(path)
         refs = refs_from_attrs(attrs, self.rig.n_wires, self.limits, decode)
         start = start_s if start_s is not None else float(attrs.get("start_s", math.nan))
-        return self.table(cols, refs, start), refs
+        table = self.table(cols, refs, start)
+        joint_run = decode(attrs["joint_run"]) if "joint_run" in attrs else None
+        if joint_run is not None and "joint_counts" in cols:
+            table = replace(table, joints=self.joint_columns(joint_run, cols))
+        return table, refs
+
+    def joint_columns(self, joint_run: dict[str, Any], cols: dict[str, NDArray[Any]]) -> dict[str, Any]:
+        """A joint run's joint columns: those derived at its end, else computed now."""
+        if all(c in cols for c in joint_tables.COLUMNS):
+            return {c: np.asarray(cols[c]) for c in joint_tables.COLUMNS}
+        return joint_tables.columns(joint_run, cols, self.rig, self.model_wire, self.per)
 
     def table(
         self, cols: dict[str, NDArray[Any]], refs: tuple[Sampled | None, ...], start_s: float
@@ -74,20 +86,35 @@ class RunTables:
         """A run file's derived columns (runfile.DERIVED), (n, wires) each: the model's and the
         encoder's strain as the CSV has them, and the stress force sensing gives with `wire`
         (the calibration's; the model wire if None)."""
-        _, cols, _ = runfile.read(path)
+        attrs, cols, _ = runfile.read(path)
         w = wire or self.model_wire
         strain_model, strain_measured = derived.strains(cols["T_meas_C"], cols["encoder_counts"], self.rig, w)
         sigma, sd = derived.stress(cols["T_meas_C"], cols["encoder_counts"], self.rig, w, self.per, param_sd)
-        return {
+        out: dict[str, NDArray[Any]] = {
             "strain_model": strain_model,
             "strain_measured": strain_measured,
             "stress_MPa": sigma,
             "stress_sd_MPa": sd,
         }
+        if "joint_run" in attrs and "joint_counts" in cols:  # each joint's angle, reference, moment
+            joint = joint_tables.columns(
+                decode(attrs["joint_run"]), cols, self.rig, self.model_wire, self.per
+            )
+            out.update({k: v for k, v in joint.items() if k in runfile.JOINT_DERIVED})
+        return out
 
     def metrics(self, path: Path, start_s: float | None = None) -> list[dict[str, Any]] | None:
         """The run's figures per wire, from its file."""
         table, refs = self.file_table(path, start_s)
         if len(table.t_s) == 0:
             return None
-        return [mt.to_dict() for mt in table.metrics(refs)]
+        out: list[dict[str, Any]] = [mt.to_dict() for mt in table.metrics(refs)]
+        if table.joints:  # a joint run: its joint's figures on each wire of the pair
+            attrs = runfile.read_attrs(path)
+            cols = {"switch": table.switch, "t_traj_s": table.t_traj_s, "T_meas_C": table.T_meas_C}
+            for fig in joint_tables.figures(
+                decode(attrs["joint_run"]), cols, table.joints, self.rig, self.per
+            ):
+                for w in fig["wires"]:
+                    out[w]["joint"] = fig
+        return out

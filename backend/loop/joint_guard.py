@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from smalab.backend.control.joint import JointState, Side, heated_side, joint_step
+from smalab.sim.params import RigParams
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,19 @@ class Guarded:
     states: tuple[JointState, ...]
     waiting: tuple[bool, ...]  # per pair: a wire was asked for and held off until the other cools
     both_asked: tuple[bool, ...]  # per pair: the program asked for both wires this period
+
+
+def rig_pairs(rig: RigParams) -> tuple[PairGuard, ...]:
+    """The rig's pairs at the paper's rule: each wire hands over below its M_f, °C."""
+    M_f = rig.true_wire.M_f_C
+    return tuple(PairGuard(j.wires, (M_f, M_f)) for j in rig.joints)
+
+
+def ring_joints(counts: tuple[int, ...] | None, n_joints: int) -> tuple[tuple[int, ...], ...]:
+    """The ring row's `joint_counts` field: none on a rig without joints, zeros where unread."""
+    if not n_joints:
+        return ()
+    return (counts if counts is not None and len(counts) == n_joints else (0,) * n_joints,)
 
 
 def initial(pairs: Sequence[PairGuard]) -> tuple[JointState, ...]:

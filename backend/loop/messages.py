@@ -16,6 +16,7 @@ from smalab.backend.control.controllers import ControllerName, PlantKnowledge
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import ProgramOptions, WireGains
+from smalab.backend.loop.joint_guard import PairGuard
 from smalab.backend.trajectories import Sampled
 
 # --- commands -------------------------------------------------------------
@@ -36,6 +37,9 @@ class StartRun:
     plant: PlantKnowledge | None = None  # the calibration the controllers use (None: the rig's own)
     controllers: tuple[ControllerName, ...] = ()
     wire_gains: tuple[WireGains | None, ...] = ()
+    # A rig's antagonistic pairs and their hand-over thresholds (backend/loop/joint_guard.py);
+    # empty on a joint rig: the loop's own (each pair at its wire's M_f).
+    pairs: tuple[PairGuard, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import PreheatTimeout, RunProgram
 from smalab.backend.control.schedule import lay_windows, period_ticks
+from smalab.backend.loop import joint_guard
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.channel import EventChannel
 from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED, TelemetryRing
@@ -118,6 +119,8 @@ class Loop:
         self.outputs: list[bool] = list(self._off)
         self.lateness = Lateness()
         self.stalled_until = 0.0
+        self._pairs = joint_guard.rig_pairs(cfg.rig)  # never both wires of a pair (joint_guard.py)
+        self._rule = joint_guard.initial(self._pairs)
 
     # -- events --------------------------------------------------------
     def stamp(self) -> tuple[int, float, float]:
@@ -222,6 +225,8 @@ class Loop:
         )
         self.run_id = cmd.run_id
         self._run_tick0 = self.tick
+        self._pairs = cmd.pairs or joint_guard.rig_pairs(self.cfg.rig)
+        self._rule = joint_guard.initial(self._pairs)
         self.emit(m.RunStarted(*self.stamp(), run_id=cmd.run_id, seed=cmd.seed))
 
     def end_run(self, state: str, reason: str | None = None) -> None:
@@ -285,6 +290,9 @@ class Loop:
                         assert self.run_id is not None
                         start_s = self.program.start_s
                         self.emit(m.PreheatDone(*self.stamp(), run_id=self.run_id, start_s=start_s))
+                    if self._pairs:
+                        g = joint_guard.guard(self._pairs, self._rule, widths, reading.T_C)
+                        widths, self._rule = g.widths_ms, g.states
                     self._widths = widths
                     self._pattern = lay_windows(widths, self.per, self.cfg.tick_s * 1000.0)
                     t = self.program.t_traj_s - self.program.period_s
@@ -321,6 +329,7 @@ class Loop:
                 self._widths if self.program is not None else (0.0,) * self.n,
                 self.outputs,
                 reading.encoder_counts if reading.encoder_counts is not None else (0,) * self.n,
+                *joint_guard.ring_joints(reading.joint_counts, len(self.cfg.rig.joints)),
             )
         )
         self.tick += 1
@@ -403,7 +412,7 @@ def loop_main(
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    ring = TelemetryRing.attach(ring_name, cfg.rig.n_wires, ring_capacity)
+    ring = TelemetryRing.attach(ring_name, cfg.rig.n_wires, ring_capacity, len(cfg.rig.joints))
     driver = make_driver(cfg)
     loop = Loop(cfg, driver, ring, events)
     loop.tripped = cfg.start_tripped

@@ -21,8 +21,10 @@ TRIPPED = 2
 PREHEATING = 4
 
 
-def row_dtype(n_wires: int) -> np.dtype[np.void]:
+def row_dtype(n_wires: int, n_joints: int = 0) -> np.dtype[np.void]:
+    """One tick's row; a rig with joints adds `joint_counts` (each joint's angle sensor)."""
     w = (n_wires,)
+    joints = [("joint_counts", "<i8", (n_joints,))] if n_joints else []
     return np.dtype(
         [
             ("tick", "<u8"),  # loop ticks since the loop started
@@ -38,16 +40,20 @@ def row_dtype(n_wires: int) -> np.dtype[np.void]:
             ("width_ms", "<f4", w),
             ("switch", "u1", w),
             ("encoder_counts", "<i8", w),
+            *joints,
         ]
     )
 
 
 class TelemetryRing:
-    def __init__(self, shm: shared_memory.SharedMemory, n_wires: int, capacity: int, owner: bool) -> None:
+    def __init__(
+        self, shm: shared_memory.SharedMemory, n_wires: int, capacity: int, owner: bool, n_joints: int = 0
+    ) -> None:
         self._shm = shm
         self.n_wires = n_wires
+        self.n_joints = n_joints
         self.capacity = capacity
-        self.dtype = row_dtype(n_wires)
+        self.dtype = row_dtype(n_wires, n_joints)
         self._owner = owner
         buf = shm.buf
         assert buf is not None
@@ -57,20 +63,20 @@ class TelemetryRing:
         )
 
     @classmethod
-    def create(cls, n_wires: int, capacity: int = 1 << 16) -> TelemetryRing:
-        size = HEADER_BYTES + capacity * row_dtype(n_wires).itemsize
+    def create(cls, n_wires: int, capacity: int = 1 << 16, n_joints: int = 0) -> TelemetryRing:
+        size = HEADER_BYTES + capacity * row_dtype(n_wires, n_joints).itemsize
         shm = shared_memory.SharedMemory(create=True, size=size)
-        ring = cls(shm, n_wires, capacity, owner=True)
+        ring = cls(shm, n_wires, capacity, owner=True, n_joints=n_joints)
         ring._counter[0] = 0
         return ring
 
     @classmethod
-    def attach(cls, name: str, n_wires: int, capacity: int) -> TelemetryRing:
+    def attach(cls, name: str, n_wires: int, capacity: int, n_joints: int = 0) -> TelemetryRing:
         # The creating process owns the segment's lifetime (it unlinks it); on
         # 3.11 a spawned child shares the parent's resource tracker, so the
         # attach's registration is the same entry, removed by that unlink.
         shm = shared_memory.SharedMemory(name=name)
-        return cls(shm, n_wires, capacity, owner=False)
+        return cls(shm, n_wires, capacity, owner=False, n_joints=n_joints)
 
     @property
     def name(self) -> str:

@@ -73,6 +73,9 @@ PER_TICK = ("tick", "t_s", "wall_s", "t_traj_s")
 OPTIONAL = ("wall_s",)  # per-tick datasets older files lack
 PER_WIRE = ("T_meas_C", "T_true_C", "T_ref_C", "width_ms", "switch", "encoder_counts")
 DERIVED = ("strain_model", "strain_measured", "stress_MPa", "stress_sd_MPa")  # written at the end
+# A rig with joints (a rig file's [[joint]]): (n, joints) per tick, and derived at the end.
+PER_JOINT = ("joint_counts",)
+JOINT_DERIVED = ("angle_deg", "angle_ref_deg", "moment_Nmm", "moment_u_Nmm")
 DTYPES = {
     "tick": "<u8",
     "t_s": "<f8",
@@ -84,6 +87,7 @@ DTYPES = {
     "width_ms": "<f4",
     "switch": "u1",
     "encoder_counts": "<i8",
+    "joint_counts": "<i8",
 }
 # (units, long name) of every dataset; units as UDUNITS/pint spell them ("1": dimensionless).
 DESCRIPTIONS: dict[str, tuple[str, str]] = {
@@ -98,6 +102,14 @@ DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "switch": ("1", "heating switch closed (1) or open (0)"),
     "encoder_counts": ("counts", "encoder angle, counts after quadrature decoding"),
     "wire": ("1", "wire number on the supply"),
+    "joint_counts": ("counts", "each joint's angle sensor, counts (the rig file's counts_per_deg)"),
+    "angle_deg": ("degree", "each joint's measured angle, toward its wire a positive"),
+    "angle_ref_deg": ("degree", "each joint's reference angle (NaN: no joint trajectory)"),
+    "moment_Nmm": (
+        "N mm",
+        "each joint's external moment estimated from the wires' temperatures and its angle",
+    ),
+    "moment_u_Nmm": ("N mm", "1 sd of moment_Nmm (the RTD noise and the encoder's quantum)"),
     "strain_model": ("1", "the constitutive model's strain at the measured temperature (Eqs. 3-6)"),
     "strain_measured": ("1", "strain from the encoder's angle (Eqs. 2, 1)"),
     "stress_MPa": ("MPa", "force sensing: stress from encoder strain and temperature, period means (Eq. 3)"),
@@ -139,9 +151,11 @@ class RunWriter:
         tick0: int,
         tick_s: float,
         min_free_mb: float = DEFAULT_MIN_FREE_MB,
+        n_joints: int = 0,
     ) -> None:
         self.path = path
         self.n_wires = n_wires
+        self.n_joints = n_joints
         self.tick0 = tick0
         self.tick_s = tick_s
         self.min_free_mb = min_free_mb
@@ -170,6 +184,14 @@ class RunWriter:
                 f.create_dataset(
                     name, (0, n_wires), maxshape=(None, n_wires), chunks=(4096, n_wires), dtype=DTYPES[name]
                 )
+            for name in PER_JOINT if n_joints else ():
+                f.create_dataset(
+                    name,
+                    (0, n_joints),
+                    maxshape=(None, n_joints),
+                    chunks=(4096, n_joints),
+                    dtype=DTYPES[name],
+                )
             f.create_dataset("events", (0,), maxshape=(None,), chunks=(64,), dtype=EVENT_DTYPE)
             for key, value in attrs.items():
                 _put_attr(f, key, value)
@@ -187,8 +209,10 @@ class RunWriter:
     @property
     def row_bytes(self) -> int:
         """Bytes one tick takes in the file (before chunk overhead)."""
-        return sum(np.dtype(DTYPES[n]).itemsize for n in PER_TICK) + self.n_wires * sum(
-            np.dtype(DTYPES[n]).itemsize for n in PER_WIRE
+        return (
+            sum(np.dtype(DTYPES[n]).itemsize for n in PER_TICK)
+            + self.n_wires * sum(np.dtype(DTYPES[n]).itemsize for n in PER_WIRE)
+            + self.n_joints * sum(np.dtype(DTYPES[n]).itemsize for n in PER_JOINT)
         )
 
     def append(self, rows: NDArray[np.void]) -> None:
@@ -237,6 +261,8 @@ class RunWriter:
             }
             for name in PER_WIRE:
                 cols[name] = rows[name]
+            for name in PER_JOINT if self.n_joints else ():
+                cols[name] = rows[name] if name in names else np.zeros((k, self.n_joints), dtype="<i8")
             for name, data in cols.items():
                 ds = f[name]
                 ds.resize(self.n + k, axis=0)
@@ -365,7 +391,7 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]], list[dict
             cols = {name: f[name][:] for name in names}
             n = min(len(c) for c in cols.values())  # a kill between datasets' writes
             cols = {k: v[:n] for k, v in cols.items()}
-            cols.update({name: f[name][:n] for name in DERIVED if name in f})
+            cols.update({name: f[name][:n] for name in (*PER_JOINT, *DERIVED, *JOINT_DERIVED) if name in f})
             events = [_event(e) for e in f["events"][:]]
         except _READ_ERRORS as exc:
             raise CorruptRunFile(path, _why(exc)) from None
@@ -455,7 +481,7 @@ def _describe(f: h5py.File, n_wires: int, attrs: dict[str, Any]) -> None:
             "wire_indices": 1,
         }
     )
-    for key in (*PER_TICK, *PER_WIRE, "wire", *DERIVED):
+    for key in (*PER_TICK, *PER_WIRE, *PER_JOINT, "wire", *DERIVED, *JOINT_DERIVED):
         if key in f and key not in data:
             data[key] = f[key]  # a hard link
 

@@ -26,7 +26,8 @@ router = APIRouter(tags=["runs"])
 
 @router.post("/api/runs", response_model=s.RunPublic, status_code=201, dependencies=[Depends(may_change)])
 def post_run(body: s.RunCreate, inst: InstrumentDep) -> s.RunPublic:
-    """Start a run (or queue it behind the one running)."""
+    """Start a run (or queue it behind the one running): one trajectory on every wire, one
+    program per wire, or a joint run (`joints`: a joint-angle trajectory, planned)."""
     paper, model = merged_gains(inst, body.gains)
     wires = None
     if body.wires is not None:  # one program per wire; a wire's own gains over the run's
@@ -37,6 +38,11 @@ def post_run(body: s.RunCreate, inst: InstrumentDep) -> s.RunPublic:
         ]  # fmt: skip
     given = body.metadata.model_dump(exclude_none=True) if body.metadata is not None else {}
     meta = metadata.checked(metadata.over_defaults(inst.settings.run_metadata, given))  # 422 before anything
+    if body.joints is not None:  # a joint run: the planner's programs (docs/joints.md)
+        j = body.joints
+        req = inst.joints.request(j.trajectory, j.trajectory_id, j.rule, j.early_C, j.stretch)
+        run = inst.joints.create_run(req, body.controller, paper, model, body.seed, metadata=meta)
+        return run_public(run, inst.rig.n_wires)
     run = inst.create_run(  # the metadata in the index with the run, and in its file from its start
         body.trajectory_id, body.controller, paper, model, body.seed, body.preheat, wires=wires, metadata=meta
     )

@@ -15,6 +15,8 @@ from smalab.backend.api.routers.params import TrajId
 from smalab.backend.api.state import Lab
 from smalab.backend.api.uploads import UPLOAD_BODY, UploadLimits, spec_from
 from smalab.backend.errors import NotFound
+from smalab.backend.instrument.joint_runs import is_angle_spec
+from smalab.backend.planning.angle_trajectory import SampledAngle
 from smalab.backend.storage.index import TrajectoryRow
 from smalab.backend.trajectories import check_duration, parse_json
 
@@ -40,8 +42,15 @@ def checked(lab: Lab, spec: dict[str, Any]) -> None:
 )
 async def post_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPublic:
     """Upload a trajectory: its JSON as the body, or a JSON or CSV file as the
-    multipart field `file` (CSV header `t_s,T_C` or `t_s,strain`)."""
+    multipart field `file` (CSV header `t_s,T_C` or `t_s,strain`). On a rig with
+    joints also a joint-angle trajectory (`"variable": "angle_deg"` with `"joint"`,
+    or `{"joints": [...]}`); refused in words on a rig without."""
     spec = await spec_from(request, upload_limits(lab))
+    if is_angle_spec(spec):
+        row, angles = await asyncio.to_thread(
+            lab.instrument.joints.add_trajectory, spec, lab.settings.max_trajectory_s
+        )
+        return angle_public(row, angles)
     await asyncio.to_thread(checked, lab, spec)
     row, sampled = await asyncio.to_thread(lab.instrument.add_trajectory, spec)
     return trajectory_public(row, sampled)
@@ -63,6 +72,30 @@ async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPrevi
     return s.TrajectoryPreview(**pub.model_dump(exclude={"id", "created_s"}))
 
 
+@router.post("/api/plans", response_model=s.PlanPublic)
+async def post_plan(body: s.JointRunCreate, lab: LabDep) -> s.PlanPublic:
+    """The plan of a joint-angle trajectory on this rig's joints, stored nowhere: each wire's
+    program, the switches, the cooling waits, the execution time and the warnings. One the
+    joints cannot follow is a 422 with `detail` (the reason), `t_s` and `nearest` (the plan of
+    the nearest feasible version: accept it with `"stretch": true`, or null)."""
+    wait_s = lab.preview_limit.take("plan")
+    if wait_s > 0:
+        raise ApiError(429, f"too many plans: try again in {wait_s:.1f} s")
+    joints = lab.instrument.joints
+    req = joints.request(body.trajectory, body.trajectory_id, body.rule, body.early_C, body.stretch)
+    return s.PlanPublic(**await asyncio.to_thread(joints.preview, req))
+
+
+def angle_public(row: TrajectoryRow, angles: list[SampledAngle]) -> s.TrajectoryPublic:
+    """A stored joint-angle trajectory: its angles per joint (each sample, and the hold to its end)."""
+    return s.TrajectoryPublic(
+        id=row.id, created_s=row.created_s, name=row.name, kind=row.kind, duration_s=row.duration_s,
+        spec=row.spec, preview=s.Preview(t_s=[], T_C=[]), warnings=[],
+        joints=[s.AnglePreview(joint=a.joint, t_s=[*a.t_s.tolist(), a.duration_s],
+                               angle_deg=[*a.angle_deg.tolist(), float(a.angle_deg[-1])]) for a in angles],
+    )  # fmt: skip
+
+
 @router.get("/api/trajectories", response_model=s.TrajectoriesPublic)
 def list_trajectories(inst: InstrumentDep) -> s.TrajectoriesPublic:
     """The stored trajectories, summarised (each one's spec and preview: GET /api/trajectories/{id})."""
@@ -73,6 +106,8 @@ def list_trajectories(inst: InstrumentDep) -> s.TrajectoriesPublic:
 @router.get("/api/trajectories/{tid}", response_model=s.TrajectoryPublic)
 def get_trajectory(inst: InstrumentDep, tid: int = TrajId) -> s.TrajectoryPublic:
     row = trajectory_row(inst, tid)
+    if is_angle_spec(row.spec):
+        return angle_public(row, inst.joints.angles(row))
     return trajectory_public(row, inst.sampled(row))
 
 

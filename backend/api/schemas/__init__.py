@@ -40,6 +40,14 @@ from smalab.backend.api.schemas.health import (
     SimClockHealth,
     StallRequest,
 )
+from smalab.backend.api.schemas.joints import (
+    AnglePreview,
+    JointPlanPublic,
+    JointRunCreate,
+    PlanPublic,
+    PlanSwitch,
+    PlanWait,
+)
 from smalab.backend.api.schemas.runs import (
     QueuePublic,
     RunCreate,
@@ -66,6 +74,12 @@ from smalab.backend.api.schemas.view import (
 )
 
 __all__ = [
+    "AnglePreview",
+    "JointPlanPublic",
+    "JointRunCreate",
+    "PlanPublic",
+    "PlanSwitch",
+    "PlanWait",
     "AppliedGainsPublic",
     "CalibrationActivate",
     "CalibrationJobPublic",

@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_vali
 
 from smalab.backend.api.schemas.base import MAX_ID, _In
 from smalab.backend.api.schemas.gains import GainsUpdate
+from smalab.backend.api.schemas.joints import JointRunCreate
 
 
 class WireProgramCreate(_In):
@@ -57,6 +58,9 @@ class RunCreate(_In):
         None, ge=1, le=MAX_ID, strict=True, description="the shorthand: on every wire"
     )
     wires: list[WireProgramCreate] | None = Field(None, min_length=1, max_length=64)
+    joints: JointRunCreate | None = Field(
+        None, description="a joint run: a joint-angle trajectory the planner turns into the wires' programs"
+    )
     controller: Literal["paper", "model"] = "paper"
     gains: GainsUpdate | None = Field(None, description="for this run only; the rest as in force")
     seed: int | None = Field(
@@ -67,8 +71,13 @@ class RunCreate(_In):
 
     @model_validator(mode="after")
     def _one_form(self) -> RunCreate:
-        if (self.trajectory_id is None) == (self.wires is None):
-            raise ValueError("give either trajectory_id (every wire) or wires (one program per wire)")
+        given = [f for f in ("trajectory_id", "wires", "joints") if getattr(self, f) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "give one of trajectory_id (every wire), wires (one program per wire) or joints (a joint run)"
+            )
+        if self.joints is not None and self.preheat:
+            raise ValueError("a joint run's plan preheats its wires itself: preheat is for the other forms")
         return self
 
 
@@ -115,6 +124,9 @@ class RunPublic(BaseModel):
     )
     metadata: dict[str, Any] = Field(description="sample, wire_id, load, operator, notes, tags, extra")
     links: RunLinks
+    joint_run: dict[str, Any] | None = Field(
+        None, description="a joint run's trajectory, switch rule, pairs, thresholds and plan (null: not one)"
+    )
 
 
 class RunsPublic(BaseModel):

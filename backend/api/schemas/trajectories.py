@@ -6,6 +6,8 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
+from smalab.backend.api.schemas.joints import AnglePreview
+
 
 class Preview(BaseModel):
     t_s: list[float]
@@ -22,6 +24,9 @@ class TrajectoryPublic(BaseModel):
     spec: dict[str, Any]
     preview: Preview
     warnings: list[str]
+    joints: list[AnglePreview] | None = Field(
+        None, description="a joint-angle trajectory's angles per joint (its preview's T_C is then empty)"
+    )
 
 
 class TrajectoryPreview(BaseModel):

@@ -238,6 +238,29 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/plans": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Post Plan
+         * @description The plan of a joint-angle trajectory on this rig's joints, stored nowhere: each wire's
+         *     program, the switches, the cooling waits, the execution time and the warnings. One the
+         *     joints cannot follow is a 422 with `detail` (the reason), `t_s` and `nearest` (the plan of
+         *     the nearest feasible version: accept it with `"stretch": true`, or null).
+         */
+        post: operations["post_plan_api_plans_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/queue": {
         parameters: {
             query?: never;
@@ -335,7 +358,8 @@ export interface paths {
         put?: never;
         /**
          * Post Run
-         * @description Start a run (or queue it behind the one running).
+         * @description Start a run (or queue it behind the one running): one trajectory on every wire, one
+         *     program per wire, or a joint run (`joints`: a joint-angle trajectory, planned).
          */
         post: operations["post_run_api_runs_post"];
         delete?: never;
@@ -531,7 +555,9 @@ export interface paths {
         /**
          * Post Trajectory
          * @description Upload a trajectory: its JSON as the body, or a JSON or CSV file as the
-         *     multipart field `file` (CSV header `t_s,T_C` or `t_s,strain`).
+         *     multipart field `file` (CSV header `t_s,T_C` or `t_s,strain`). On a rig with
+         *     joints also a joint-angle trajectory (`"variable": "angle_deg"` with `"joint"`,
+         *     or `{"joints": [...]}`); refused in words on a rig without.
          */
         post: operations["post_trajectory_api_trajectories_post"];
         delete?: never;
@@ -708,6 +734,15 @@ export interface components {
             k2_per_A2: number | null;
         } & {
             [key: string]: unknown;
+        };
+        /** AnglePreview */
+        AnglePreview: {
+            /** Angle Deg */
+            angle_deg: number[];
+            /** Joint */
+            joint: number;
+            /** T S */
+            t_s: number[];
         };
         /** AppliedGainsPublic */
         AppliedGainsPublic: {
@@ -955,6 +990,99 @@ export interface components {
              */
             viser_url?: string | null;
         };
+        /**
+         * JointPlanPublic
+         * @description One joint's plan: one value per PWM period from t_s[0] = 0.
+         */
+        JointPlanPublic: {
+            /**
+             * T Ref C
+             * @description each wire's (a, b) program; null: off
+             */
+            T_ref_C: (number | null)[][];
+            /**
+             * Angle Plan Deg
+             * @description what the planner's model predicts the joint does
+             */
+            angle_plan_deg: (number | null)[];
+            /** Angle Ref Deg */
+            angle_ref_deg: (number | null)[];
+            /**
+             * Clock S
+             * @description the trajectory's own time at each plan time
+             */
+            clock_s: number[];
+            /** Execution S */
+            execution_s: number;
+            /** Joint */
+            joint: number;
+            /**
+             * Min Switches
+             * @description the fewest switches: the reference's reversals
+             */
+            min_switches: number;
+            /** Name */
+            name: string;
+            /** Peak C */
+            peak_C: (number | null)[];
+            /**
+             * Stretched S
+             * @description how much longer than the trajectory (held at reversals), s
+             */
+            stretched_s: number;
+            /** Switches */
+            switches: components["schemas"]["PlanSwitch"][];
+            /** T S */
+            t_s: number[];
+            /**
+             * Waits
+             * @description cooling waits and preheats, with their reasons
+             */
+            waits: components["schemas"]["PlanWait"][];
+            /** Warnings */
+            warnings: string[];
+            /**
+             * Wires
+             * @description (a, b): rig wire indices; a bends the joint toward + angles
+             */
+            wires: number[];
+        };
+        /**
+         * JointRunCreate
+         * @description A joint-angle trajectory (inline, or a stored one by id) and the switch rule.
+         */
+        JointRunCreate: {
+            /**
+             * Early C
+             * @description the early switch's threshold, °C
+             */
+            early_C?: number | null;
+            /**
+             * Rule
+             * @description paper: hand over below M_f; early: below early_C (beyond the paper)
+             * @default paper
+             * @enum {string}
+             */
+            rule?: "paper" | "early";
+            /**
+             * Stretch
+             * @description accept the planner's nearest, time-stretched version
+             * @default false
+             */
+            stretch?: boolean;
+            /**
+             * Trajectory
+             * @description {"variable": "angle_deg", "joint": k, ...} or {"joints": [...]}
+             */
+            trajectory?: {
+                [key: string]: unknown;
+            } | null;
+            /**
+             * Trajectory Id
+             * @description a stored angle trajectory
+             */
+            trajectory_id?: number | null;
+        };
         /** Lateness */
         Lateness: {
             /** Max */
@@ -1174,6 +1302,34 @@ export interface components {
         } & {
             [key: string]: unknown;
         };
+        /** PlanPublic */
+        PlanPublic: {
+            /** Execution S */
+            execution_s: number;
+            /** Joints */
+            joints: components["schemas"]["JointPlanPublic"][];
+            /** Period Ms */
+            period_ms: number;
+        };
+        /** PlanSwitch */
+        PlanSwitch: {
+            /** T S */
+            t_s: number;
+            /**
+             * To Wire
+             * @description the rig wire heated from then on
+             */
+            to_wire: number;
+        };
+        /** PlanWait */
+        PlanWait: {
+            /** End S */
+            end_s: number;
+            /** Reason */
+            reason: string;
+            /** Start S */
+            start_s: number;
+        };
         /**
          * PlannedSegmentPublic
          * @description One width of the thermal plan (section 3.1).
@@ -1331,6 +1487,8 @@ export interface components {
             controller?: "paper" | "model";
             /** @description for this run only; the rest as in force */
             gains?: components["schemas"]["GainsUpdate"] | null;
+            /** @description a joint run: a joint-angle trajectory the planner turns into the wires' programs */
+            joints?: components["schemas"]["JointRunCreate"] | null;
             /** @description over the server's defaults (serve --meta) */
             metadata?: components["schemas"]["RunMetadata"] | null;
             /**
@@ -1443,6 +1601,13 @@ export interface components {
             };
             /** Id */
             id: number;
+            /**
+             * Joint Run
+             * @description a joint run's trajectory, switch rule, pairs, thresholds and plan (null: not one)
+             */
+            joint_run?: {
+                [key: string]: unknown;
+            } | null;
             links: components["schemas"]["RunLinks"];
             /**
              * Metadata
@@ -1831,6 +1996,11 @@ export interface components {
             duration_s: number;
             /** Id */
             id: number;
+            /**
+             * Joints
+             * @description a joint-angle trajectory's angles per joint (its preview's T_C is then empty)
+             */
+            joints?: components["schemas"]["AnglePreview"][] | null;
             /** Kind */
             kind: string;
             /** Name */
@@ -3562,6 +3732,111 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content?: never;
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    post_plan_api_plans_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["JointRunCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["PlanPublic"];
+                };
             };
             /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
             401: {

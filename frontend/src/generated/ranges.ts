@@ -19,6 +19,16 @@ export const RANGES: Record<string, Record<string, { min: number; max: number }>
       "max": 63
     }
   },
+  "JointRunCreate": {
+    "early_C": {
+      "min": 0,
+      "max": 100
+    },
+    "trajectory_id": {
+      "min": 1,
+      "max": 4611686018427388000
+    }
+  },
   "ModelGainsUpdate": {
     "integral_enable_C": {
       "min": 0,

@@ -1,0 +1,235 @@
+"""Joint runs: a joint-angle trajectory planned into each wire's temperature program.
+
+The operator gives a joint-angle trajectory (backend/planning/angle_trajectory.py:
+`"variable": "angle_deg"` with a `"joint"`, or a `{"joints": [...]}` list);
+the planner (backend/planning/planner.py, period_fit.py) turns it into each
+wire's program (NaN where off), its switches, cooling waits and execution
+time, or refuses it with the time, the reason and the nearest feasible
+version (`PlanRefusal`, a 422 that carries the nearest plan for the operator
+to accept: the same trajectory with `stretch`). The run's programs are the
+plan's, stored with the run (its index row and its file), so the run never
+depends on the planner later; each wire's controller runs its program
+(backend/control/segmented.py) and the loop enforces the switch rule
+(backend/loop/joint_guard.py). A program that heats both wires of a pair in
+one period is refused here, before anything starts.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from smalab.backend.control.joint import SwitchRule
+from smalab.backend.control.program import PLANNED
+from smalab.backend.errors import Invalid
+from smalab.backend.loop.joint_guard import PairGuard
+from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
+from smalab.backend.planning.period_fit import plan_joints
+from smalab.backend.planning.planner import JointPlan, PlannerOptions, PlanRefused
+from smalab.backend.rigfile_joints import CannulaRig
+from smalab.backend.trajectories import Sampled, TrajectoryError
+
+RuleName = Literal["paper", "early"]
+SIM_COUNTS_PER_DEG = 4096.0 / 360.0  # a camera-sensed joint's angle as the sim reports it
+
+
+@dataclass(frozen=True)
+class JointRequest:
+    """What the operator asks of a joint run: the angle trajectory and the switch rule."""
+
+    spec: dict[str, Any]
+    rule: RuleName = "paper"
+    early_C: float | None = None  # the early switch's hand-over reading, °C
+    stretch: bool = False  # accept the time-stretched version (the planner's nearest)
+
+    def switch_rule(self) -> SwitchRule:
+        if self.rule == "early":
+            if self.early_C is None:
+                raise Invalid('the early switch ("rule": "early") needs early_C, °C')
+            return SwitchRule(early_C=self.early_C)
+        return SwitchRule()
+
+
+class PlanRefusal(Invalid):
+    """A trajectory the cannula cannot follow (422): the time, the reason, the nearest plan."""
+
+    def __init__(self, message: str, t_s: float, nearest: dict[str, Any] | None) -> None:
+        super().__init__(message)
+        self.t_s = t_s
+        self.nearest = nearest
+        self.extra = {"t_s": t_s, "nearest": nearest}
+
+
+def is_angle_spec(spec: object) -> bool:
+    """A joint-angle trajectory (not a wire's temperature or strain trajectory)."""
+    return isinstance(spec, dict) and ("joints" in spec or spec.get("variable") == "angle_deg")
+
+
+def require_cannula(cannula: CannulaRig | None) -> CannulaRig:
+    if cannula is None:
+        raise Invalid(
+            "this rig has no joints: a joint-angle trajectory needs a rig file with [[joint]] "
+            "sections (rigs/sim-cannula.toml); give the wires temperature or strain trajectories"
+        )
+    return cannula
+
+
+def parse(spec: dict[str, Any], cannula: CannulaRig | None) -> list[Any]:
+    """The angle trajectories, checked against the rig's joints (Invalid in words)."""
+    c = require_cannula(cannula)
+    try:
+        trajs = parse_angle_json(spec)
+        for traj in trajs:
+            if not traj.joint < len(c.joints):
+                raise Invalid(
+                    f"joint {traj.joint}: this rig has joints 0 to {len(c.joints) - 1} ({', '.join(c.names)})"
+                )
+            sample_angle(traj)
+    except TrajectoryError as exc:
+        raise Invalid(str(exc)) from None
+    return trajs
+
+
+def plan(req: JointRequest, cannula: CannulaRig | None) -> list[JointPlan]:
+    """Each joint's plan (raises PlanRefusal with the nearest version, or Invalid)."""
+    c = require_cannula(cannula)
+    trajs = parse(req.spec, c)
+    options = PlannerOptions(rule=req.switch_rule(), stretch=req.stretch)
+    try:
+        return plan_joints(trajs, list(c.joints), c.plant, c.period_ms, options)
+    except PlanRefused as exc:
+        nearest = summary([exc.nearest], c) if exc.nearest is not None else None
+        raise PlanRefusal(str(exc), exc.t_s, nearest) from None
+
+
+def _finite_or_none(values: np.ndarray) -> list[float | None]:
+    return [round(float(v), 3) if math.isfinite(float(v)) else None for v in values]
+
+
+def summary(plans: Sequence[JointPlan], c: CannulaRig) -> dict[str, Any]:
+    """The plans as JSON: per joint its wires' programs, switches, waits, times and warnings."""
+    joints = []
+    for p in plans:
+        wires = c.pairs[p.joint]
+        joints.append(
+            {
+                "joint": p.joint,
+                "name": c.names[p.joint],
+                "wires": list(wires),
+                "min_switches": p.min_switches,
+                "switches": [{"t_s": s.t_s, "to_wire": wires[s.to_wire]} for s in p.switches],
+                "waits": [{"start_s": w.start_s, "end_s": w.end_s, "reason": w.reason} for w in p.waits],
+                "execution_s": p.execution_s,
+                "stretched_s": p.stretched_s,
+                "warnings": list(p.warnings),
+                "peak_C": [v if math.isfinite(v) else None for v in p.peak_C],
+                "t_s": [round(float(t), 3) for t in p.t_s],
+                "clock_s": [round(float(t), 3) for t in p.clock_s],
+                "angle_ref_deg": _finite_or_none(p.angle_ref_deg),
+                "angle_plan_deg": _finite_or_none(p.angle_plan_deg),
+                "T_ref_C": [_finite_or_none(p.T_ref_C[:, 0]), _finite_or_none(p.T_ref_C[:, 1])],
+            }
+        )
+    return {
+        "joints": joints,
+        "execution_s": max((p.execution_s for p in plans), default=0.0),
+        "period_ms": c.period_ms,
+    }
+
+
+def check_exclusive(plans: Sequence[JointPlan], c: CannulaRig) -> None:
+    """Refuse (Invalid) a plan that heats both wires of a pair in one period."""
+    for p in plans:
+        both = np.isfinite(p.T_ref_C[:, 0]) & np.isfinite(p.T_ref_C[:, 1])
+        if both.any():
+            i = int(np.argmax(both))
+            a, b = c.pairs[p.joint]
+            raise Invalid(
+                f"at t = {p.t_s[i]:.1f} s the program heats both wires of joint {c.names[p.joint]} "
+                f"(wires {a} and {b}): an antagonistic pair is heated one wire at a time"
+            )
+
+
+def check_pairs(programmed: Sequence[int], c: CannulaRig | None) -> None:
+    """A run of per-wire trajectories on a joint rig: never both wires of a pair (Invalid)."""
+    if c is None:
+        return
+    on = set(programmed)
+    for name, (a, b) in zip(c.names, c.pairs, strict=True):
+        if a in on and b in on:
+            raise Invalid(
+                f"wires {a} and {b} are joint {name}'s antagonistic pair: a run heats one of them at a "
+                'time; give one of them a trajectory, or run a joint-angle trajectory ("joints")'
+            )
+
+
+def stored_programs(
+    plans: Sequence[JointPlan], c: CannulaRig, n_wires: int, controller: str
+) -> list[dict[str, Any]]:
+    """Every wire's program as the run stores it: a planned wire's own temperature program
+    (null where off, one value per period), a wire in no planned joint held off."""
+    out: list[dict[str, Any]] = [
+        {"wire": w, "trajectory_id": None, "trajectory": None, "controller": "off", "kind": "off",
+         "duration_s": 0.0, "gains": None}
+        for w in range(n_wires)
+    ]  # fmt: skip
+    for p in plans:
+        for side, w in enumerate(c.pairs[p.joint]):
+            out[w].update(
+                controller=controller,
+                kind=PLANNED,
+                duration_s=p.execution_s + c.period_ms / 1000.0,
+                joint=p.joint,
+                program={
+                    "t_s": [round(float(t), 3) for t in p.t_s],
+                    "T_C": _finite_or_none(p.T_ref_C[:, side]),
+                },
+            )
+    return out
+
+
+def references(stored: Sequence[dict[str, Any]]) -> list[Sampled | None]:
+    """The loop's references from a joint run's stored programs (NaN where a wire is off)."""
+    refs: list[Sampled | None] = []
+    for p in stored:
+        prog = p.get("program")
+        if p.get("kind") != PLANNED or prog is None:
+            refs.append(None)
+            continue
+        T = np.array([math.nan if v is None else float(v) for v in prog["T_C"]], dtype=np.float64)
+        refs.append(
+            Sampled(kind=PLANNED, name=None, duration_s=float(p["duration_s"]),
+                    t_s=np.asarray(prog["t_s"], dtype=np.float64), T_C=T)
+        )  # fmt: skip
+    return refs
+
+
+def pairs(c: CannulaRig, rule: SwitchRule) -> tuple[PairGuard, ...]:
+    """The loop's guard for every pair at the run's rule (each wire's M_f, or the early switch)."""
+    return tuple(
+        PairGuard(wires, rule.thresholds_C((j.wire_a.M_f_C, j.wire_b.M_f_C)))
+        for wires, j in zip(c.pairs, c.joints, strict=True)
+    )
+
+
+def job(req: JointRequest, plans: Sequence[JointPlan], c: CannulaRig) -> dict[str, Any]:
+    """What the run keeps of its joints (the index's job, the file's `joint_run` attribute)."""
+    rule = req.switch_rule()
+    return {
+        "joint_run": {
+            "trajectory": req.spec,
+            "rule": req.rule,
+            "early_C": req.early_C,
+            "stretch": req.stretch,
+            "names": list(c.names),
+            "pairs": [list(p) for p in c.pairs],
+            "thresholds_C": [list(p.thresholds_C) for p in pairs(c, rule)],
+            "mounts": [j.mount for j in c.joints],
+            "counts_per_deg": [s.counts_per_deg or SIM_COUNTS_PER_DEG for s in c.sensors],
+            "plan": summary(plans, c),
+        }
+    }
