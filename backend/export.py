@@ -72,6 +72,15 @@ def from_columns(
                 np.asarray(cols[name]).reshape(len(t_s), n_wires),
                 _describe(name),
             )
+    joint_names = [n for n in (*runfile.PER_JOINT, *runfile.JOINT_DERIVED) if n in cols]
+    if joint_names:  # a rig with joints: (time, joint) per joint
+        coords["joint"] = (
+            "joint",
+            np.arange(np.asarray(cols[joint_names[0]]).shape[1]),
+            {"long_name": "joint"},
+        )
+        for name in joint_names:
+            data[name] = (("time", "joint"), np.asarray(cols[name]), _describe(name))
     tick0 = float(cols["tick"][0]) - t_s[0] / _tick_s(attrs, t_s) if len(t_s) else 0.0
     ev_time = [
         (float(e["tick"]) - tick0) * _tick_s(attrs, t_s) if isinstance(e.get("tick"), int | float) else np.nan

@@ -90,6 +90,7 @@ def create_app(settings: Settings) -> FastAPI:
             inst.model_wire,
             lambda: Sensing(inst.sensing_wire, inst.sensing_param_sd),
             period_ticks=inst.per,
+            joint_run=inst.joints.joint_run,
         )
         hub.bind(asyncio.get_running_loop())
         inst.subscribe(hub.listener)

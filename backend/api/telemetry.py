@@ -31,6 +31,7 @@ from collections.abc import Callable
 from fastapi import WebSocket
 
 from smalab.backend.api.telemetry_batch import Sensing, StressSensor, telemetry_message
+from smalab.backend.api.telemetry_joints import JOINT_FIELDS, JointRunOf, JointTelemetry
 from smalab.backend.api.ws_messages import StatusMessage, event_message
 from smalab.backend.instrument.listeners import Notification, Telemetry
 from smalab.sim.params import RigParams, WireParams
@@ -101,8 +102,10 @@ class TelemetryHub:
         wire: WireParams,
         sensing: Callable[[], Sensing] | None = None,
         period_ticks: int = 100,
+        joint_run: JointRunOf | None = None,
     ) -> None:
         self.rig = rig
+        self.joints = JointTelemetry(rig, wire, period_ticks, joint_run or (lambda _rid: None))
         self.wire = wire
         self.sensing = sensing or (lambda: Sensing(wire))
         self.stress = StressSensor(rig, period_ticks)  # its period means run on from batch to batch
@@ -125,7 +128,10 @@ class TelemetryHub:
                 self.stress = StressSensor(self.rig, self.stress.period_ticks)
                 self._stale, self._sensing = False, sensing
             batch = telemetry_message(note.rows, self.rig, self.wire, sensing, self.stress)
-            text = batch.model_dump_json()
+            joint_fields = self.joints.fields(note.rows)
+            if joint_fields:  # additive: a rig without joints sends exactly what it did
+                batch = batch.model_copy(update=joint_fields)
+            text = batch.model_dump_json(exclude=None if joint_fields else JOINT_FIELDS)
         else:
             msg = event_message(note)
             if msg is None:

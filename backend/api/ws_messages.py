@@ -46,6 +46,17 @@ class TelemetryMessage(_Message):
         description="its 1 sd: RTD noise, encoder quantisation and the calibration's parameter sds"
     )
     dropped: int = Field(0, description="batches this client lost since the last one it got")
+    # A rig with joints ([[joint]]): per joint, each as long as `tick` (backend/api/telemetry_joints.py).
+    joint_angle_deg: list[list[float | None]] | None = Field(
+        None, description="each joint's measured angle, deg"
+    )
+    joint_angle_ref_deg: list[list[float | None]] | None = Field(
+        None, description="each joint's reference angle in a joint run, deg (null: none)"
+    )
+    moment_Nmm: list[list[float | None]] | None = Field(
+        None, description="each joint's external moment estimated once a period, N mm"
+    )
+    moment_u_Nmm: list[list[float | None]] | None = Field(None, description="its 1 sd, N mm")
 
 
 class _Stamped(_Message):

@@ -60,6 +60,11 @@ class JointService:
         assert run is not None
         return run
 
+    def joint_run(self, run_id: int) -> dict[str, Any] | None:
+        """A run's joint record (its plan, pairs, thresholds), or None for a run of single wires."""
+        run = self.inst.index.run(run_id)
+        return None if run is None else (run.job or {}).get("joint_run")
+
     # -- joint-angle trajectories -----------------------------------------------------------
     def add_trajectory(self, spec: dict[str, Any], max_s: float) -> tuple[TrajectoryRow, list[SampledAngle]]:
         """Store a joint-angle trajectory (Invalid in words, storing nothing)."""

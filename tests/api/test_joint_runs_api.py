@@ -16,7 +16,8 @@ import h5py
 import numpy as np
 import pytest
 
-from tests.server import Server
+from smalab import load_run
+from tests.server import Server, messages, telemetry
 
 WAIT_S = 600.0  # a busy 2-core machine: the sim clock slows rather than the test failing
 RIG = Path(__file__).resolve().parents[2] / "rigs" / "sim-cannula.toml"
@@ -63,11 +64,19 @@ def test_a_two_joint_run_from_upload_to_csv(server: Server) -> None:
     assert [j["min_switches"] for j in p["joints"]] == [0, 0]
     assert [j["wires"] for j in p["joints"]] == [[0, 1], [2, 3]]
     assert p["execution_s"] > 70.0 and p["joints"][0]["waits"][0]["reason"].startswith("wire 0 preheating")
-    r = server.http.post(
-        "/api/runs", json={"joints": {"trajectory_id": up["id"]}, "controller": "model", "seed": 2}
-    )
-    assert r.status_code == 201, r.text
-    run = r.json()
+    with telemetry(server) as ws:
+        r = server.http.post(
+            "/api/runs", json={"joints": {"trajectory_id": up["id"]}, "controller": "model", "seed": 2}
+        )
+        assert r.status_code == 201, r.text
+        run = r.json()
+        batches = [m for m in messages(ws, 3.0) if m["type"] == "telemetry" and run["id"] in m["run_id"]]
+    assert batches, "no telemetry of the run"
+    last = batches[-1]
+    assert len(last["joint_angle_deg"]) == 2 and len(last["joint_angle_deg"][0]) == len(last["tick"])
+    assert any(v is not None for m in batches for v in m["joint_angle_ref_deg"][0])
+    assert len(last["moment_Nmm"]) == 2 and "T_meas_C" in last  # the wires' fields as before
+
     assert (
         run["joint_run"]["pairs"] == [[0, 1], [2, 3]]
         and run["joint_run"]["thresholds_C"] == [[M_F_C] * 2] * 2
@@ -96,6 +105,11 @@ def test_a_two_joint_run_from_upload_to_csv(server: Server) -> None:
         assert f["joint_counts"].shape[1] == 2 and f["angle_deg"].shape[1] == 2
         assert json.loads(f.attrs["joint_run"])["names"] == ["proximal", "distal"]
         assert f["angle_deg"].attrs["units"] == "degree"
+    ds = load_run(f"{server.url}/api/runs/{run['id']}")
+    assert ds["angle_deg"].dims == ("time", "joint") and ds.sizes["joint"] == 2
+    assert ds["moment_Nmm"].attrs["units"] == "N mm" and ds["joint_counts"].shape[1] == 2
+    assert float(ds["angle_deg"][-1, 0]) == pytest.approx(angle0[-1], abs=1e-3)
+    assert server.http.get(f"/api/runs/{run['id']}/data.nc").status_code == 200
 
 
 def test_a_reversal_mid_run_waits_for_the_cooling(server: Server) -> None:

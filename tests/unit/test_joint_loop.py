@@ -10,9 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from smalab.backend.control.model import ModelGains
+from smalab.backend.control.paper import PaperGains
+from smalab.backend.control.program import ProgramOptions
 from smalab.backend.control.schedule import lay_windows
+from smalab.backend.loop import messages as m
 from smalab.backend.loop.joint_guard import PairGuard, guard, initial
+from smalab.backend.loop.process import Loop, LoopConfig, make_driver
+from smalab.backend.loop.ring import TelemetryRing
 from smalab.backend.rigfile import load_rig_file
+from smalab.backend.trajectories import RigLimits, Sampled, parse_json, sample
 from smalab.hardware.sim_driver import SimDriver
 from smalab.sim.joint_model import JointParams
 from smalab.sim.joint_plant import JointRig, JointSim
@@ -151,3 +158,46 @@ def test_random_programs_never_heat_a_pair_together_nor_hand_over_hot() -> None:
                 hot = p.wires[before.active]
                 assert T[hot] < p.thresholds_C[before.active]
         states = g.states
+
+
+# -- the loop ------------------------------------------------------------------------------
+class _Events:
+    def __init__(self) -> None:
+        self.items: list[object] = []
+
+    def put(self, event: object) -> None:
+        self.items.append(event)
+
+
+def _steps(T_C: list[float], hold_s: float) -> Sampled:
+    return sample(
+        parse_json({"kind": "steps", "steps": [{"T_C": T, "hold_s": hold_s} for T in T_C]}), RigLimits()
+    )
+
+
+def test_the_loop_never_heats_both_wires_of_a_pair_and_waits_for_the_cooling() -> None:
+    """A program that asks for both wires of joint 0 at once (wire 0 hot first, then wire 1):
+    the loop heats wire 0 alone, and wire 1 only once wire 0 reads below its M_f (28 °C)."""
+    rig = cannula()
+    cfg = LoopConfig(rig=rig)
+    ring = TelemetryRing.create(rig.n_wires, 1 << 16, len(rig.joints))
+    loop = Loop(cfg, make_driver(cfg), ring, _Events())
+    loop.driver.open()
+    try:
+        refs = (_steps([50.0, 22.0, 22.0], 20.0), _steps([40.0], 60.0), None, None)
+        loop.handle(m.StartRun(1, refs, ProgramOptions(), PaperGains(), ModelGains(), seed=0))
+        while loop.program is not None:  # 60 s: 30000 ticks, within the ring
+            loop.step([], 0.0, 0.0)
+        table = ring.read_since(0)[0]
+        table = table[table["run_id"] == 1]
+        sw, T = table["switch"].astype(bool), table["T_meas_C"]
+        assert not (sw[:, 0] & sw[:, 1]).any()
+        assert sw[:, 0].any() and sw[:, 1].any() and not sw[:, 2:].any()
+        first_b = int(np.flatnonzero(sw[:, 1])[0])
+        assert first_b > int(np.flatnonzero(sw[:, 0])[-1])
+        assert T[first_b, 0] < 28.0 and T[:first_b, 0].max() > 40.0
+        counts = table["joint_counts"]
+        assert counts.shape[1] == 2 and counts[:, 0].max() > 10  # bent toward wire 0 (11.4 counts/deg)
+        assert not counts[:, 1].any()  # joint 1's wires were never heated
+    finally:
+        ring.close()

@@ -19,9 +19,25 @@ export interface TelemetryMessage {
    */
   dropped: number;
   /**
+   * each joint's measured angle, deg
+   */
+  joint_angle_deg: (number | null)[][] | null;
+  /**
+   * each joint's reference angle in a joint run, deg (null: none)
+   */
+  joint_angle_ref_deg: (number | null)[][] | null;
+  /**
    * how late the loop woke for this tick, µs
    */
   lateness_us: number[];
+  /**
+   * each joint's external moment estimated once a period, N mm
+   */
+  moment_Nmm: (number | null)[][] | null;
+  /**
+   * its 1 sd, N mm
+   */
+  moment_u_Nmm: (number | null)[][] | null;
   n_wires: number;
   preheating: boolean[];
   run_id: number[];
