@@ -13,8 +13,9 @@ cross-joint checks raise a ValidationError located at the joint's field, which
 `tomlfile.parse_toml` turns into the line.
 
 `cannula_of` builds what the planner and the kinematics take
-(`backend/planning/`) from the parsed rig. Joints are not yet in the loop or
-the API (docs/joints.md, "what is left").
+(`backend/planning/`) from the parsed rig; the instrument's joint runs
+(backend/instrument/joint_service.py) and the sim driver (`RigParams.joints`,
+backend/rigfile.py) take theirs from it (docs/joints.md, "Joint runs").
 """
 
 from __future__ import annotations

@@ -76,7 +76,20 @@ def rig_public(inst: Instrument, period_ms: float) -> s.RigPublic:
         wire_length_mm=inst.model_wire.length_cm * 10,
         wire_diameter_mm=inst.model_wire.d_cm * 10,
         arc_radius_mm=inst.model_wire.r0_cm * 10,
+        joints=_rig_joints(inst),
     )
+
+
+def _rig_joints(inst: Instrument) -> list[s.RigJoint]:
+    c = inst.joints.cannula
+    if c is None:
+        return []
+    k_ = c.cannula
+    return [
+        s.RigJoint(joint=k, name=c.names[k], wires=list(c.pairs[k]), segment_mm=k_.segments_mm[k],
+                   bend_mm=k_.bend_mm[k], range_deg=list(k_.ranges_deg[k]), sensor=c.sensors[k].kind)
+        for k in range(len(c.names))
+    ]  # fmt: skip
 
 
 # -- trajectories ------------------------------------------------------------------

@@ -54,6 +54,18 @@ def _col(rows: list[dict[str, str]], name: str) -> np.ndarray:
     return np.array([float(r[name]) if r[name] not in ("", "nan") else np.nan for r in rows])
 
 
+def test_the_rig_names_its_joints_and_previews_an_angle_trajectory(server: Server) -> None:
+    rig = server.http.get("/api/rig").json()
+    assert [(j["name"], j["wires"], j["segment_mm"]) for j in rig["joints"]] == [
+        ("proximal", [0, 1], 30.0),
+        ("distal", [2, 3], 20.0),
+    ]
+    r = server.http.post("/api/trajectories/preview", json=REVERSAL)
+    assert r.status_code == 200, r.text
+    assert r.json()["joints"][0]["angle_deg"] == [15.0, -5.0, -5.0]
+    assert server.http.get("/api/trajectories").json()["count"] == 0  # a preview stores nothing
+
+
 def test_a_two_joint_run_from_upload_to_csv(server: Server) -> None:
     up = server.upload(TWO_JOINTS)
     assert up["kind"] == "angle_joints" and [j["joint"] for j in up["joints"]] == [0, 1]

@@ -63,6 +63,13 @@ async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPrevi
     if wait_s > 0:
         raise ApiError(429, f"too many previews: try again in {wait_s:.1f} s")
     spec = await spec_from(request, upload_limits(lab))
+    if is_angle_spec(spec):  # a joint rig's joint-angle trajectory: its angles (the plan: POST /api/plans)
+        angles = await asyncio.to_thread(
+            lab.instrument.joints.check_trajectory, spec, lab.settings.max_trajectory_s
+        )
+        row = TrajectoryRow(0, 0.0, None, "angle", max(a.duration_s for a in angles), spec)
+        pub = angle_public(row, angles)
+        return s.TrajectoryPreview(**pub.model_dump(exclude={"id", "created_s"}))
     await asyncio.to_thread(checked, lab, spec)
     traj, sampled = await asyncio.to_thread(lab.instrument.check_trajectory, spec)
     pub = trajectory_public(

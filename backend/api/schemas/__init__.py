@@ -47,6 +47,7 @@ from smalab.backend.api.schemas.joints import (
     PlanPublic,
     PlanSwitch,
     PlanWait,
+    RigJoint,
 )
 from smalab.backend.api.schemas.runs import (
     QueuePublic,
@@ -80,6 +81,7 @@ __all__ = [
     "PlanPublic",
     "PlanSwitch",
     "PlanWait",
+    "RigJoint",
     "AppliedGainsPublic",
     "CalibrationActivate",
     "CalibrationJobPublic",

@@ -72,3 +72,15 @@ class AnglePreview(BaseModel):
     joint: int
     t_s: list[float]
     angle_deg: list[float]
+
+
+class RigJoint(BaseModel):
+    """One of the rig's joints ([[joint]], base to tip)."""
+
+    joint: int
+    name: str
+    wires: list[int] = Field(description="(a, b): rig wire indices; a bends the joint toward + angles")
+    segment_mm: float = Field(description="the straight tube after the joint, mm")
+    bend_mm: float = Field(description="the bending section (the wires' length), mm")
+    range_deg: list[float]
+    sensor: str = Field(description="encoder or camera")

@@ -6,7 +6,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from smalab.backend.api.schemas.joints import AnglePreview
+from smalab.backend.api.schemas.joints import AnglePreview, RigJoint
 
 
 class Preview(BaseModel):
@@ -36,6 +36,7 @@ class TrajectoryPreview(BaseModel):
     spec: dict[str, Any]
     preview: Preview
     warnings: list[str]
+    joints: list[AnglePreview] | None = Field(None, description="a joint-angle trajectory's angles per joint")
 
 
 class RigPublic(BaseModel):
@@ -57,6 +58,9 @@ class RigPublic(BaseModel):
     wire_length_mm: float
     wire_diameter_mm: float
     arc_radius_mm: float
+    joints: list[RigJoint] = Field(
+        default_factory=list, description="the rig's joints ([[joint]]); none: single wires"
+    )
 
 
 class TrajectorySummary(BaseModel):

@@ -1395,6 +1395,38 @@ export interface components {
              */
             speed?: number;
         };
+        /**
+         * RigJoint
+         * @description One of the rig's joints ([[joint]], base to tip).
+         */
+        RigJoint: {
+            /**
+             * Bend Mm
+             * @description the bending section (the wires' length), mm
+             */
+            bend_mm: number;
+            /** Joint */
+            joint: number;
+            /** Name */
+            name: string;
+            /** Range Deg */
+            range_deg: number[];
+            /**
+             * Segment Mm
+             * @description the straight tube after the joint, mm
+             */
+            segment_mm: number;
+            /**
+             * Sensor
+             * @description encoder or camera
+             */
+            sensor: string;
+            /**
+             * Wires
+             * @description (a, b): rig wire indices; a bends the joint toward + angles
+             */
+            wires: number[];
+        };
         /** RigPublic */
         RigPublic: {
             /**
@@ -1426,6 +1458,11 @@ export interface components {
              * @description recoverable strain of the model wire
              */
             eps_L: number;
+            /**
+             * Joints
+             * @description the rig's joints ([[joint]]); none: single wires
+             */
+            joints?: components["schemas"]["RigJoint"][];
             /** Max Temperature C */
             max_temperature_C: number;
             /** N Wires */
@@ -1976,6 +2013,11 @@ export interface components {
         TrajectoryPreview: {
             /** Duration S */
             duration_s: number;
+            /**
+             * Joints
+             * @description a joint-angle trajectory's angles per joint
+             */
+            joints?: components["schemas"]["AnglePreview"][] | null;
             /** Kind */
             kind: string;
             /** Name */
