@@ -80,12 +80,12 @@ async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPrevi
 
 
 @router.post("/api/plans", response_model=s.PlanPublic)
-async def post_plan(body: s.JointRunCreate, lab: LabDep) -> s.PlanPublic:
+async def post_plan(body: s.JointRunCreate, request: Request, lab: LabDep) -> s.PlanPublic:
     """The plan of a joint-angle trajectory on this rig's joints, stored nowhere: each wire's
     program, the switches, the cooling waits, the execution time and the warnings. One the
     joints cannot follow is a 422 with `detail` (the reason), `t_s` and `nearest` (the plan of
     the nearest feasible version: accept it with `"stretch": true`, or null)."""
-    wait_s = lab.preview_limit.take("plan")
+    wait_s = lab.preview_limit.take(request.client.host if request.client else "")  # as the previews
     if wait_s > 0:
         raise ApiError(429, f"too many plans: try again in {wait_s:.1f} s")
     joints = lab.instrument.joints
