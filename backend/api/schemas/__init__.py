@@ -40,6 +40,15 @@ from smalab.backend.api.schemas.health import (
     SimClockHealth,
     StallRequest,
 )
+from smalab.backend.api.schemas.joints import (
+    AnglePreview,
+    JointPlanPublic,
+    JointRunCreate,
+    PlanPublic,
+    PlanSwitch,
+    PlanWait,
+    RigJoint,
+)
 from smalab.backend.api.schemas.runs import (
     QueuePublic,
     RunCreate,
@@ -67,6 +76,13 @@ from smalab.backend.api.schemas.view import (
 )
 
 __all__ = [
+    "AnglePreview",
+    "JointPlanPublic",
+    "JointRunCreate",
+    "PlanPublic",
+    "PlanSwitch",
+    "PlanWait",
+    "RigJoint",
     "AppliedGainsPublic",
     "CalibrationActivate",
     "CalibrationJobPublic",

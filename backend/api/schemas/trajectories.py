@@ -6,6 +6,8 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
+from smalab.backend.api.schemas.joints import AnglePreview, RigJoint
+
 
 class Preview(BaseModel):
     t_s: list[float]
@@ -22,6 +24,9 @@ class TrajectoryPublic(BaseModel):
     spec: dict[str, Any]
     preview: Preview
     warnings: list[str]
+    joints: list[AnglePreview] | None = Field(
+        None, description="a joint-angle trajectory's angles per joint (its preview's T_C is then empty)"
+    )
 
 
 class TrajectoryPreview(BaseModel):
@@ -31,6 +36,7 @@ class TrajectoryPreview(BaseModel):
     spec: dict[str, Any]
     preview: Preview
     warnings: list[str]
+    joints: list[AnglePreview] | None = Field(None, description="a joint-angle trajectory's angles per joint")
 
 
 class RigPublic(BaseModel):
@@ -52,6 +58,9 @@ class RigPublic(BaseModel):
     wire_length_mm: float
     wire_diameter_mm: float
     arc_radius_mm: float
+    joints: list[RigJoint] = Field(
+        default_factory=list, description="the rig's joints ([[joint]]); none: single wires"
+    )
 
 
 class TrajectorySummary(BaseModel):
