@@ -1,7 +1,7 @@
 """The `smalab` command line.
 
     smalab simulate TRAJECTORY [--wire W=FILE[:CONTROLLER]]... [--wires N]
-                    [--controller paper|model] [--seed N] [--ambient C]
+                    [--controller paper|model|planned] [--seed N] [--ambient C]
                     [--noise C] [--preheat] [--wire-offset C] [--load MPA] [--spring MPA]
                     [--csv OUT] [--json]
                     [--h5 OUT.h5] [--meta KEY=VALUE]... [--tag T]...

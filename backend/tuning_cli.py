@@ -18,13 +18,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from smalab.backend.control.controllers import CONTROLLERS
-
 
 def add_parsers(sub: Any) -> None:
     tune = sub.add_parser("tune", help="search a controller's gains on the batch simulator")
     tune.add_argument("trajectories", nargs="+", type=Path, metavar="TRAJ", help="trajectories to tune on")
-    tune.add_argument("--controller", choices=CONTROLLERS, default="paper", help="default: paper")
+    tune.add_argument("--controller", choices=("paper", "model"), default="paper", help="default: paper")
     tune.add_argument("--objective", choices=("rms", "rms+energy", "max"), default="rms", help="default: rms")
     tune.add_argument("--budget", type=int, default=200, metavar="N", help="candidate gain sets (200)")
     tune.add_argument("--robust", type=int, default=1, metavar="K", help="plant draws per candidate (1)")

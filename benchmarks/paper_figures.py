@@ -1,6 +1,7 @@
 """The paper's figures on the simulated rig, and the rig's own checks (the design brief's).
 
     python -m benchmarks.paper_figures [--seeds 5] [--period-ms P] [--rig RIG.toml [--calibrate]]
+        [--controllers paper,model,planned]
     python -m benchmarks.paper_figures --plots DIR [--tuned PRESET.json]
 
 Prints, for the paper's controller and the `model` controller, the RMS
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.machine import describe
+from smalab.backend.control.controllers import CONTROLLERS
 from smalab.backend.headless import RunSetup, run
 from smalab.backend.trajectories import parse_json, sample
 from smalab.sim import thermal
@@ -84,14 +86,16 @@ def plant_checks() -> None:
     )
 
 
-def figures(seeds: int, base: RunSetup | None = None) -> None:
+def figures(
+    seeds: int, base: RunSetup | None = None, controllers: tuple[str, ...] = ("paper", "model")
+) -> None:
     """The paper's figures over seeds; base: the rig, period and plant knowledge (default: the paper's)."""
     base = base or RunSetup()
     for name, label, paper_T, paper_eps, preheat in CASES:
         traj = parse_json(json.loads((EXAMPLES / name).read_text()))
         print(f"{label} ({name}{', --preheat' if preheat else ''}); paper: {paper_T} °C", end="")
         print(f", strain {paper_eps:.3g}" if paper_eps else "")
-        for controller in ("paper", "model"):
+        for controller in controllers:
             T_err, eps_err = [], []
             for seed in range(seeds):
                 setup = replace(base, controller=controller, seed=seed, preheat=preheat)  # type: ignore[arg-type]
@@ -100,7 +104,7 @@ def figures(seeds: int, base: RunSetup | None = None) -> None:
                 T_err.append(m.rms_temperature_error_C)
                 eps_err.append(m.rms_strain_error)
             print(
-                f"  {controller:6s} RMS T error {statistics.mean(T_err):.4f} °C "
+                f"  {controller:7s} RMS T error {statistics.mean(T_err):.4f} °C "
                 f"({min(T_err):.4f}-{max(T_err):.4f}, {statistics.mean(T_err) / paper_T:.2f}x paper); "
                 f"RMS strain error {statistics.mean(eps_err):.3g}"
             )
@@ -233,6 +237,12 @@ def main() -> None:
         "--calibrate", action="store_true", help="identify the rig's thermal model first (with --rig)"
     )
     parser.add_argument(
+        "--controllers",
+        default="paper,model",
+        help="comma-separated, of paper, model, planned (default: paper,model; planned plans "
+        "each run first, about 11 s of CPU for a 120 s polynomial at 20 ms)",
+    )
+    parser.add_argument(
         "--plots", type=Path, default=None, metavar="DIR", help="write the figures here (only)"
     )
     parser.add_argument(
@@ -253,7 +263,11 @@ def main() -> None:
     print(f"period {base.period_ms:g} ms, rig {rig_label}{', calibrated' if args.calibrate else ''}")
     if args.rig is None and args.period_ms == 200.0:
         plant_checks()
-    figures(args.seeds, base)
+    controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    unknown = sorted(set(controllers) - set(CONTROLLERS))
+    if unknown or not controllers:
+        raise SystemExit(f"--controllers: choose from {', '.join(CONTROLLERS)} (got {args.controllers!r})")
+    figures(args.seeds, base, controllers)
     if args.rig is None and args.period_ms == 200.0:
         stretched_and_mismatched()
 

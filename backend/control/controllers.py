@@ -12,16 +12,18 @@ from dataclasses import asdict, dataclass, field
 from typing import Literal, Protocol
 
 from smalab.backend.control.feedforward import Eq13
+from smalab.backend.control.heating_plan import HeatingPlan, plan_heating
 from smalab.backend.control.model import ModelGains, ModelState, ModelTerms, model_step
 from smalab.backend.control.paper import PaperGains, PaperState, PaperTerms, paper_step
+from smalab.backend.control.planned import PlannedGains, PlannedState, PlannedTerms, planned_step
 from smalab.backend.trajectories import Sampled
 from smalab.sim.params import RigParams, ThermalParams
 
-ControllerName = Literal["paper", "model"]
+ControllerName = Literal["paper", "model", "planned"]
 # A period's start time is a float sum that can land a hair before a sample's
 # start (250 s as 249.99999999999997); it belongs to that sample.
 SAMPLE_TOLERANCE_S = 1e-9
-CONTROLLERS: tuple[ControllerName, ...] = ("paper", "model")
+CONTROLLERS: tuple[ControllerName, ...] = ("paper", "model", "planned")
 
 
 @dataclass(frozen=True)
@@ -122,6 +124,60 @@ class ModelController:
         return asdict(self._terms) if self._terms is not None else {}
 
 
+class PlannedController:
+    """Follows a heating plan optimised for the whole trajectory at construction
+    (control.heating_plan; its CPU time is the constructor's), with the `model`
+    controller's decision off the plan (control.planned)."""
+
+    name = "planned"
+
+    def __init__(
+        self,
+        ref: Sampled,
+        plant: PlantKnowledge,
+        *,
+        preheat: bool,
+        gains: PlannedGains | None = None,
+        plan: HeatingPlan | None = None,
+    ) -> None:
+        self.ref = ref
+        self.plant = plant
+        self.gains = gains or PlannedGains()
+        self.inner = ModelController(ref, plant)
+        self.plan = plan or plan_heating(
+            ref,
+            ambient_C=plant.ambient_C,
+            current_A=plant.current_A,
+            period_ms=plant.period_ms,
+            sensor_lag_s=plant.sensor_lag_s,
+            th=plant.thermal,
+            start_C=float(ref.T_C[0]) if preheat else None,
+            lag_weight=self.gains.plan_lag_weight,
+        )
+        self.state: PlannedState | None = None
+        self._terms: PlannedTerms | None = None
+
+    def decide(self, t_s: float, T_meas_C: float) -> float:
+        model_width = self.inner.decide(t_s, T_meas_C)
+        self.state, terms = planned_step(
+            self.state,
+            self.gains,
+            self.plan,
+            t_s=t_s,
+            T_meas_C=T_meas_C,
+            model_width_ms=model_width,
+            ambient_C=self.plant.ambient_C,
+            current_A=self.plant.current_A,
+            sensor_lag_s=self.plant.sensor_lag_s,
+            th=self.plant.thermal,
+        )
+        self._terms = terms
+        return terms.width_ms
+
+    def terms(self) -> dict[str, float | str]:
+        return asdict(self._terms) if self._terms is not None else {}
+
+
 class OpenLoop:
     """Fixed pulse widths, segment after segment (the paper's Fig. 11 experiments)."""
 
@@ -154,12 +210,18 @@ class HeldOff:
         return {"width_ms": 0.0, "rule": "held_off"}
 
 
-def make_controller(name: ControllerName, ref: Sampled, plant: PlantKnowledge) -> Controller:
-    """The controller for a run; open-loop trajectories need none."""
+def make_controller(
+    name: ControllerName, ref: Sampled, plant: PlantKnowledge, *, preheat: bool = False
+) -> Controller:
+    """The controller for a run; open-loop trajectories need none. preheat: the run
+    holds the first value before its clock starts (the `planned` controller's plan
+    starts there; without, from rest in the room)."""
     if ref.open_loop_width_ms is not None:
         return OpenLoop(ref.open_loop_width_ms, ref.open_loop_schedule)
     if name == "paper":
         return PaperController(ref, plant)
     if name == "model":
         return ModelController(ref, plant)
+    if name == "planned":
+        return PlannedController(ref, plant, preheat=preheat)
     raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")

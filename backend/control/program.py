@@ -22,6 +22,7 @@ from smalab.backend.control.controllers import (
     HeldOff,
     ModelController,
     PaperController,
+    PlannedController,
     PlantKnowledge,
     make_controller,
 )
@@ -78,7 +79,7 @@ class RunProgram:
         self.period_s = plant.period_ms / 1000.0
         self.duration_s = max(r.duration_s for r in self.refs if r is not None)
         self.controllers: list[Controller] = [
-            make_controller(name, r, plant) if r is not None else HeldOff()
+            make_controller(name, r, plant, preheat=options.preheat) if r is not None else HeldOff()
             for name, r in zip(names, self.refs, strict=True)
         ]
         self.set_gains(paper_gains, model_gains)
@@ -104,6 +105,8 @@ class RunProgram:
             c.gains = paper
         elif isinstance(c, ModelController) and model is not None:
             c.gains = model
+        elif isinstance(c, PlannedController) and model is not None:
+            c.inner.gains = model  # what it does off the plan
 
     @property
     def t_traj_s(self) -> float:

@@ -1,0 +1,87 @@
+"""The `planned` controller: its plan's gradient, its purity, and that it tracks better than `model`."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smalab.backend import batch, headless
+from smalab.backend.control.heating_plan import PlanModel, plan_heating
+from smalab.backend.headless import RunSetup
+from smalab.backend.trajectories import Sampled, parse_json, sample
+from smalab.sim.params import ThermalParams
+
+# A ramp of 0.2 °C/s sampled every 2 s: a staircase of 0.4 °C steps, as the polynomials' are.
+RAMP = {"kind": "polynomial", "coefficients": [38.0, 0.2], "duration_s": 30.0, "sample_s": 2}
+
+
+def _ref(period_ms: float = 20.0) -> Sampled:
+    return sample(parse_json(RAMP), RunSetup(period_ms=period_ms).limits())
+
+
+def _model(lag_weight: float) -> PlanModel:
+    return PlanModel(
+        _ref(),
+        ambient_C=22.0,
+        current_A=2.0,
+        period_ms=20.0,
+        sensor_lag_s=0.3,
+        th=ThermalParams(),
+        start_C=38.0,
+        lag_weight=lag_weight,
+    )
+
+
+@pytest.mark.parametrize("lag_weight", [0.0, 0.5])
+def test_the_plans_gradient_is_the_losss_derivative(lag_weight: float) -> None:
+    model = _model(lag_weight)
+    rng = np.random.default_rng(0)
+    # Widths inside (0, ticks) and off whole ticks, where the loss is smooth.
+    w = np.clip(model.hist[0] * model.tpp + rng.uniform(-1, 1, model.n_per), 0.3, model.tpp - 0.3)
+    _, grad = model.loss(w)
+    for _ in range(3):
+        d = rng.standard_normal(model.n_per) * 1e-5
+        numeric = (model.loss(w + d)[0] - model.loss(w - d)[0]) / 2
+        assert float(grad @ d) == pytest.approx(numeric, rel=1e-4)
+
+
+def test_the_plan_is_pure_and_better_than_holding() -> None:
+    kwargs = {
+        "ambient_C": 22.0,
+        "current_A": 2.0,
+        "period_ms": 20.0,
+        "sensor_lag_s": 0.3,
+        "th": ThermalParams(),
+        "start_C": 38.0,
+        "iterations": 150,
+    }
+    a, b = plan_heating(_ref(), **kwargs), plan_heating(_ref(), **kwargs)  # type: ignore[arg-type]
+    assert np.array_equal(a.width_ms, b.width_ms)
+    assert len(a.width_ms) == 1500 and np.all((a.width_ms >= 0) & (a.width_ms <= 20.0))
+    held = _model(0.0)
+    w0 = np.full(held.n_per, held.hist[0] * held.tpp)
+    rms_held = float(np.sqrt(held.loss(w0)[0] / len(held.sampled)))
+    assert a.rms_C < 0.5 * rms_held  # holding the first value's power never follows the ramp
+
+
+def test_planned_tracks_a_staircase_better_than_model() -> None:
+    figures = {}
+    for controller in ("model", "planned"):
+        setup = RunSetup(controller=controller, seed=3, preheat=True, period_ms=20.0)  # type: ignore[arg-type]
+        m = headless.run([sample(parse_json(RAMP), setup.limits())], setup).metrics[0]
+        assert m.rms_temperature_error_C is not None
+        figures[controller] = m.rms_temperature_error_C
+    assert figures["planned"] < 0.95 * figures["model"], figures
+
+
+def test_without_a_preheat_it_heats_from_the_room_and_tracks() -> None:
+    setup = RunSetup(controller="planned", seed=1, preheat=False, period_ms=20.0)
+    m = headless.run([sample(parse_json(RAMP), setup.limits())], setup).metrics[0]
+    assert m.rms_temperature_error_C is not None and m.rms_temperature_error_C < 0.2
+    assert m.counted_s > 15.0
+
+
+def test_the_batch_simulator_refuses_it_in_words() -> None:
+    setup = RunSetup(controller="planned", period_ms=20.0)
+    with pytest.raises(ValueError, match="choose paper or model"):
+        batch.run_batch([batch.Member(refs=(_ref(),), setup=setup)])
