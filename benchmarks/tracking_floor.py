@@ -26,6 +26,27 @@ full power held: a1(I^2) R I^2 (3.05 °C/s with the paper's plant) is what full
 power sustains, a1(0) R I^2 (16 °C/s) what no burst can exceed. The floor with
 the second is a strict lower bound; with the first, the bound for a plant that
 heats as Eq. 12 says in the steady state.
+
+The third bound (`window_floor`) keeps Eq. 12's window: the switch is on or
+off per 2 ms tick and a1 falls with the power averaged over the last second
+(N ticks), so within any run of L <= N consecutive ticks the m-th tick that
+is on has at least m on-ticks in its window and heats at most
+R I^2 a1(I^2 m / N) dt; summed, the heat of the run is at most
+R * A1(X) with X = I^2 (on-ticks in the run) / N and A1(X) = the integral of
+a1 from 0 to X: a concave function of the run's power, so the set of
+(heat, power) sequences that satisfy it for every run of L ticks is convex.
+Each 20 ms step gets a heating rate h_j and an on-share S_j in [0, 1]; the
+runs are the steps' windows of L = 1, 2, 5, 10, 25, 50 steps, A1 by tangent
+cuts (each above the concave A1, so the set only grows). Minimising the same
+least squares over that set is a convex QP (Clarabel); its bound is certified from the
+solver's dual point z (inequalities' multipliers clipped to >= 0) by weak
+duality, computed here, not taken from the solver: f* >= min over a box that
+holds every feasible x of f(x) + z . (A x - b), which separates per variable
+(the box: 0 <= h <= the one-step bound, 0 <= S <= 1, the states between 0 and
+their largest rise, the running sums between 0 and their totals). What it gives
+away: each run may count its power from zero (the on-ticks just before it
+are not charged), and within a step the heat is taken at a constant rate, as
+in the first two bounds.
 """
 
 from __future__ import annotations
@@ -37,6 +58,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 from scipy.signal import lfilter
 
 from benchmarks.machine import describe
@@ -112,6 +134,150 @@ def floor_C(name: str, rig: RigParams, u_max: float, iterations: int) -> tuple[f
     return track, math.sqrt(lower / n), math.sqrt(lower / n + noise2)
 
 
+WINDOW_RUNS = (1, 2, 5, 10, 25, 50)  # runs of steps the heat is bounded over (50 steps: 1 s)
+
+
+def _A1(x: Array | float, rig: RigParams) -> Array:
+    """The integral of Eq. 12's a1 from 0 to x (A^2): the heat bound's concave function."""
+    th = rig.thermal
+    return np.asarray(
+        th.a1_c1 / th.a1_k1_per_A2 * (1.0 - np.exp(-th.a1_k1_per_A2 * np.asarray(x)))
+        + th.a1_c2 / th.a1_k2_per_A2 * (1.0 - np.exp(-th.a1_k2_per_A2 * np.asarray(x)))
+    )
+
+
+def window_problem(
+    stairs_rise: Array, rig: RigParams, runs: tuple[int, ...] = WINDOW_RUNS, tangents: int = 8
+) -> tuple[sparse.csc_matrix, Array, int, dict[str, int]]:
+    """The relaxation's constraints A x + s = b (s: n_eq zeros, then >= 0) over
+    x = [h, S, T, m, CS, CH] (per step; T, m, CS, CH one longer: states and running sums)."""
+    th, I2 = rig.thermal, rig.current_A**2
+    dt = 1.0 / rig.rtd.conversion_hz
+    n = len(stairs_rise)
+    per_window = max(1, round(th.power_window_s / dt))  # steps in Eq. 12's window
+    alpha = math.exp(-th.a2_per_s * dt)
+    beta = (1.0 - alpha) / th.a2_per_s
+    g = math.exp(-dt / rig.rtd.lag_s) if rig.rtd.lag_s > 0 else 0.0
+    off = {"h": 0, "S": n, "T": 2 * n, "m": 3 * n + 1, "CS": 4 * n + 2, "CH": 5 * n + 3, "nv": 6 * n + 4}
+    rows: list[Array] = []
+    cols: list[Array] = []
+    vals: list[Array] = []
+    rhs: list[Array] = []
+    count = 0
+
+    def add(terms: list[tuple[Array, float | Array]], b: Array) -> None:
+        nonlocal count
+        k = len(b)
+        for c, v in terms:
+            rows.append(count + np.arange(k))
+            cols.append(np.asarray(c))
+            vals.append(np.broadcast_to(np.asarray(v, dtype=np.float64), (k,)))
+        rhs.append(np.asarray(b, dtype=np.float64))
+        count += k
+
+    j = np.arange(n)
+    one = np.zeros(1, dtype=np.int64)
+    r0 = float(stairs_rise[0])
+    add([(off["T"] + one, 1.0)], np.array([r0]))  # at rest at the first value
+    add([(off["m"] + one, 1.0)], np.array([r0]))
+    add([(off["T"] + j + 1, 1.0), (off["T"] + j, -alpha), (off["h"] + j, -beta)], np.zeros(n))  # Eq. 8
+    add([(off["m"] + j + 1, 1.0), (off["m"] + j, -g), (off["T"] + j + 1, g - 1.0)], np.zeros(n))  # lag
+    add([(off["CS"] + one, 1.0)], np.zeros(1))
+    add([(off["CH"] + one, 1.0)], np.zeros(1))
+    add([(off["CS"] + j + 1, 1.0), (off["CS"] + j, -1.0), (off["S"] + j, -1.0)], np.zeros(n))
+    add([(off["CH"] + j + 1, 1.0), (off["CH"] + j, -1.0), (off["h"] + j, -dt)], np.zeros(n))
+    n_eq = count
+    add([(off["h"] + j, -1.0)], np.zeros(n))
+    add([(off["S"] + j, -1.0)], np.zeros(n))
+    add([(off["S"] + j, 1.0)], np.ones(n))
+    for L in runs:
+        if L > per_window:
+            raise ValueError(f"a run of {L} steps is longer than Eq. 12's window ({per_window})")
+        e = np.arange(L, n + 1)
+        x_max = I2 * L / per_window
+        for i in range(tangents):
+            xi = x_max * (i / (tangents - 1)) ** 2
+            a1_xi = float(
+                th.a1_c1 * math.exp(-th.a1_k1_per_A2 * xi) + th.a1_c2 * math.exp(-th.a1_k2_per_A2 * xi)
+            )
+            slope = th.R_ohm * a1_xi * I2 / per_window  # per unit of summed on-share
+            cut = th.R_ohm * (float(_A1(xi, rig)) - a1_xi * xi)
+            add(
+                [
+                    (off["CH"] + e, 1.0),
+                    (off["CH"] + e - L, -1.0),
+                    (off["CS"] + e, -slope),
+                    (off["CS"] + e - L, slope),
+                ],
+                np.full(len(e), cut),
+            )
+    A = sparse.csc_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(count, off["nv"])
+    )
+    return A, np.concatenate(rhs), n_eq, off
+
+
+def window_floor(
+    stairs_rise: Array, rig: RigParams, runs: tuple[int, ...] = WINDOW_RUNS
+) -> tuple[float, float]:
+    """(the relaxation's optimum by Clarabel, its certified lower bound by weak duality), both
+    as sums of squares of the lagged rise against stairs_rise (one per 20 ms step)."""
+    import clarabel
+
+    A, b, n_eq, off = window_problem(stairs_rise, rig, runs)
+    n, nv = len(stairs_rise), A.shape[1]
+    m_idx = off["m"] + np.arange(n)
+    P = sparse.csc_matrix((np.full(n, 2.0), (m_idx, m_idx)), shape=(nv, nv))
+    q = np.zeros(nv)
+    q[m_idx] = -2.0 * stairs_rise
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = 1e-11  # a tight dual point: the bound below is its
+    settings.tol_feas = 1e-11  # Lagrangian, so the dual residual costs bound times box width
+    cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(A.shape[0] - n_eq)]
+    sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+    x, z = np.asarray(sol.x), np.asarray(sol.z)
+    z[n_eq:] = np.maximum(z[n_eq:], 0.0)
+    residual = x[m_idx] - stairs_rise
+    f = float(residual @ residual)
+    lo, hi = _box(stairs_rise, rig, off)
+    c = q + A.T @ z  # the Lagrangian's linear part; its quadratic part is P's diagonal
+    p = P.diagonal()
+    x_min = np.where(p > 0, np.clip(-c / np.where(p > 0, p, 1.0), lo, hi), np.where(c > 0, lo, hi))
+    lagrangian = float(0.5 * p @ (x_min**2) + c @ x_min - b @ z)
+    return f, max(0.0, lagrangian + float(stairs_rise @ stairs_rise))
+
+
+def _box(stairs_rise: Array, rig: RigParams, off: dict[str, int]) -> tuple[Array, Array]:
+    """Bounds that every feasible point of window_problem meets (for the dual bound)."""
+    th, I2 = rig.thermal, rig.current_A**2
+    dt = 1.0 / rig.rtd.conversion_hz
+    n = len(stairs_rise)
+    per_window = max(1, round(th.power_window_s / dt))
+    h_max = th.R_ohm * float(_A1(I2 / per_window, rig)) / dt  # the one-step run's bound, °C/s
+    T_max = max(float(stairs_rise[0]), h_max / th.a2_per_s)
+    lo, hi = np.zeros(off["nv"]), np.zeros(off["nv"])
+    hi[off["h"] : off["S"]] = h_max
+    hi[off["S"] : off["T"]] = 1.0
+    hi[off["T"] : off["CS"]] = T_max  # T and m: from 0 (heating is never negative) to T_max
+    hi[off["CS"] : off["CH"]] = n
+    hi[off["CH"] :] = n * dt * h_max
+    return lo, hi
+
+
+def window_floor_C(name: str, rig: RigParams) -> tuple[float, float]:
+    """(the certified bound of the lagged reading vs the staircase with Eq. 12's window,
+    that bound with the RTD's noise and quantisation), °C, per 20 ms step."""
+    traj = parse_json(json.loads((EXAMPLES / name).read_text()))
+    ref = sample(traj, RunSetup(rig=rig).limits())
+    dt = 1.0 / rig.rtd.conversion_hz
+    n = round(ref.duration_s / dt)
+    stairs = ref.reference_at(np.arange(n, dtype=np.float64) * dt + 1e-9)
+    _, lower = window_floor(stairs - rig.ambient_C, rig)
+    noise2 = rig.rtd.noise_C**2 + rig.rtd.quant_C**2 / 12.0
+    return math.sqrt(lower / n), math.sqrt(lower / n + noise2)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=20000)
@@ -130,6 +296,11 @@ def main() -> None:
                 f"{name}: heating <= {u_max:.2f} °C/s ({label}): best plan's lagged reading vs "
                 f"staircase {track:.4f} °C (certified >= {lower:.4f}); with the noise >= {total:.4f} °C"
             )
+        lower, total = window_floor_C(name, rig)
+        print(
+            f"{name}: Eq. 12's 1 s window (each run of <= 1 s heats at most R A1(its power)): "
+            f"certified >= {lower:.4f} °C; with the noise >= {total:.4f} °C"
+        )
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.tracking_floor import LaggedPlant, best_plan, floor_C
+from benchmarks.tracking_floor import LaggedPlant, best_plan, floor_C, window_floor
 from smalab.backend import headless
 from smalab.backend.headless import RunSetup
 from smalab.backend.trajectories import parse_json, sample
@@ -52,3 +52,28 @@ def test_no_run_beats_the_floor() -> None:
     m = headless.run([sample(traj, setup.limits())], setup).metrics[0]
     assert m.rms_temperature_error_C is not None
     assert m.rms_temperature_error_C >= lower > 0.03
+
+
+RAMP = {"kind": "polynomial", "coefficients": [38.0, 0.2], "duration_s": 30.0, "sample_s": 2}
+
+
+def test_the_window_bound_is_below_its_optimum_above_the_burst_bound_and_no_run_beats_it() -> None:
+    """Eq. 12's 1 s window (benchmarks.tracking_floor.window_floor): a certified bound
+    between the burst-rate relaxation and what the planned controller reaches without noise."""
+    rig = RigParams()
+    th = rig.thermal
+    ref = sample(parse_json(RAMP), RunSetup(rig=rig).limits())
+    dt = 1.0 / rig.rtd.conversion_hz
+    n = round(ref.duration_s / dt)
+    stairs = ref.reference_at(np.arange(n, dtype=np.float64) * dt + 1e-9) - rig.ambient_C
+    optimum, lower = window_floor(stairs, rig)
+    assert 0.0 < lower <= optimum <= 1.001 * lower  # the dual point is tight
+    # Every run of <= 1 s heats no faster than a1(0) allows, so this set is inside the burst box.
+    burst = (th.a1_c1 + th.a1_c2) * th.R_ohm * rig.current_A**2
+    _, _, burst_lower = best_plan(stairs, LaggedPlant(th.a2_per_s, rig.rtd.lag_s, dt), burst, 20000)
+    assert lower >= 0.99 * burst_lower
+    quiet = replace(rig, rtd=replace(rig.rtd, noise_C=0.0, quant_C=0.0))
+    setup = RunSetup(rig=quiet, controller="planned", preheat=True, period_ms=20.0)
+    m = headless.run([sample(parse_json(RAMP), setup.limits())], setup).metrics[0]
+    assert m.rms_temperature_error_C is not None
+    assert m.rms_temperature_error_C >= math.sqrt(lower / n)
