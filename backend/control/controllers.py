@@ -127,7 +127,9 @@ class ModelController:
 class PlannedController:
     """Follows a heating plan optimised for the whole trajectory at construction
     (control.heating_plan; its CPU time is the constructor's), with the `model`
-    controller's decision off the plan (control.planned)."""
+    controller's decision off the plan (control.planned). A step sequence is left to
+    the `model` controller: the plan's least squares counts the rise to each set-point,
+    which the steps' figure does not, and trades overshoot after it, which it does."""
 
     name = "planned"
 
@@ -144,21 +146,25 @@ class PlannedController:
         self.plant = plant
         self.gains = gains or PlannedGains()
         self.inner = ModelController(ref, plant)
-        self.plan = plan or plan_heating(
-            ref,
-            ambient_C=plant.ambient_C,
-            current_A=plant.current_A,
-            period_ms=plant.period_ms,
-            sensor_lag_s=plant.sensor_lag_s,
-            th=plant.thermal,
-            start_C=float(ref.T_C[0]) if preheat else None,
-            lag_weight=self.gains.plan_lag_weight,
-        )
+        self.plan = plan
+        if plan is None and ref.kind != "steps":
+            self.plan = plan_heating(
+                ref,
+                ambient_C=plant.ambient_C,
+                current_A=plant.current_A,
+                period_ms=plant.period_ms,
+                sensor_lag_s=plant.sensor_lag_s,
+                th=plant.thermal,
+                start_C=float(ref.T_C[0]) if preheat else None,
+                lag_weight=self.gains.plan_lag_weight,
+            )
         self.state: PlannedState | None = None
         self._terms: PlannedTerms | None = None
 
     def decide(self, t_s: float, T_meas_C: float) -> float:
         model_width = self.inner.decide(t_s, T_meas_C)
+        if self.plan is None:
+            return model_width
         self.state, terms = planned_step(
             self.state,
             self.gains,
@@ -175,6 +181,8 @@ class PlannedController:
         return terms.width_ms
 
     def terms(self) -> dict[str, float | str]:
+        if self.plan is None:
+            return self.inner.terms()
         return asdict(self._terms) if self._terms is not None else {}
 
 

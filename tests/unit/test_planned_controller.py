@@ -85,3 +85,12 @@ def test_the_batch_simulator_refuses_it_in_words() -> None:
     setup = RunSetup(controller="planned", period_ms=20.0)
     with pytest.raises(ValueError, match="choose paper or model"):
         batch.run_batch([batch.Member(refs=(_ref(),), setup=setup)])
+
+
+def test_a_step_sequence_is_left_to_the_model_controller() -> None:
+    steps = {"kind": "steps", "steps": [{"T_C": 35.0, "hold_s": 20.0}, {"T_C": 40.0, "hold_s": 20.0}]}
+    tables = {}
+    for controller in ("model", "planned"):
+        setup = RunSetup(controller=controller, seed=2, period_ms=20.0)  # type: ignore[arg-type]
+        tables[controller] = headless.run([sample(parse_json(steps), setup.limits())], setup).table
+    assert np.array_equal(tables["model"].switch, tables["planned"].switch)
