@@ -189,6 +189,25 @@ class TuningJobs:
         job.stop.set()
         return job
 
+    def save_preset(self, jid: int, name: str) -> dict[str, Any]:
+        """A finished job's preset saved again under a name the user chose (the job's own
+        stays); Conflict if the job has no preset or the name is taken."""
+        job = self.get(jid)
+        if job.preset is None:
+            raise Conflict(f"tuning job {jid} has no saved result to name ({job.state})")
+        source = self.preset(job.preset)
+        with self._lock:
+            path = self.presets / f"{name}.json"
+            if path.exists():
+                raise Conflict(f"a gains preset named {name!r} exists already")
+            data = dict(
+                source, name=name, provenance=dict(source.get("provenance", {}), saved_from=job.preset)
+            )
+            tmp = self.presets / f".{name}.json.tmp"
+            tmp.write_text(json.dumps(data, indent=2) + "\n")
+            tmp.replace(path)
+        return data
+
     def list_presets(self) -> list[dict[str, Any]]:
         if not self.presets.is_dir():
             return []

@@ -71,6 +71,9 @@ export const api = {
   tuneJob: (id: number) => ok(`tuning ${id}`, client.GET("/api/tune/jobs/{jid}", { params: { path: { jid: id } } })),
   stopTune: (id: number) =>
     ok(`tuning ${id}`, client.POST("/api/tune/jobs/{jid}/stop", { params: { path: { jid: id } } })),
+  tunePresets: () => ok("gains presets", client.GET("/api/tune/presets")),
+  saveTunePreset: (id: number, name: string) =>
+    ok(`preset ${name}`, client.POST("/api/tune/jobs/{jid}/preset", { params: { path: { jid: id } }, body: { name } })),
   calibration: () => ok("calibration", client.GET("/api/calibration")),
   calibrations: () => ok("calibration versions", client.GET("/api/calibration/versions")),
   useCalibration: (version: number | null) => ok("calibration", client.PUT("/api/calibration", { body: { version } })),

@@ -145,6 +145,28 @@ def stop_tune_job(inst: InstrumentDep, jid: int = JobId) -> TuneJobPublic:
     return TuneJobPublic(**jobs_for(inst).stop(jid).public())
 
 
+class PresetCreate(BaseModel):
+    """A name for a finished job's gains preset."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"name": "poly7-robust"}]})
+    name: str = Field(
+        pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$",
+        description="1-64 letters, digits, '_', '.', '-', starting with a letter or digit",
+    )
+
+
+@router.post(
+    "/api/tune/jobs/{jid}/preset",
+    response_model=dict[str, Any],
+    status_code=201,
+    dependencies=[Depends(may_change)],
+)
+def save_preset(body: PresetCreate, inst: InstrumentDep, jid: int = JobId) -> dict[str, Any]:
+    """Save the job's result again as a preset with this name (409 if taken or the job has
+    no result yet); the job's own preset stays."""
+    return jobs_for(inst).save_preset(jid, body.name)
+
+
 @router.get("/api/tune/presets", response_model=list[dict[str, Any]])
 def list_presets(inst: InstrumentDep) -> list[dict[str, Any]]:
     """The saved gains presets, each with its gains, predicted figures and provenance."""

@@ -1,9 +1,12 @@
 /** The panel's Tune section: a search of the gains on the simulated model of the rig
  * (POST /api/tune), its progress, time left and best-so-far curve, the predicted figure
  * before and after, and Apply (live gains) / Dry run (a run with the found gains). The
- * result is saved as a gains preset by the backend; the section says its name. */
+ * result is saved as a gains preset by the backend; the section says its name, and
+ * Save as preset keeps it again under a name the user types. The server's presets are
+ * listed with their provenance, each with its own Apply. Before the first generation
+ * of a search ends the bar is indeterminate and the status counts the seconds. */
 import { api, ApiError, type GainsUpdate, type TuneJob } from "../api";
-import { $, buttonEl, input, select } from "../dom";
+import { $, button, buttonEl, cell, input, row, select } from "../dom";
 import { fields, numberAt, stringAt } from "../logic/json";
 
 const SEARCHED: Record<string, string[]> = {
@@ -13,6 +16,7 @@ const SEARCHED: Record<string, string[]> = {
 
 let timer: ReturnType<typeof setInterval> | undefined;
 let current: TuneJob | null = null;
+let startedMs = 0; // when this panel started the search it shows (0: another's)
 
 function selected(id: string): number[] {
   return Array.from(select(id).selectedOptions, (o) => Number(o.value));
@@ -92,10 +96,18 @@ function show(job: TuneJob): void {
   current = job;
   const running = job.state === "queued" || job.state === "running";
   const progress = $("tune-progress");
-  if (progress instanceof HTMLProgressElement) progress.value = job.progress;
+  const first = running && job.evaluations === 0; // the first generation is still running
+  if (progress instanceof HTMLProgressElement) {
+    if (first) progress.removeAttribute("value"); // indeterminate: working, no fraction yet
+    else progress.value = job.progress;
+  }
   const left = job.eta_s === null ? "" : `, about ${Math.ceil(job.eta_s)} s left`;
   const best = job.best === null ? "" : `, best ${fmt(job.best)}`;
   let text = `Tuning ${job.id}: ${job.state}, ${job.evaluations} of ${job.budget} candidates${best}${running ? left : ""}.`;
+  if (first) {
+    const since = startedMs ? `, ${Math.floor((Date.now() - startedMs) / 1000)} s so far` : "";
+    text += ` Evaluating the first generation${since}.`;
+  }
   if (job.error) text += ` ${job.error}`;
   if (job.preset) text += ` Saved as preset ${job.preset}.`;
   $("tune-status").textContent = text;
@@ -107,6 +119,8 @@ function show(job: TuneJob): void {
   const done = job.result !== null;
   buttonEl("tune-apply").disabled = !done;
   buttonEl("tune-dry").disabled = !done;
+  buttonEl("tune-save").disabled = job.preset === null;
+  if (!running) void refreshPresets();
 }
 
 async function poll(id: number): Promise<void> {
@@ -142,6 +156,7 @@ async function start(): Promise<void> {
       budget,
       robust,
     });
+    startedMs = Date.now();
     show(job);
     clearInterval(timer);
     timer = setInterval(() => void poll(job.id), 1000);
@@ -161,6 +176,97 @@ function foundGains(): { controller: "paper" | "model"; gains: Record<string, nu
 /** The found gains as a gains body: the controller's own key. */
 function gainsBody(found: { controller: "paper" | "model"; gains: Record<string, number> }): GainsUpdate {
   return found.controller === "paper" ? { paper: found.gains } : { model: found.gains };
+}
+
+/** A preset's searched gains (what a search changes; the rule constants stay). */
+function presetGains(p: unknown): { controller: "paper" | "model"; gains: Record<string, number> } | null {
+  const ctl = stringAt(p, "controller");
+  if (ctl !== "paper" && ctl !== "model") return null;
+  const names = SEARCHED[ctl] ?? [];
+  const gains = Object.fromEntries(names.map((n) => [n, numberAt(p, "gains", n) ?? NaN]));
+  return Object.values(gains).every(Number.isFinite) ? { controller: ctl, gains } : null;
+}
+
+function provenanceText(p: unknown): string {
+  const names = (key: string): string => {
+    const list = fields(fields(p).get("provenance")).get(key);
+    return Array.isArray(list) ? list.map(String).join(", ") : "";
+  };
+  const prov = (key: string): string => {
+    const v = fields(fields(p).get("provenance")).get(key);
+    return v === null || v === undefined ? "none" : String(v);
+  };
+  const held = names("holdout");
+  return [
+    `on ${names("trajectories") || "?"}`,
+    held ? `held out ${held}` : "",
+    `objective ${prov("objective")}`,
+    `budget ${prov("budget")}`,
+    `draws ${prov("robust")}`,
+    `seed ${prov("seed")}`,
+    `calibration ${prov("calibration_version")}`,
+  ]
+    .filter(Boolean)
+    .join("; ");
+}
+
+async function applyPreset(p: unknown): Promise<void> {
+  const found = presetGains(p);
+  const name = stringAt(p, "name") ?? "?";
+  if (!found) {
+    $("tune-note").textContent = `Preset ${name} has no gains this panel can apply.`;
+    return;
+  }
+  try {
+    await api.patchGains(gainsBody(found));
+    $("tune-note").textContent = `Applied preset ${name} (${found.controller} gains, from the next period on).`;
+  } catch (err) {
+    $("tune-note").textContent = err instanceof Error ? err.message : String(err);
+  }
+}
+
+async function refreshPresets(): Promise<void> {
+  let list: unknown[];
+  try {
+    list = await api.tunePresets();
+  } catch {
+    return; /* the offline banner says it */
+  }
+  const rows = list.map((p) => {
+    const name = stringAt(p, "name") ?? "?";
+    const median = numberAt(p, "predicted", "found", "median_C");
+    const apply = button("Apply", () => void applyPreset(p), `Apply preset ${name}`);
+    const tr = row(
+      cell("td", name),
+      cell("td", stringAt(p, "controller") ?? "?"),
+      cell("td", fmt(median)),
+      cell("td", provenanceText(p)),
+    );
+    const td = document.createElement("td");
+    td.append(apply);
+    tr.append(td);
+    tr.dataset.preset = name;
+    return tr;
+  });
+  $("tune-presets").querySelector("tbody")!.replaceChildren(...rows);
+}
+
+async function saveAs(): Promise<void> {
+  const name = input("tune-preset-name").value.trim();
+  if (!current || current.preset === null) return;
+  if (!/^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$/.test(name)) {
+    $("tune-note").textContent =
+      "a preset name is 1-64 letters, digits, '_', '.' or '-', starting with a letter or digit";
+    return;
+  }
+  try {
+    await api.saveTunePreset(current.id, name);
+    $("tune-note").textContent = `Saved as preset ${name}.`;
+    input("tune-preset-name").value = "";
+    await refreshPresets();
+  } catch (err) {
+    $("tune-note").textContent = err instanceof Error ? err.message : String(err);
+  }
 }
 
 async function apply(): Promise<void> {
@@ -207,5 +313,10 @@ export function mountTune(): void {
     if (current) void api.stopTune(current.id).then(show, () => undefined);
   });
   $("tune-apply").addEventListener("click", () => void apply());
+  $("tune-save-form").addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    void saveAs();
+  });
+  void refreshPresets();
   $("tune-dry").addEventListener("click", () => void dryRun());
 }
