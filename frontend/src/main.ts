@@ -6,14 +6,14 @@ import { $ } from "./dom";
 import type { WsMessage } from "./generated/ws";
 import { mountCalibration } from "./sections/calibration";
 import { mountGains, onGainsApplied } from "./sections/gains";
-import { mountPlots, onRunStarted, onTelemetry, plotData } from "./sections/plots";
+import { mountPlots, liveRun, onPlotEvent, onRunStarted, onTelemetry, plotCursor, plotData } from "./sections/plots";
 import { mountRun, onRunGainsApplied } from "./sections/run";
 import { mountRuns } from "./sections/runs";
 import { mountStatus } from "./sections/status";
 import { mountTrajectory, previewData } from "./sections/trajectory";
 import { mountTune } from "./sections/tune";
 import { mountView3d } from "./sections/view3d";
-import type { PlotData } from "./plots";
+import type { PlotData, PlotName } from "./plots";
 import { mountSignIn, socketProtocols } from "./signin";
 import { loadGains, loadHealth, loadRuns, loadTrajectories, store } from "./store";
 import { TelemetrySocket, socketUrl } from "./telemetry";
@@ -21,10 +21,23 @@ import { TelemetrySocket, socketUrl } from "./telemetry";
 /** A handle for tests (and the curious): what each plot draws, per wire. */
 declare global {
   interface Window {
-    __smalab?: { plot: (which: "temp" | "width" | "strain" | "stress" | "preview") => PlotData };
+    __smalab?: {
+      plot: (which: PlotName | "preview") => PlotData;
+      cursor: typeof plotCursor;
+      liveRun: typeof liveRun;
+      cursorS: (t?: number | null) => number | null; // read (no argument) or set the shared cursor
+    };
   }
 }
-window.__smalab = { plot: (which) => (which === "preview" ? previewData() : plotData(which)) };
+window.__smalab = {
+  plot: (which) => (which === "preview" ? previewData() : plotData(which)),
+  cursor: plotCursor,
+  liveRun,
+  cursorS: (...t) => {
+    if (t.length) store.set("cursorS", t[0] ?? null);
+    return store.get("cursorS");
+  },
+};
 
 function onMessage(m: WsMessage): void {
   switch (m.type) {
@@ -34,11 +47,13 @@ function onMessage(m: WsMessage): void {
     case "status":
       break;
     case "safety_event":
+      onPlotEvent(m);
       void loadHealth();
       void loadRuns();
       break;
     case "run_event":
       if (m.kind === "run_started") onRunStarted(m.run_id, m.tick);
+      onPlotEvent(m);
       if (m.kind === "gains_applied") {
         onGainsApplied(m.data);
         onRunGainsApplied(m.run_id);

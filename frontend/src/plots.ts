@@ -1,12 +1,34 @@
-/** The live plots (uPlot): temperature, pulse width, strain, stress (force
- * sensing), each with its series per wire ("wire 0", "wire 1", ... in the legend,
- * one colour per wire). Values under the cursor show in each legend; every axis
- * says its unit. */
+/** The live plots (uPlot): temperature, tracking error, pulse width, strain, stress (force
+ * sensing), each with its series per wire ("wire 0", "wire 1", ... in the legend, one colour
+ * per wire). Values under the cursor show in each legend, the time as run time and wall
+ * clock; every axis says its unit, with tick labels that tell ticks apart; an empty plot keeps
+ * its axes. The live plots share one time axis and cursor (PlotLink) and draw min/max per
+ * pixel column (logic/decimate), so a pulse-width trace never aliases. */
 import uPlot from "uplot";
 import "uplot/dist/uPlot.min.css";
+import { decimateColumns } from "./logic/decimate";
 import type { Columns, WireColumns } from "./logic/series";
+import { axisSize, tickLabels } from "./logic/ticks";
+import { hoverTime } from "./logic/wallclock";
+import type { PlotLink } from "./plotlink";
 
 type Data = uPlot.AlignedData;
+type V = number | null;
+
+/** Run time to wall clock (s since the epoch), null when unknown. */
+export type WallAt = (t: number) => number | null;
+
+const EMPTY_X: [number, number] = [0, 60]; // s: the time axis of a plot with no data yet
+
+function xRange(_u: uPlot, min: number | null, max: number | null): uPlot.Range.MinMax {
+  if (min === null || max === null || !Number.isFinite(min) || !Number.isFinite(max)) return EMPTY_X;
+  return min === max ? [min - 1, max + 1] : [min, max];
+}
+
+function yRange(_u: uPlot, min: number | null, max: number | null): uPlot.Range.MinMax {
+  if (min === null || max === null || !Number.isFinite(min) || !Number.isFinite(max)) return [0, 1];
+  return uPlot.rangeNum(min, max, 0.1, true);
+}
 
 function chart(
   el: HTMLElement,
@@ -14,15 +36,28 @@ function chart(
   yLabel: string,
   series: uPlot.Series[],
   extra: Partial<uPlot.Options> = {},
+  link?: PlotLink,
+  wallAt?: WallAt,
 ): uPlot {
   const opts: uPlot.Options = {
     title,
     width: Math.max(el.clientWidth - 4, 300),
-    height: 200,
-    scales: { x: { time: false } },
-    axes: [{ label: "time (s)" }, { label: yLabel }],
-    series: [{ label: "t (s)" }, ...series],
-    cursor: { drag: { x: true, y: false } },
+    height: Number(el.dataset.height ?? "") || 200,
+    scales: { x: { time: false, range: xRange }, y: { range: yRange } },
+    axes: [
+      { label: "time (s)", values: (_u, splits) => tickLabels(splits) },
+      {
+        label: yLabel,
+        values: (_u, splits) => tickLabels(splits),
+        size: (_u, values) => axisSize(values ?? [], true),
+      },
+    ],
+    series: [
+      { label: "t (s)", value: (_u, v) => (v == null ? "—" : hoverTime(v, wallAt?.(v) ?? null)) },
+      ...series,
+    ],
+    cursor: link ? link.cursor() : { drag: { x: true, y: false } },
+    plugins: link ? [link.plugin()] : [],
     ...extra,
   };
   return new uPlot(opts, [[]], el);
@@ -39,50 +74,67 @@ export function wireLabel(w: number, name: string | undefined): string {
   return name === undefined || name === `wire ${w}` ? `wire ${w}` : `wire ${w} (${name})`;
 }
 
+/** Reference minus measured temperature (°C) per row: the tracking error. */
+export function trackingError(w: WireColumns): V[] {
+  return w.ref.map((r, i) => {
+    const m = w.meas[i];
+    return r === null || m === null || m === undefined ? null : r - m;
+  });
+}
+
 /** The per-wire plots: which columns each draws, and how. */
-type Line = { column: keyof WireColumns; label: string; style: (c: string) => Partial<uPlot.Series> };
+type Line = { values: (w: WireColumns) => V[]; label: string; style: (c: string) => Partial<uPlot.Series> };
+const col = (c: keyof WireColumns) => (w: WireColumns) => w[c];
 const stepped = uPlot.paths.stepped?.({ align: 1 });
-const PER_WIRE: Record<"temp" | "width" | "strain", { title: string; y: string; lines: Line[] }> = {
+const PER_WIRE = {
   temp: {
     title: "Temperature",
     y: "°C",
     lines: [
-      { column: "ref", label: "reference (°C)", style: (c) => ({ stroke: `${c}99`, dash: [6, 4] }) },
-      { column: "meas", label: "measured (°C)", style: (c) => ({ stroke: c, width: 1.5 }) },
+      { values: col("ref"), label: "reference (°C)", style: (c) => ({ stroke: `${c}99`, dash: [6, 4] }) },
+      { values: col("meas"), label: "measured (°C)", style: (c) => ({ stroke: c, width: 1.5 }) },
     ],
+  },
+  error: {
+    title: "Tracking error (reference − measured)",
+    y: "°C",
+    lines: [{ values: trackingError, label: "error (°C)", style: (c) => ({ stroke: c, width: 1.2 }) }],
   },
   width: {
     title: "Pulse width",
     y: "ms per 200 ms period",
-    lines: [{ column: "width", label: "width (ms)", style: (c) => ({ stroke: c, paths: stepped }) }],
+    lines: [{ values: col("width"), label: "width (ms)", style: (c) => ({ stroke: c, paths: stepped }) }],
   },
   strain: {
     title: "Strain still to recover",
     y: "strain (1)",
     lines: [
-      { column: "strainModel", label: "model", style: (c) => ({ stroke: c, width: 1.5 }) },
-      { column: "strainMeas", label: "encoder", style: (c) => ({ stroke: `${c}99`, dash: [2, 3] }) },
+      { values: col("strainModel"), label: "model", style: (c) => ({ stroke: c, width: 1.5 }) },
+      { values: col("strainMeas"), label: "encoder", style: (c) => ({ stroke: `${c}99`, dash: [2, 3] }) },
     ],
   },
-};
-type PerWire = keyof typeof PER_WIRE;
-const PER_WIRE_PLOTS = Object.keys(PER_WIRE) as PerWire[];
+} satisfies Record<string, { title: string; y: string; lines: Line[] }>;
+export type PerWire = keyof typeof PER_WIRE;
+export type PlotName = PerWire | "stress";
+export const PER_WIRE_PLOTS = Object.keys(PER_WIRE) as PerWire[];
+export const PLOT_NAMES: PlotName[] = [...PER_WIRE_PLOTS, "stress"];
 
-function wireChart(el: HTMLElement, which: PerWire, labels: string[]): uPlot {
+function wireChart(el: HTMLElement, which: PerWire, labels: string[], link: PlotLink, wallAt: WallAt): uPlot {
   const spec = PER_WIRE[which];
+  const lines: Line[] = spec.lines;
   const series = labels.flatMap((label, w) =>
-    spec.lines.map((line) => ({ label: `${label} ${line.label}`, ...line.style(colour(w)) })),
+    lines.map((line) => ({ label: `${label} ${line.label}`, ...line.style(colour(w)) })),
   );
   el.replaceChildren();
   el.dataset.wires = String(labels.length);
-  return chart(el, spec.title, spec.y, series);
+  return chart(el, spec.title, spec.y, series, {}, link, wallAt);
 }
 
 /** What a plot holds, for tests and for anyone curious (window.__smalab.plot). */
 export type PlotData = { labels: string[]; data: (number | null)[][] };
 
 /** Per wire: σ, and σ − sd, σ + sd drawn faint with the band between them filled. */
-function stressChart(el: HTMLElement, wires: string[]): uPlot {
+function stressChart(el: HTMLElement, wires: string[], link: PlotLink, wallAt: WallAt): uPlot {
   const series: uPlot.Series[] = [];
   const bands: uPlot.Band[] = [];
   wires.forEach((name, w) => {
@@ -96,7 +148,7 @@ function stressChart(el: HTMLElement, wires: string[]): uPlot {
   });
   el.replaceChildren();
   el.dataset.wires = String(wires.length);
-  return chart(el, "Stress — force sensing (σ from encoder strain and T)", "stress (MPa)", series, { bands });
+  return chart(el, "Stress — force sensing (σ from encoder strain and T)", "stress (MPa)", series, { bands }, link, wallAt);
 }
 
 /** The trajectory preview: the sampled reference between the quasi-static heating limit and
@@ -133,56 +185,65 @@ function plotData(p: uPlot): PlotData {
   };
 }
 
+/** The plot's width in pixel columns (what the decimation keeps min and max for). */
+function pixels(u: uPlot): number {
+  return Math.max(100, Math.round(u.over.clientWidth || u.width));
+}
+
 export class Plots {
   private charts: Record<PerWire, uPlot>;
   private stress: uPlot;
   private wires: string[] = ["wire 0"];
 
   constructor(
-    private readonly els: {
-      temp: HTMLElement;
-      width: HTMLElement;
-      strain: HTMLElement;
-      stress: HTMLElement;
-    },
+    private readonly els: Record<PlotName, HTMLElement>,
+    private readonly link: PlotLink,
+    private readonly wallAt: WallAt,
   ) {
     this.charts = this.wireCharts();
-    this.stress = stressChart(els.stress, this.wires);
+    this.stress = stressChart(els.stress, this.wires, link, wallAt);
     addEventListener("resize", () => this.resize());
   }
 
   private wireCharts(): Record<PerWire, uPlot> {
     const labels = this.wires.map((name, w) => wireLabel(w, name));
-    return {
-      temp: wireChart(this.els.temp, "temp", labels),
-      width: wireChart(this.els.width, "width", labels),
-      strain: wireChart(this.els.strain, "strain", labels),
-    };
+    const make = (which: PerWire): uPlot => wireChart(this.els[which], which, labels, this.link, this.wallAt);
+    return { temp: make("temp"), error: make("error"), width: make("width"), strain: make("strain") };
+  }
+
+  private all(): [uPlot, HTMLElement][] {
+    return PLOT_NAMES.map((n) => [n === "stress" ? this.stress : this.charts[n], this.els[n]]);
   }
 
   resize(): void {
-    for (const [p, el] of [
-      [this.charts.temp, this.els.temp],
-      [this.charts.width, this.els.width],
-      [this.charts.strain, this.els.strain],
-      [this.stress, this.els.stress],
-    ] as const) {
-      p.setSize({ width: Math.max(el.clientWidth - 4, 300), height: p.height });
+    for (const [p, el] of this.all()) {
+      p.setSize({ width: Math.max(el.clientWidth - 4, 300), height: Number(el.dataset.height ?? "") || p.height });
     }
   }
 
-  /** Plot these columns, every wire; `samples` is how many the whole series holds (shown thinned).
-   * Columns of another wire count (an old run from another rig) redraw the plots for it. */
+  /** A plot's height, px (the layout's). */
+  setHeight(which: PlotName, px: number): void {
+    const el = this.els[which];
+    el.dataset.height = String(px);
+    const p = which === "stress" ? this.stress : this.charts[which];
+    p.setSize({ width: Math.max(el.clientWidth - 4, 300), height: px });
+  }
+
+  /** Plot these columns, every wire, min/max per pixel column; `samples` is how many the whole
+   * series holds. Columns of another wire count (an old run from another rig) redraw the
+   * plots for it. */
   show(cols: Columns, samples: number): void {
     if (cols.wires.length !== this.wires.length) {
       this.setWires(Array.from({ length: cols.wires.length }, (_, w) => this.wires[w] ?? `wire ${w}`));
     }
-    const t = cols.t as number[];
     for (const which of PER_WIRE_PLOTS) {
-      const lines = PER_WIRE[which].lines;
-      this.charts[which].setData([t, ...cols.wires.flatMap((w) => lines.map((l) => w[l.column]))] as Data);
+      const lines: Line[] = PER_WIRE[which].lines;
+      const u = this.charts[which];
+      const data = decimateColumns([cols.t, ...cols.wires.flatMap((w) => lines.map((l) => l.values(w)))], pixels(u));
+      u.setData(data as Data);
+      this.link.applyRange(u);
       // For tests and for anyone curious: how many points each plot holds.
-      this.els[which].dataset.points = String(t.length);
+      this.els[which].dataset.points = String(data[0]?.length ?? 0);
       this.els[which].dataset.samples = String(samples);
     }
   }
@@ -194,19 +255,32 @@ export class Plots {
     for (const which of PER_WIRE_PLOTS) this.charts[which].destroy();
     this.charts = this.wireCharts();
     this.stress.destroy();
-    this.stress = stressChart(this.els.stress, names);
+    this.stress = stressChart(this.els.stress, names, this.link, this.wallAt);
+  }
+
+  private chartOf(which: PlotName): uPlot {
+    return which === "stress" ? this.stress : this.charts[which];
   }
 
   /** A plot's series labels and data, as drawn (the test handle). */
-  plot(which: PerWire | "stress"): PlotData {
-    return plotData(which === "stress" ? this.stress : this.charts[which]);
+  plot(which: PlotName): PlotData {
+    return plotData(this.chartOf(which));
+  }
+
+  /** Where a plot's cursor is (px from the plot area's left; < 0: none), the time there (s),
+   * and its x range (the test handle). */
+  cursor(which: PlotName): { left: number; t: number | null; min: number | null; max: number | null } {
+    const u = this.chartOf(which);
+    const left = u.cursor.left ?? -10;
+    return { left, t: left < 0 ? null : u.posToVal(left, "x"), min: u.scales.x?.min ?? null, max: u.scales.x?.max ?? null };
   }
 
   /** Stress columns as StressStore.view gives them; none (an old run): empty. */
   showStress(data: (number | null)[][] | null): void {
     const empty: (number | null)[][] = [[], ...this.wires.flatMap(() => [[], [], []])];
-    const d = data && data.length === 1 + 3 * this.wires.length ? data : empty;
+    const d = data && data.length === 1 + 3 * this.wires.length ? decimateColumns(data, pixels(this.stress)) : empty;
     this.stress.setData(d as Data);
+    this.link.applyRange(this.stress);
     this.els.stress.dataset.points = String(d[0]?.length ?? 0);
     this.els.stress.dataset.sensed = String(d[1]?.filter((v) => v !== null).length ?? 0);
   }

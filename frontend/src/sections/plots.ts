@@ -1,26 +1,41 @@
 /** The live plots: telemetry into per-wire series (one row per PLOT_S of rig time), drawn at
- * most every REDRAW_MS; the window (last 60 s or the whole run); an old run shown instead of
- * the live data (store "viewing") with "Back to live". */
-import type { TelemetryMessage } from "../generated/ws";
+ * most every REDRAW_MS; the window (last 60 s or the whole run); one linked time axis and
+ * cursor ("Follow live", wheel zoom, drag pan; the store's cursorS); event markers (the loop's
+ * events live, a stored run's from its file, set-point steps from the reference, notes); big
+ * live readouts per wire; an old run shown instead of the live data (store "viewing") with
+ * "Back to live". */
+import { api } from "../api";
+import type { TelemetryMessage, WsMessage } from "../generated/ws";
 import { $, button } from "../dom";
 import { LiveClock } from "../logic/live";
-import { SeriesStore, emptyColumns } from "../logic/series";
+import { type Marker, markerOf, markersOfEvents, setpointSteps } from "../logic/markers";
+import { type Columns, SeriesStore, emptyColumns } from "../logic/series";
 import { StressStore } from "../logic/stress";
-import { type PlotData, Plots } from "../plots";
+import { WallClock } from "../logic/wallclock";
+import { PlotLink } from "../plotlink";
+import { type PlotData, type PlotName, Plots } from "../plots";
 import { store, type Viewing } from "../store";
+import { mountReadouts, showReadouts } from "./readouts";
 
 /** The panel keeps one row per PLOT_S of rig time: telemetry carries every tick, the plots
  * need far fewer (the PWM period is 200 ms), and a long run must fit. */
 const PLOT_S = 0.01;
 const IDLE_KEEP_S = 120;
 const REDRAW_MS = 100;
+const ALL_ROWS = Number.MAX_SAFE_INTEGER; // the plots decimate per pixel themselves
 
 const clock = new LiveClock();
+const wall = new WallClock();
+let viewWall = new WallClock();
+let tickS = 0.002; // s, the loop's tick (from telemetry)
 let live = new SeriesStore(1); // per wire, as is stress: rebuilt when the rig's wires are known
 let stress = new StressStore(1);
 let windowS: number | null = 60;
 let dirty = false;
 let plots: Plots;
+let link: PlotLink;
+let liveMarkers: Marker[] = []; // the loop's events of the run on the plots (and notes)
+let viewMarkers: Marker[] = []; // an opened stored run's
 
 /** The live series and plots for this many wires (the rig's, or the telemetry's). */
 function setWireCount(n: number): void {
@@ -34,6 +49,8 @@ function setWireCount(n: number): void {
 function clearLive(): void {
   live.clear();
   stress.clear();
+  wall.clear();
+  liveMarkers = [];
 }
 
 /** Sample i of each wire (null where the message has none: an older backend, fewer wires). */
@@ -43,6 +60,7 @@ function perWire(cols: (number | null)[][] | undefined, i: number, wires: number
 
 export function onTelemetry(m: TelemetryMessage): void {
   if (m.n_wires >= 1 && m.n_wires !== live.wires) setWireCount(m.n_wires);
+  tickS = m.tick_s;
   const every = Math.max(1, Math.round(PLOT_S / m.tick_s));
   let rows = emptyColumns(live.wires);
   for (let i = 0; i < m.tick.length; i++) {
@@ -53,6 +71,8 @@ export function onTelemetry(m: TelemetryMessage): void {
       rows = emptyColumns(live.wires); // this batch's rows of the run before go too
     }
     const t = clock.time(tick, m.tick_s);
+    const w = m.wall_s[i];
+    if (w !== undefined) wall.push(t, w);
     rows.t.push(t);
     rows.wires.forEach((w, k) => {
       w.ref.push(m.T_ref_C[k]?.[i] ?? null);
@@ -78,40 +98,159 @@ export function onRunStarted(runId: number, tick: number): void {
   dirty = true;
 }
 
+/** A loop event (run or safety): a marker on the live plots where it has one. */
+export function onPlotEvent(m: WsMessage): void {
+  if (m.type !== "run_event" && m.type !== "safety_event") return;
+  const t = clock.tick0 === null ? 0 : clock.time(m.tick, tickS);
+  const record: Record<string, unknown> = { ...m, ...("data" in m ? m.data : {}) };
+  const marker = markerOf(record, t);
+  if (marker !== null) addLiveMarker(marker);
+}
+
+/** A marker on the live plots (a loop event, or a note just added). */
+export function addLiveMarker(marker: Marker): void {
+  liveMarkers = [...liveMarkers, marker];
+  dirty = true;
+}
+
+/** A marker on the opened stored run (a note just added to it). */
+export function addViewMarker(marker: Marker): void {
+  viewMarkers = [...viewMarkers, marker].sort((a, b) => a.t - b.t);
+  const v = store.get("viewing");
+  if (v !== null) link.setMarkers(withSteps(viewMarkers, v.cols));
+}
+
+/** The run time "now" on the live plots (the newest row), s. */
+export function liveTime(): number | null {
+  return live.length ? (live.cols.t[live.length - 1] ?? null) : null;
+}
+
+/** The run the plots show: the opened stored run's id, else the live run's (null: none). */
+export function shownRun(): number | null {
+  return store.get("viewing")?.run.id ?? store.get("health")?.run_id ?? null;
+}
+
+/** The markers with the set-point steps of every wire's reference in `cols`. */
+function withSteps(markers: Marker[], cols: Columns): Marker[] {
+  const steps = cols.wires.flatMap((w, k) => setpointSteps(cols.t, w.ref, k));
+  return [...markers, ...steps].sort((a, b) => a.t - b.t);
+}
+
 function showViewing(v: Viewing | null): void {
+  viewMarkers = [];
   if (v === null) {
     $("viewing").textContent = "";
     dirty = true;
     return;
   }
-  const old = new SeriesStore(v.cols.wires.length);
-  old.push(v.cols);
-  plots.show(old.view(null), old.length);
+  viewWall = new WallClock(0);
+  link.setFollow(true);
+  plots.show(v.cols, v.cols.t.length);
   plots.showStress(null); // a run's file has no stress: force sensing is live only
+  link.setMarkers(withSteps([], v.cols));
   $("viewing").replaceChildren(
     document.createTextNode(`Showing run ${v.run.id} (${v.run.state}). `),
     button("Back to live", () => store.set("viewing", null)),
   );
+  void loadViewEvents(v);
+}
+
+/** The opened run's events from its file: its markers, and its wall clock (each event has
+ * its run time and its wall time). */
+async function loadViewEvents(v: Viewing): Promise<void> {
+  try {
+    const events = (await api.runEvents(v.run.id)).data;
+    if (store.get("viewing") !== v) return;
+    const clockOf = new WallClock(0);
+    for (const e of events) {
+      const t = e["run_t_s"];
+      const w = e["wall_s"];
+      if (typeof t === "number" && typeof w === "number" && e["kind"] !== "note") clockOf.push(t, w);
+    }
+    viewWall = clockOf;
+    viewMarkers = [...markersOfEvents(events), ...viewMarkers];
+    link.setMarkers(withSteps(viewMarkers, v.cols));
+    if (link.following) plots.show(v.cols, v.cols.t.length);
+  } catch {
+    /* the run has no events to show: the plots still show its data */
+  }
 }
 
 let lastDraw = 0;
 function redraw(now: number): void {
   if (dirty && store.get("viewing") === null && now - lastDraw >= REDRAW_MS) {
     lastDraw = now;
-    plots.show(live.view(windowS), live.length);
-    plots.showStress(stress.view(windowS));
+    const cols = live.view(windowS, ALL_ROWS);
+    plots.show(cols, live.length);
+    plots.showStress(stress.view(windowS, ALL_ROWS));
+    link.setMarkers(withSteps(liveMarkers, cols));
+    showReadouts(live, stress);
     dirty = false;
   }
   requestAnimationFrame(redraw);
 }
 
 /** The plots' contents, for tests and the curious (window.__smalab.plot). */
-export function plotData(which: "temp" | "width" | "strain" | "stress"): PlotData {
+export function plotData(which: PlotName): PlotData {
   return plots.plot(which);
 }
 
+/** A plot's cursor and x range, for tests and the curious (window.__smalab.cursor). */
+export function plotCursor(which: PlotName): ReturnType<Plots["cursor"]> {
+  return plots.cursor(which);
+}
+
+/** The run the live plots hold (null: none yet), for tests. */
+export function liveRun(): number | null {
+  return clock.run;
+}
+
+/** The element of the tracking-error plot, made after the temperature plot. */
+function errorChartElement(): HTMLElement {
+  const found = document.getElementById("chart-error");
+  if (found) return found;
+  const el = document.createElement("div");
+  el.id = "chart-error";
+  el.className = "chart";
+  el.setAttribute("aria-label", "Tracking error plot");
+  $("chart-temp").after(el);
+  return el;
+}
+
+function followButton(): HTMLButtonElement {
+  const b = button("Follow live", () => link.setFollow(!link.following));
+  b.id = "follow-live";
+  b.setAttribute("aria-pressed", "true");
+  b.title = "On: the time axis follows the newest data. A wheel zoom or a drag pan turns it off.";
+  $("viewing").before(b);
+  return b;
+}
+
 export function mountPlots(): void {
-  plots = new Plots({ temp: $("chart-temp"), width: $("chart-width"), strain: $("chart-strain"), stress: $("chart-stress") });
+  let follow: HTMLButtonElement | null = null;
+  link = new PlotLink(
+    (t) => store.set("cursorS", t),
+    (on) => {
+      follow?.setAttribute("aria-pressed", String(on));
+      dirty = true;
+      const v = store.get("viewing");
+      if (on && v !== null) plots.show(v.cols, v.cols.t.length); // its whole time range again
+    },
+  );
+  follow = followButton();
+  const wallAt = (t: number): number | null => (store.get("viewing") === null ? wall : viewWall).at(t);
+  plots = new Plots(
+    {
+      temp: $("chart-temp"),
+      error: errorChartElement(),
+      width: $("chart-width"),
+      strain: $("chart-strain"),
+      stress: $("chart-stress"),
+    },
+    link,
+    wallAt,
+  );
+  mountReadouts($("chart-temp"));
   for (const r of document.querySelectorAll<HTMLInputElement>('input[name="window"]')) {
     r.addEventListener("change", () => {
       windowS = r.value === "all" ? null : Number(r.value);
@@ -120,5 +259,6 @@ export function mountPlots(): void {
   }
   store.on("rig", (rig) => rig && setWireCount(rig.n_wires));
   store.on("viewing", showViewing);
+  store.on("cursorS", (t) => link.showCursor(t));
   requestAnimationFrame(redraw);
 }

@@ -1,0 +1,124 @@
+"""The live plots like the tools researchers know (issue 14 §2): one time axis and one cursor
+for every plot (moving it over one moves it on all; the store's cursorS set elsewhere draws it
+on all), the wall clock beside the run time on hover, wheel zoom and drag pan that turn
+"Follow live" off and the toggle that brings it back, and event markers (a gain change)."""
+
+from __future__ import annotations
+
+import re
+import time
+from typing import Any
+
+from playwright.sync_api import Page, expect
+
+from tests.browser import panel_fixtures as fixtures
+from tests.server import Server
+
+server, page = fixtures.server, fixtures.page  # the module's server and page
+
+PLOTS = ("temp", "error", "width", "strain", "stress")
+
+
+def cursor(page: Page, which: str) -> dict[str, Any]:
+    c: dict[str, Any] = page.evaluate(f"window.__smalab.cursor('{which}')")
+    return c
+
+
+def start_run(page: Page, server: Server, hold_s: float = 600) -> dict[str, Any]:
+    traj = server.upload({"kind": "steps", "steps": [{"T_C": 45, "hold_s": hold_s}]})
+    run = server.start_run(traj["id"])
+    server.wait_for(lambda h: h.get("run_id") == run["id"], timeout_s=60)
+    # Rows of this run on the plots: a few seconds of its time.
+    page.wait_for_function(
+        f"window.__smalab.liveRun() === {run['id']} && window.__smalab.plot('temp').data[0].length > 200",
+        timeout=60000,
+    )
+    return run
+
+
+def wait_until(check: Any, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not check():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.1)
+
+
+def test_the_cursor_moves_on_every_plot_and_shows_the_wall_clock(page: Page, server: Server) -> None:
+    start_run(page, server)
+    for which in PLOTS:
+        assert cursor(page, which)["left"] < 0, which  # no cursor yet
+    over = page.locator("#chart-width .u-over")
+    box = over.bounding_box()
+    assert box is not None
+    page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+    t = page.evaluate("window.__smalab.cursorS()")
+    assert t is not None and t > 0
+    for which in PLOTS:  # every plot's cursor at the same run time
+        c = cursor(page, which)
+        assert c["left"] >= 0, (which, c)
+        assert abs(c["t"] - t) < 0.05 * (c["max"] - c["min"]), (which, c, t)
+    # The legend of each plot: the run time and the wall clock (HH:MM:SS.mmm) beside it.
+    for which in PLOTS:
+        legend = page.locator(f"#chart-{which} .u-legend .u-series").first.locator(".u-value")
+        expect(legend).to_have_text(re.compile(r"^\d+\.\d\d s · \d\d:\d\d:\d\d\.\d{3}$"))
+
+    # Someone else (the replay timeline) sets the cursor: every plot draws it there.
+    page.mouse.move(5, 5)  # off the plots
+    wait_until(lambda: page.evaluate("window.__smalab.cursorS()") is None)
+    c0 = cursor(page, "temp")
+    mid = (c0["min"] + c0["max"]) / 2
+    page.evaluate(f"window.__smalab.cursorS({mid})")
+    for which in PLOTS:
+        c = cursor(page, which)
+        assert c["left"] >= 0 and abs(c["t"] - mid) < 0.05 * (c["max"] - c["min"]), (which, c, mid)
+    page.evaluate("window.__smalab.cursorS(null)")
+    for which in PLOTS:
+        assert cursor(page, which)["left"] < 0, which
+
+
+def test_wheel_zoom_and_drag_pan_turn_follow_live_off_and_the_toggle_brings_it_back(
+    page: Page, server: Server
+) -> None:
+    start_run(page, server)
+    follow = page.get_by_role("button", name="Follow live")
+    expect(follow).to_have_attribute("aria-pressed", "true")
+    over = page.locator("#chart-temp .u-over")
+    box = over.bounding_box()
+    assert box is not None
+    page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+    page.mouse.wheel(0, -300)  # zoom in
+    expect(follow).to_have_attribute("aria-pressed", "false")
+    zoomed = cursor(page, "temp")
+    t = page.evaluate("window.__smalab.plot('temp').data[0]")
+    assert zoomed["max"] - zoomed["min"] < 0.9 * (t[-1] - t[0]), (zoomed, t[0], t[-1])  # was all of it
+    for which in PLOTS:  # every time axis zoomed alike
+        c = cursor(page, which)
+        assert abs(c["min"] - zoomed["min"]) < 1e-6 and abs(c["max"] - zoomed["max"]) < 1e-6, (which, c)
+    page.wait_for_timeout(1500)  # new data comes: the zoomed range stays
+    held = cursor(page, "temp")
+    assert abs(held["min"] - zoomed["min"]) < 1e-6 and abs(held["max"] - zoomed["max"]) < 1e-6
+    # Drag pan to the left (earlier times): the range moves back by about the dragged share.
+    x0 = box["x"] + box["width"] * 0.3
+    page.mouse.move(x0, box["y"] + 20)
+    page.mouse.down()
+    page.mouse.move(x0 + box["width"] * 0.2, box["y"] + 20, steps=5)
+    page.mouse.up()
+    panned = cursor(page, "width")
+    assert panned["min"] < held["min"] and panned["max"] < held["max"], (held, panned)
+    # Follow live again: the range ends at the newest data.
+    follow.click()
+    expect(follow).to_have_attribute("aria-pressed", "true")
+    page.wait_for_function(
+        "(() => { const c = window.__smalab.cursor('temp'); const t = window.__smalab.plot('temp').data[0];"
+        " return Math.abs(c.max - t[t.length - 1]) < 0.5; })()",
+        timeout=30000,
+    )
+
+
+def test_a_gain_change_draws_a_marker_on_every_plot_with_its_values(page: Page, server: Server) -> None:
+    start_run(page, server)
+    assert server.http.patch("/api/gains", json={"paper": {"kp": 61}}).status_code == 200
+    for which in PLOTS:
+        marker = page.locator(f"#chart-{which} .plot-marker.marker-gains").first
+        expect(marker).to_have_attribute("title", re.compile(r"gains applied .*kp 61"), timeout=45000)
+    server.http.patch("/api/gains", json={"paper": {"kp": 55}})
