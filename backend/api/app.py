@@ -31,6 +31,7 @@ from smalab.backend.api.routers import (
     calibration,
     gains,
     health,
+    notes,
     runs,
     safety,
     telemetry_ws,
@@ -137,7 +138,7 @@ def create_app(settings: Settings) -> FastAPI:
 
     # Outermost: a request from another web page is refused before anything reads it.
     app.add_middleware(SameOriginGuard, policy=HostPolicy(settings.host, settings.allowed_host_names))
-    for module in (health, trajectories, runs, view, gains, safety, calibration, telemetry_ws):
+    for module in (health, trajectories, runs, notes, view, gains, safety, calibration, telemetry_ws):
         app.include_router(module.router)
     app.include_router(tune.router)
     if settings.allow_test_commands:

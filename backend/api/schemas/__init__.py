@@ -41,6 +41,8 @@ from smalab.backend.api.schemas.health import (
     StallRequest,
 )
 from smalab.backend.api.schemas.runs import (
+    NoteCreate,
+    NotePublic,
     QueuePublic,
     RunCreate,
     RunEventsPublic,
@@ -88,6 +90,8 @@ __all__ = [
     "PaperGainsPublic",
     "PaperGainsUpdate",
     "Preview",
+    "NoteCreate",
+    "NotePublic",
     "QueuePublic",
     "ReplayRequest",
     "RigPublic",

@@ -130,6 +130,25 @@ class RunEventsPublic(BaseModel):
     count: int
 
 
+class NoteCreate(_In):
+    """An operator's note at a run time of a run (kept with its events, in its file)."""
+
+    t_s: float = Field(ge=0, description="run time the note is at, s from the run's start (within the run)")
+    text: str = Field(min_length=1, max_length=2000, description="the note")
+
+
+class NotePublic(BaseModel):
+    """The note as stored: an event of kind "note" (tick and rig time t_s it is at, the wall
+    clock it was written at), with its run time."""
+
+    kind: Literal["note"]
+    tick: int
+    t_s: float = Field(description="rig time, s")
+    wall_s: float = Field(description="wall clock it was written at, s since the epoch")
+    run_t_s: float = Field(description="its time from the run's start, s")
+    text: str
+
+
 class QueuePublic(BaseModel):
     """The queued runs, in the order they will start: the first starts when the rig is free."""
 

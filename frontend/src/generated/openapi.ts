@@ -446,6 +446,28 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{rid}/notes": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Post Note
+         * @description Note `text` at run time `t_s` (s from the run's start) of a running or finished run.
+         *     404: no such run; 409: it has not started; 422: no text, over 2000 characters, or a time
+         *     outside the run (nothing stored then).
+         */
+        post: operations["post_note_api_runs__rid__notes_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/runs/{rid}/replay": {
         parameters: {
             query?: never;
@@ -1095,6 +1117,53 @@ export interface components {
             max_rate_C_per_s?: number | null;
             /** Observer Gain */
             observer_gain?: number | null;
+        };
+        /**
+         * NoteCreate
+         * @description An operator's note at a run time of a run (kept with its events, in its file).
+         */
+        NoteCreate: {
+            /**
+             * T S
+             * @description run time the note is at, s from the run's start (within the run)
+             */
+            t_s: number;
+            /**
+             * Text
+             * @description the note
+             */
+            text: string;
+        };
+        /**
+         * NotePublic
+         * @description The note as stored: an event of kind "note" (tick and rig time t_s it is at, the wall
+         *     clock it was written at), with its run time.
+         */
+        NotePublic: {
+            /**
+             * Kind
+             * @constant
+             */
+            kind: "note";
+            /**
+             * Run T S
+             * @description its time from the run's start, s
+             */
+            run_t_s: number;
+            /**
+             * T S
+             * @description rig time, s
+             */
+            t_s: number;
+            /** Text */
+            text: string;
+            /** Tick */
+            tick: number;
+            /**
+             * Wall S
+             * @description wall clock it was written at, s since the epoch
+             */
+            wall_s: number;
         };
         /** PaperGainsPublic */
         PaperGainsPublic: {
@@ -4807,6 +4876,114 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunEventsPublic"];
+                };
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    post_note_api_runs__rid__notes_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description run id */
+                rid: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["NoteCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["NotePublic"];
                 };
             };
             /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
