@@ -59,6 +59,8 @@ export const api = {
   replay: (id: number, speed: number) =>
     ok(`replay run ${id}`, client.POST("/api/runs/{rid}/replay", { ...rid(id), body: { speed } })),
   runEvents: (id: number) => ok(`run ${id}: its events`, client.GET("/api/runs/{rid}/events", rid(id))),
+  addNote: (id: number, body: S["NoteCreate"]) =>
+    ok(`note on run ${id}`, client.POST("/api/runs/{rid}/notes", { ...rid(id), body })),
   queue: () => ok("queue", client.GET("/api/queue")),
   unqueue: (id: number) => ok(`remove run ${id}`, client.DELETE("/api/queue/{rid}", rid(id))),
   gains: () => ok("gains", client.GET("/api/gains")),

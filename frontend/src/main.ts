@@ -6,6 +6,7 @@ import { $ } from "./dom";
 import type { WsMessage } from "./generated/ws";
 import { mountCalibration } from "./sections/calibration";
 import { mountGains, onGainsApplied } from "./sections/gains";
+import { mountNotes } from "./sections/notes";
 import { mountPlots, liveRun, onPlotEvent, onRunStarted, onTelemetry, plotCursor, plotData } from "./sections/plots";
 import { mountRun, onRunGainsApplied } from "./sections/run";
 import { mountRuns } from "./sections/runs";
@@ -74,6 +75,7 @@ async function main(): Promise<void> {
   mountTrajectory();
   mountGains();
   mountPlots();
+  mountNotes($("follow-live").parentElement ?? $("chart-temp"));
   mountRuns();
   mountCalibration();
   mountView3d();

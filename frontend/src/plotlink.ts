@@ -18,6 +18,7 @@ export class PlotLink {
   private applying = false; // the store's cursor being drawn: not echoed back to it
   private published: number | null = null;
   private external: number | null = null; // the cursor time someone else set (kept across redraws)
+  private pinned = false; // a click locked the cursor
   private markers: Marker[] = [];
 
   constructor(
@@ -68,7 +69,8 @@ export class PlotLink {
 
   /** The cursor options of a linked plot. */
   cursor(): uPlot.Cursor {
-    return { sync: { key: SYNC_KEY, scales: ["x", null] }, drag: { x: false, y: false } };
+    // lock: a click pins the cursor (uPlot's), so a note can be added at its time
+    return { sync: { key: SYNC_KEY, scales: ["x", null] }, drag: { x: false, y: false }, lock: true };
   }
 
   plugin(): uPlot.Plugin {
@@ -89,6 +91,17 @@ export class PlotLink {
     if (this.applying) return;
     const left = u.cursor.left ?? -10;
     const t = left < 0 ? null : u.posToVal(left, "x");
+    if (locked(u)) {
+      // A click pinned the cursor (uPlot's lock, on every linked plot): it stays at this time.
+      if (!this.pinned) {
+        this.pinned = true;
+        this.external = t;
+        this.published = t;
+        this.setCursorS(t);
+      }
+      return;
+    }
+    this.pinned = false;
     if (t === this.published) return;
     this.published = t;
     this.external = null; // a hover takes the cursor over
@@ -101,6 +114,12 @@ export class PlotLink {
     this.range = r;
     if (this.follow) this.setFollow(false);
     for (const c of this.charts) c.setScale("x", r);
+  }
+
+  private unpin(): void {
+    for (const c of this.charts) (c.cursor as Lockable)._lock = false;
+    this.pinned = false;
+    this.external = null;
   }
 
   private attach(u: uPlot): void {
@@ -134,12 +153,19 @@ export class PlotLink {
       const up = (): void => {
         removeEventListener("mousemove", move);
         removeEventListener("mouseup", up);
+        if (moved) this.unpin(); // uPlot took the pan's mouseup for a click: no pin
       };
       addEventListener("mousemove", move);
       addEventListener("mouseup", up);
     });
     over.addEventListener("dblclick", () => this.setFollow(true));
   }
+}
+
+type Lockable = uPlot.Cursor & { _lock?: boolean }; // uPlot's own flag of cursor.lock
+
+function locked(u: uPlot): boolean {
+  return (u.cursor as Lockable)._lock === true;
 }
 
 const MARKER_CLASS = "plot-marker";

@@ -11,6 +11,7 @@ from typing import Any
 
 from playwright.sync_api import Page, expect
 
+from smalab.backend.storage import runfile
 from tests.browser import panel_fixtures as fixtures
 from tests.server import Server
 
@@ -22,6 +23,13 @@ PLOTS = ("temp", "error", "width", "strain", "stress")
 def cursor(page: Page, which: str) -> dict[str, Any]:
     c: dict[str, Any] = page.evaluate(f"window.__smalab.cursor('{which}')")
     return c
+
+
+def all_cursors(page: Page) -> dict[str, dict[str, Any]]:
+    got: dict[str, dict[str, Any]] = page.evaluate(
+        f"Object.fromEntries({list(PLOTS)}.map((w) => [w, window.__smalab.cursor(w)]))"
+    )
+    return got
 
 
 def start_run(page: Page, server: Server, hold_s: float = 600) -> dict[str, Any]:
@@ -53,10 +61,12 @@ def test_the_cursor_moves_on_every_plot_and_shows_the_wall_clock(page: Page, ser
     page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
     t = page.evaluate("window.__smalab.cursorS()")
     assert t is not None and t > 0
-    for which in PLOTS:  # every plot's cursor at the same run time
-        c = cursor(page, which)
+    # Every plot's cursor at the same run time (read at one moment: the live data moves on, and
+    # a hovered cursor stays at its pixel).
+    now = all_cursors(page)
+    for which, c in now.items():
         assert c["left"] >= 0, (which, c)
-        assert abs(c["t"] - t) < 0.05 * (c["max"] - c["min"]), (which, c, t)
+        assert abs(c["t"] - now["temp"]["t"]) < 0.02 * (c["max"] - c["min"]), (which, now)
     # The legend of each plot: the run time and the wall clock (HH:MM:SS.mmm) beside it.
     for which in PLOTS:
         legend = page.locator(f"#chart-{which} .u-legend .u-series").first.locator(".u-value")
@@ -68,8 +78,7 @@ def test_the_cursor_moves_on_every_plot_and_shows_the_wall_clock(page: Page, ser
     c0 = cursor(page, "temp")
     mid = (c0["min"] + c0["max"]) / 2
     page.evaluate(f"window.__smalab.cursorS({mid})")
-    for which in PLOTS:
-        c = cursor(page, which)
+    for which, c in all_cursors(page).items():
         assert c["left"] >= 0 and abs(c["t"] - mid) < 0.05 * (c["max"] - c["min"]), (which, c, mid)
     page.evaluate("window.__smalab.cursorS(null)")
     for which in PLOTS:
@@ -122,3 +131,35 @@ def test_a_gain_change_draws_a_marker_on_every_plot_with_its_values(page: Page, 
         marker = page.locator(f"#chart-{which} .plot-marker.marker-gains").first
         expect(marker).to_have_attribute("title", re.compile(r"gains applied .*kp 61"), timeout=45000)
     server.http.patch("/api/gains", json={"paper": {"kp": 55}})
+
+
+def test_a_note_at_the_cursor_is_a_marker_and_is_stored_in_the_runs_file(page: Page, server: Server) -> None:
+    run = start_run(page, server)
+    rid = run["id"]
+    box = page.locator("#chart-temp .u-over").bounding_box()
+    assert box is not None
+    page.mouse.click(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)  # pins the cursor
+    t = page.evaluate("window.__smalab.cursorS()")
+    assert t is not None and t > 0
+    page.get_by_label("Note on the plots").fill("clamp slipped")
+    page.get_by_role("button", name="Add note").click()
+    expect(page.locator("#note-said")).to_contain_text(f"Note added to run {rid} at", timeout=30000)
+    for which in PLOTS:
+        marker = page.locator(f"#chart-{which} .plot-marker.marker-note")
+        expect(marker).to_have_attribute("title", re.compile(r"note: clamp slipped"))
+    server.http.post(f"/api/runs/{rid}/stop")
+    server.wait_run(rid)
+    server.wait_for(lambda h: h.get("run_id") is None, timeout_s=60)
+    # In the run's file on disk, at the cursor's run time.
+    path = server.storage / "runs" / f"run-{rid:06d}.h5"
+    events = runfile.read_events(path)
+    started = next(e for e in events if e["kind"] == "run_started")
+    notes = [e for e in events if e["kind"] == "note"]
+    assert [n["text"] for n in notes] == ["clamp slipped"]
+    assert abs((notes[0]["t_s"] - started["t_s"]) - t) < 0.01, (notes, started, t)
+    # Opened as a stored run after a reload: the marker is there, from the run's file.
+    page.reload()
+    page.get_by_role("button", name=f"Open run {rid}").click()
+    expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}", timeout=30000)
+    marker = page.locator("#chart-temp .plot-marker.marker-note")
+    expect(marker).to_have_attribute("title", re.compile(r"note: clamp slipped"), timeout=30000)

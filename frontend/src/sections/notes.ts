@@ -1,0 +1,69 @@
+/** The note box: the operator's note on the run the plots show, at the shared cursor's time
+ * (a hover, the replay timeline) or, with no cursor, now (the newest row). Stored with the
+ * run's events and in its file (POST /api/runs/{id}/notes); shown as a marker at once. */
+import { api } from "../api";
+import { clearError, showError } from "../dom";
+import { store } from "../store";
+import { addLiveMarker, addViewMarker, liveTime, shownRun } from "./plots";
+
+const MAX_CHARS = 2000; // the API's limit (NoteCreate.text)
+
+/** The time a note goes at: the cursor's, else the newest row's (live) or 0 (a stored run). */
+function noteTime(): number | null {
+  const t = store.get("cursorS");
+  if (t !== null) return Math.max(0, t);
+  return store.get("viewing") !== null ? 0 : liveTime();
+}
+
+async function addNote(input: HTMLInputElement, said: HTMLElement): Promise<void> {
+  const text = input.value.trim();
+  const rid = shownRun();
+  const t = noteTime();
+  if (!text) {
+    said.textContent = "Write the note first.";
+    return;
+  }
+  if (rid === null || t === null) {
+    said.textContent = "No run on the plots to note: start one, or open a stored run.";
+    return;
+  }
+  try {
+    const note = await api.addNote(rid, { t_s: Math.round(t * 1000) / 1000, text });
+    clearError();
+    const marker = { t: note.run_t_s, kind: "note" as const, text: `note: ${note.text}` };
+    if (store.get("viewing")?.run.id === rid) addViewMarker(marker);
+    else addLiveMarker(marker);
+    input.value = "";
+    said.textContent = `Note added to run ${rid} at ${note.run_t_s.toFixed(2)} s.`;
+  } catch (err) {
+    said.textContent = "";
+    showError(err);
+  }
+}
+
+export function mountNotes(after: HTMLElement): void {
+  const box = document.createElement("form");
+  box.id = "note-box";
+  box.className = "buttons note-box";
+  box.autocomplete = "off";
+  const label = document.createElement("label");
+  label.className = "inline";
+  label.textContent = "Note on the plots ";
+  const input = document.createElement("input");
+  input.id = "note-text";
+  input.maxLength = MAX_CHARS;
+  input.placeholder = "at the cursor's time, or now";
+  label.append(input);
+  const add = document.createElement("button");
+  add.type = "submit";
+  add.textContent = "Add note";
+  const said = document.createElement("span");
+  said.id = "note-said";
+  said.setAttribute("aria-live", "polite");
+  box.append(label, add, said);
+  box.addEventListener("submit", (e) => {
+    e.preventDefault();
+    void addNote(input, said);
+  });
+  after.after(box);
+}
