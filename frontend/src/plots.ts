@@ -30,6 +30,22 @@ function yRange(_u: uPlot, min: number | null, max: number | null): uPlot.Range.
   return uPlot.rangeNum(min, max, 0.1, true);
 }
 
+/** A colour of the page's theme (a CSS variable on :root), read when the plot draws. */
+function themed(name: string, fallback: string): () => string {
+  return () => getComputedStyle(document.documentElement).getPropertyValue(name).trim() || fallback;
+}
+
+function axis(label: string, extra: Partial<uPlot.Axis> = {}): uPlot.Axis {
+  return {
+    label,
+    stroke: themed("--plot-text", "#1b1f24"),
+    grid: { stroke: themed("--plot-grid", "rgba(0,0,0,0.07)"), width: 1 },
+    ticks: { stroke: themed("--plot-grid", "rgba(0,0,0,0.07)"), width: 1 },
+    values: (_u, splits) => tickLabels(splits),
+    ...extra,
+  };
+}
+
 function chart(
   el: HTMLElement,
   title: string,
@@ -44,14 +60,7 @@ function chart(
     width: Math.max(el.clientWidth - 4, 300),
     height: Number(el.dataset.height ?? "") || 200,
     scales: { x: { time: false, range: xRange }, y: { range: yRange } },
-    axes: [
-      { label: "time (s)", values: (_u, splits) => tickLabels(splits) },
-      {
-        label: yLabel,
-        values: (_u, splits) => tickLabels(splits),
-        size: (_u, values) => axisSize(values ?? [], true),
-      },
-    ],
+    axes: [axis("time (s)"), axis(yLabel, { size: (_u, values) => axisSize(values ?? [], true) })],
     series: [
       { label: "t (s)", value: (_u, v) => (v == null ? "—" : hoverTime(v, wallAt?.(v) ?? null)) },
       ...series,
@@ -102,7 +111,7 @@ const PER_WIRE = {
   },
   width: {
     title: "Pulse width",
-    y: "ms per 200 ms period",
+    y: "width (ms / 200 ms)",
     lines: [{ values: col("width"), label: "width (ms)", style: (c) => ({ stroke: c, paths: stepped }) }],
   },
   strain: {
@@ -219,6 +228,11 @@ export class Plots {
     for (const [p, el] of this.all()) {
       p.setSize({ width: Math.max(el.clientWidth - 4, 300), height: Number(el.dataset.height ?? "") || p.height });
     }
+  }
+
+  /** Draw every plot again (a new theme's colours). */
+  redraw(): void {
+    for (const [p] of this.all()) p.redraw(false, true);
   }
 
   /** A plot's height, px (the layout's). */

@@ -16,8 +16,8 @@ export class WallClock {
   /** A sample: run time t (s) was at wall time wallS (s since the epoch). Kept at most every
    * `everyS` of run time; a time before the last one (a new run) starts afresh. */
   push(t: number, wallS: number): void {
+    if (t < (this.t[this.t.length - 1] ?? -Infinity)) this.clear();
     const lastT = this.t[this.t.length - 1];
-    if (lastT !== undefined && t < lastT) this.clear();
     if (lastT !== undefined && t - lastT < this.everyS) return;
     this.t.push(t);
     this.wall.push(wallS);

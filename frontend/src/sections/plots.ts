@@ -15,7 +15,9 @@ import { WallClock } from "../logic/wallclock";
 import { PlotLink } from "../plotlink";
 import { type PlotData, type PlotName, Plots } from "../plots";
 import { store, type Viewing } from "../store";
+import { mountLayout } from "./layout";
 import { mountReadouts, showReadouts } from "./readouts";
+import { mountTheme } from "./theme";
 
 /** The panel keeps one row per PLOT_S of rig time: telemetry carries every tick, the plots
  * need far fewer (the PWM period is 200 ms), and a long run must fit. */
@@ -239,17 +241,17 @@ export function mountPlots(): void {
   );
   follow = followButton();
   const wallAt = (t: number): number | null => (store.get("viewing") === null ? wall : viewWall).at(t);
-  plots = new Plots(
-    {
-      temp: $("chart-temp"),
-      error: errorChartElement(),
-      width: $("chart-width"),
-      strain: $("chart-strain"),
-      stress: $("chart-stress"),
-    },
-    link,
-    wallAt,
-  );
+  const els = {
+    temp: $("chart-temp"),
+    error: errorChartElement(),
+    width: $("chart-width"),
+    strain: $("chart-strain"),
+    stress: $("chart-stress"),
+  };
+  plots = new Plots(els, link, wallAt);
+  const toolbar = follow.parentElement ?? $("plots");
+  mountTheme(toolbar, () => plots.redraw());
+  mountLayout(plots, els, toolbar);
   mountReadouts($("chart-temp"));
   for (const r of document.querySelectorAll<HTMLInputElement>('input[name="window"]')) {
     r.addEventListener("change", () => {
