@@ -47,6 +47,9 @@ export function mountLayout(plots: Plots, els: Record<PlotName, HTMLElement>, to
   const list = document.createElement("ul");
   list.className = "plot-layout";
   box.append(summary, list);
+  // Closed: the list not laid out at all (chromium gives a closed details' content boxes).
+  list.hidden = true;
+  box.addEventListener("toggle", () => (list.hidden = !box.open));
   toolbar.after(box);
 
   const apply = (): void => {
