@@ -1,4 +1,13 @@
 import { describe, expect, it } from "vitest";
+import {
+  MAX_HEIGHT_PX,
+  MIN_HEIGHT_PX,
+  moved,
+  parseLayout,
+  resolveTheme,
+  withHeight,
+  withShown,
+} from "../src/logic/layout";
 import { decimateColumns, minMaxIndices } from "../src/logic/decimate";
 import { calibrationSegments, markerOf, markersOfEvents, setpointSteps } from "../src/logic/markers";
 import { axisSize, tickLabels } from "../src/logic/ticks";
@@ -127,5 +136,33 @@ describe("wall clock", () => {
   it("shows run time and local wall-clock time", () => {
     expect(hoverTime(12.345, null)).toBe("12.35 s");
     expect(hoverTime(1, new Date(2026, 0, 1, 17, 58, 3, 120).getTime() / 1000)).toBe("1.00 s · 17:58:03.120");
+  });
+});
+
+describe("plot layout", () => {
+  const names = ["temp", "error", "width", "strain", "stress"] as const;
+  it("reads a saved layout back checked, defaults for anything else", () => {
+    expect(parseLayout(null, names)).toEqual({ order: [...names], hidden: [], heights: {} });
+    expect(parseLayout("{not json", names).order).toEqual([...names]);
+    const l = parseLayout(
+      JSON.stringify({ order: ["stress", "temp", "bogus", "temp"], hidden: ["error", "x"], heights: { width: 5000, temp: 10, y: 3 } }),
+      names,
+    );
+    expect(l.order).toEqual(["stress", "temp", "error", "width", "strain"]); // unknown dropped, missing added
+    expect(l.hidden).toEqual(["error"]);
+    expect(l.heights).toEqual({ width: MAX_HEIGHT_PX, temp: MIN_HEIGHT_PX });
+  });
+  it("moves, hides and sizes a plot", () => {
+    const l = parseLayout(null, names);
+    expect(moved(l, "stress", -1).order).toEqual(["temp", "error", "width", "stress", "strain"]);
+    expect(moved(l, "temp", -1).order).toEqual([...names]); // already first
+    expect(withShown(withShown(l, "error", false), "error", true).hidden).toEqual([]);
+    expect(withHeight(l, "width", 300).heights).toEqual({ width: 300 });
+  });
+  it("follows the system's theme unless one is chosen", () => {
+    expect(resolveTheme(null, true)).toBe("dark");
+    expect(resolveTheme("system", false)).toBe("light");
+    expect(resolveTheme("light", true)).toBe("light");
+    expect(resolveTheme("dark", false)).toBe("dark");
   });
 });

@@ -163,3 +163,21 @@ def test_a_note_at_the_cursor_is_a_marker_and_is_stored_in_the_runs_file(page: P
     expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}", timeout=30000)
     marker = page.locator("#chart-temp .plot-marker.marker-note")
     expect(marker).to_have_attribute("title", re.compile(r"note: clamp slipped"), timeout=30000)
+
+
+def test_live_readouts_and_the_tracking_error_trace(page: Page, server: Server) -> None:
+    start_run(page, server)
+    temp = page.get_by_role("group", name="wire 0 readouts").get_by_label("wire 0 temperature")
+    expect(temp).to_have_text(re.compile(r"^\d+\.\d °C$"), timeout=30000)
+    expect(page.get_by_label("wire 0 width", exact=True)).to_have_text(re.compile(r"^\d+\.\d ms$"))
+    expect(page.get_by_label("wire 0 strain", exact=True)).to_have_text(re.compile(r"^0\.\d{4}$"))
+    got = page.evaluate(
+        "(() => { const t = window.__smalab.plot('temp'); const e = window.__smalab.plot('error');"
+        " const shown = document.querySelector('[aria-label=\"wire 0 temperature\"]').textContent;"
+        " return { T: t.data, E: e.data, labels: e.labels, shown }; })()"
+    )
+    at = {t: (r, m) for t, r, m in zip(got["T"][0], got["T"][1], got["T"][2], strict=True)}
+    assert got["labels"] == ["wire 0 error (°C)"]
+    pairs = [(*at[t], e) for t, e in zip(got["E"][0], got["E"][1], strict=True) if t in at and e is not None]
+    assert pairs and all(abs((r - m) - e) < 1e-9 for r, m, e in pairs)  # reference − measured
+    assert abs(float(got["shown"].split()[0]) - pairs[-1][1]) < 1.0  # the newest measured °C

@@ -35,26 +35,49 @@ function indicator(label: string, value: string, name: string): HTMLElement {
   return d;
 }
 
-/** Redraw the readouts from the newest samples. */
+/** The readouts' groups for these wires (made again only when the wires change). */
+function groups(n: number): void {
+  const names = store.get("rig")?.wire_names;
+  const key = `${n}:${names?.join("\n") ?? ""}`;
+  if (box.dataset.wires === key) return;
+  box.dataset.wires = key;
+  box.replaceChildren(
+    ...Array.from({ length: n }, (_, k) => {
+      const g = document.createElement("div");
+      g.className = "readout-wire";
+      g.setAttribute("role", "group");
+      const name = names?.[k] && names[k] !== `wire ${k}` ? `wire ${k} (${names[k]})` : `wire ${k}`;
+      g.setAttribute("aria-label", `${name} readouts`);
+      g.append(
+        indicator(`${name} temperature`, "—", "temperature"),
+        indicator(`${name} width`, "—", "width"),
+        indicator(`${name} strain`, "—", "strain"),
+        indicator(`${name} stress`, "—", "stress"),
+      );
+      return g;
+    }),
+  );
+}
+
+/** The readouts from the newest samples (their text changed in place). */
 export function showReadouts(live: SeriesStore, stress: StressStore): void {
   if (!box) return;
-  const names = store.get("rig")?.wire_names;
-  const groups = live.cols.wires.map((w, k) => {
-    const g = document.createElement("div");
-    g.className = "readout-wire";
-    g.setAttribute("role", "group");
-    const name = names?.[k] && names[k] !== `wire ${k}` ? `wire ${k} (${names[k]})` : `wire ${k}`;
-    g.setAttribute("aria-label", `${name} readouts`);
-    const strain = last(w.strainMeas) ?? last(w.strainModel);
-    g.append(
-      indicator(`${name} temperature`, fmt(last(w.meas), 1, "°C"), "temperature"),
-      indicator(`${name} width`, fmt(last(w.width), 1, "ms"), "width"),
-      indicator(`${name} strain`, fmt(strain, 4, ""), "strain"),
-      indicator(`${name} stress`, fmt(last(stress.sigma[k] ?? []), 0, "MPa"), "stress"),
-    );
-    return g;
+  groups(live.cols.wires.length);
+  live.cols.wires.forEach((w, k) => {
+    const g = box.children[k];
+    if (!g) return;
+    const values: Record<string, string> = {
+      temperature: fmt(last(w.meas), 1, "°C"),
+      width: fmt(last(w.width), 1, "ms"),
+      strain: fmt(last(w.strainMeas) ?? last(w.strainModel), 4, ""),
+      stress: fmt(last(stress.sigma[k] ?? []), 0, "MPa"),
+    };
+    for (const o of g.querySelectorAll<HTMLElement>(".readout")) {
+      const out = o.querySelector("output");
+      const v = values[o.dataset.quantity ?? ""];
+      if (out && v !== undefined && out.textContent !== v) out.textContent = v;
+    }
   });
-  box.replaceChildren(...groups);
 }
 
 /** The readouts' box, before the first plot. */
