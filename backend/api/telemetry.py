@@ -31,8 +31,8 @@ from collections.abc import Callable
 from fastapi import WebSocket
 
 from smalab.backend.api.telemetry_batch import Sensing, StressSensor, telemetry_message
-from smalab.backend.api.ws_messages import StatusMessage, event_message
-from smalab.backend.instrument.listeners import Notification, Telemetry
+from smalab.backend.api.ws_messages import StatusMessage, event_message, note_message
+from smalab.backend.instrument.listeners import NoteAdded, Notification, Telemetry
 from smalab.sim.params import RigParams, WireParams
 
 CLIENT_QUEUE = 64  # batches: about 1.3 s of telemetry
@@ -126,6 +126,8 @@ class TelemetryHub:
                 self._stale, self._sensing = False, sensing
             batch = telemetry_message(note.rows, self.rig, self.wire, sensing, self.stress)
             text = batch.model_dump_json()
+        elif isinstance(note, NoteAdded):
+            text = note_message(note.run_id, note.record).model_dump_json()
         else:
             msg = event_message(note)
             if msg is None:

@@ -78,6 +78,11 @@ class RefusedData(BaseModel):
     reason: str
 
 
+class NoteData(BaseModel):
+    text: str
+    run_t_s: float = Field(description="its time from the run's start, s")
+
+
 class RunStartedMessage(_Stamped):
     type: Literal["run_event"] = "run_event"
     kind: Literal["run_started"] = "run_started"
@@ -113,8 +118,28 @@ class RefusedMessage(_Stamped):
     data: RefusedData
 
 
+class NoteMessage(_Stamped):
+    """An operator's note added to a run (POST /api/runs/{id}/notes): tick and t_s are the
+    time it is at, wall_s when it was written."""
+
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["note"] = "note"
+    run_id: int
+    data: NoteData
+
+
+def note_message(run_id: int, record: dict[str, Any]) -> NoteMessage:
+    at = {"tick": record["tick"], "t_s": record["t_s"], "wall_s": record["wall_s"]}
+    return NoteMessage(**at, run_id=run_id, data=NoteData(text=record["text"], run_t_s=record["run_t_s"]))
+
+
 RunEventMessage = Annotated[
-    RunStartedMessage | PreheatDoneMessage | RunEndedMessage | GainsAppliedMessage | RefusedMessage,
+    RunStartedMessage
+    | PreheatDoneMessage
+    | RunEndedMessage
+    | GainsAppliedMessage
+    | RefusedMessage
+    | NoteMessage,
     Field(discriminator="kind"),
 ]
 

@@ -36,7 +36,7 @@ from smalab.backend.instrument.dispatch import EventDispatch
 from smalab.backend.instrument.gains import GainRequest, GainsBook
 from smalab.backend.instrument.health import LoopView, health_report
 from smalab.backend.instrument.link import LoopLink
-from smalab.backend.instrument.listeners import Listener
+from smalab.backend.instrument.listeners import Listener, NoteAdded
 from smalab.backend.instrument.notes import Notes
 from smalab.backend.instrument.programs import WireProgram, check_wire_change, shorthand
 from smalab.backend.instrument.pump import PUMP_S, Pump, row_dict
@@ -90,7 +90,7 @@ class Instrument:
             self.index, self.storage, self.rig.n_wires, self.limits, self.max_width_ms, settings.sim_seed,
             self.sampled, self.send, self._file_attrs, self._plant,
         )  # fmt: skip
-        self.notes = Notes(self.recorder, self.index, self._lock, self.rig.tick_s)
+        self.notes = Notes(self.recorder, self.index, self._lock, self.rig.tick_s, self._note_added)
         self._ready = threading.Event()
         dispatch = EventDispatch(
             self.view, self.recorder, self.queue, self.gains, self._ready, self._start_next
@@ -157,6 +157,9 @@ class Instrument:
         self.recorder.close()
         self.link.close()
         self.index.close()
+
+    def _note_added(self, note: NoteAdded) -> None:
+        self.pump.notify(note)
 
     def send(self, cmd: m.Command) -> None:
         self.link.send(cmd)

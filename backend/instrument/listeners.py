@@ -5,7 +5,7 @@ notification; `assert_never` makes a kind it forgets a type error."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,7 +20,15 @@ class Telemetry:
     rows: NDArray[np.void]
 
 
-Notification = Telemetry | m.Event
+@dataclass(frozen=True)
+class NoteAdded:
+    """An operator's note stored on run `run_id` (the event as its file keeps it)."""
+
+    run_id: int
+    record: dict[str, Any]
+
+
+Notification = Telemetry | m.Event | NoteAdded
 
 
 class Listener(Protocol):

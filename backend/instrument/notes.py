@@ -12,10 +12,12 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from smalab.backend.errors import Conflict, Invalid, NotFound, Unavailable
+from smalab.backend.instrument.listeners import NoteAdded
 from smalab.backend.instrument.recorder import Recorder
 from smalab.backend.storage import runfile, runnotes
 from smalab.backend.storage.index import Index
@@ -40,10 +42,24 @@ def _check(rid: int, run_t_s: float, text: str, elapsed_s: float, tick_s: float)
 
 
 class Notes:
-    def __init__(self, recorder: Recorder, index: Index, lock: threading.RLock, tick_s: float) -> None:
+    def __init__(
+        self,
+        recorder: Recorder,
+        index: Index,
+        lock: threading.RLock,
+        tick_s: float,
+        notify: Callable[[NoteAdded], None] = lambda _: None,
+    ) -> None:
         self.recorder, self.index, self.lock, self.tick_s = recorder, index, lock, tick_s
+        self.notify = notify  # the listeners (the WebSocket's clients draw its marker)
 
     def add(self, rid: int, run_t_s: float, text: str) -> dict[str, Any]:
+        """`_add`, then the listeners told."""
+        record = self._add(rid, run_t_s, text)
+        self.notify(NoteAdded(rid, record))
+        return record
+
+    def _add(self, rid: int, run_t_s: float, text: str) -> dict[str, Any]:
         """Note `text` at run time `run_t_s` (s from the run's start) of run `rid`; the stored
         event. NotFound (no run), Conflict (not started), Invalid (no text, too long, a time
         outside the run), Unavailable (its file not being written): nothing stored then."""

@@ -93,6 +93,10 @@ class Pump:
             self._notify(ev)
         self.link.commit(position)
 
+    def notify(self, note: Notification) -> None:
+        """Hand the listeners a notification that is not the loop's (a note added by the API)."""
+        self._notify(note)
+
     def _notify(self, note: Notification) -> None:
         for listener in list(self._listeners):
             try:

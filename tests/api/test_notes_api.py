@@ -14,7 +14,7 @@ import pytest
 
 from smalab.backend.storage import runfile
 from smalab.backend.storage.errors import CorruptRunFile
-from tests.server import Server
+from tests.server import Server, messages, telemetry
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +104,22 @@ def test_a_note_on_a_finished_run_is_added_to_its_file_and_its_data_kept(server:
     assert not path.with_name(path.name + ".note").exists()
     assert [n["text"] for n in notes_of(server, rid)] == ["after the fact"]
     assert abs(notes_of(server, rid)[0]["run_t_s"] - 1.0) < 0.01
+
+
+def test_a_note_is_sent_to_every_websocket_client(server: Server) -> None:
+    run = start(server, hold_s=2)
+    rid = run["id"]
+    server.wait_run(rid, timeout_s=120)
+    with telemetry(server) as ws:
+        r = server.http.post(f"/api/runs/{rid}/notes", json={"t_s": 1.5, "text": "seen by all"})
+        assert r.status_code == 201, r.text
+        deadline = time.monotonic() + 30
+        got: list[dict[str, Any]] = []
+        while not got and time.monotonic() < deadline:
+            got = [x for x in messages(ws, 1.0) if x.get("kind") == "note"]
+    assert got, "no note message"
+    assert got[0]["type"] == "run_event" and got[0]["run_id"] == rid
+    assert got[0]["data"]["text"] == "seen by all" and abs(got[0]["data"]["run_t_s"] - 1.5) < 0.01
 
 
 def test_bad_notes_are_refused_in_words_and_change_nothing(server: Server) -> None:

@@ -147,6 +147,12 @@ def test_a_note_at_the_cursor_is_a_marker_and_is_stored_in_the_runs_file(page: P
     for which in PLOTS:
         marker = page.locator(f"#chart-{which} .plot-marker.marker-note")
         expect(marker).to_have_attribute("title", re.compile(r"note: clamp slipped"))
+    # Another client's note: drawn live here too (its WebSocket event), once each.
+    r = server.http.post(f"/api/runs/{rid}/notes", json={"t_s": 0.5, "text": "from elsewhere"})
+    assert r.status_code == 201, r.text
+    other = page.locator("#chart-width .plot-marker.marker-note[title*='from elsewhere']")
+    expect(other).to_have_count(1, timeout=30000)
+    expect(page.locator("#chart-width .plot-marker.marker-note")).to_have_count(2)
     server.http.post(f"/api/runs/{rid}/stop")
     server.wait_run(rid)
     server.wait_for(lambda h: h.get("run_id") is None, timeout_s=60)
@@ -155,14 +161,15 @@ def test_a_note_at_the_cursor_is_a_marker_and_is_stored_in_the_runs_file(page: P
     events = runfile.read_events(path)
     started = next(e for e in events if e["kind"] == "run_started")
     notes = [e for e in events if e["kind"] == "note"]
-    assert [n["text"] for n in notes] == ["clamp slipped"]
+    assert [n["text"] for n in notes] == ["clamp slipped", "from elsewhere"]
     assert abs((notes[0]["t_s"] - started["t_s"]) - t) < 0.01, (notes, started, t)
     # Opened as a stored run after a reload: the marker is there, from the run's file.
     page.reload()
     page.get_by_role("button", name=f"Open run {rid}").click()
     expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}", timeout=30000)
-    marker = page.locator("#chart-temp .plot-marker.marker-note")
-    expect(marker).to_have_attribute("title", re.compile(r"note: clamp slipped"), timeout=30000)
+    for text in ("clamp slipped", "from elsewhere"):
+        marker = page.locator(f"#chart-temp .plot-marker.marker-note[title*='note: {text}']")
+        expect(marker).to_have_count(1, timeout=30000)
 
 
 def test_live_readouts_and_the_tracking_error_trace(page: Page, server: Server) -> None:

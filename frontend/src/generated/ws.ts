@@ -2,7 +2,7 @@
 
 export type WsMessage =
   | TelemetryMessage
-  | (RunStartedMessage | PreheatDoneMessage | RunEndedMessage | GainsAppliedMessage | RefusedMessage)
+  | (RunStartedMessage | PreheatDoneMessage | RunEndedMessage | GainsAppliedMessage | RefusedMessage | NoteMessage)
   | (TrippedMessage | ResetMessage)
   | StatusMessage;
 
@@ -158,6 +158,32 @@ export interface RefusedMessage {
 }
 export interface RefusedData {
   reason: string;
+}
+/**
+ * An operator's note added to a run (POST /api/runs/{id}/notes): tick and t_s are the
+ * time it is at, wall_s when it was written.
+ */
+export interface NoteMessage {
+  data: NoteData;
+  kind: "note";
+  run_id: number;
+  /**
+   * rig time, s
+   */
+  t_s: number;
+  tick: number;
+  type: "run_event";
+  /**
+   * wall clock, s since the epoch
+   */
+  wall_s: number;
+}
+export interface NoteData {
+  /**
+   * its time from the run's start, s
+   */
+  run_t_s: number;
+  text: string;
 }
 export interface TrippedMessage {
   /**

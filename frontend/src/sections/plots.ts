@@ -103,6 +103,14 @@ export function onRunStarted(runId: number, tick: number): void {
 /** A loop event (run or safety): a marker on the live plots where it has one. */
 export function onPlotEvent(m: WsMessage): void {
   if (m.type !== "run_event" && m.type !== "safety_event") return;
+  if (m.type === "run_event" && m.kind === "note") {
+    // A note (this panel's or another client's): on the run it was added to, if shown.
+    const marker = markerOf({ kind: "note", text: m.data.text }, m.data.run_t_s);
+    if (marker === null) return;
+    if (store.get("viewing")?.run.id === m.run_id) addViewMarker(marker);
+    else if (m.run_id === clock.run) addLiveMarker(marker);
+    return;
+  }
   const t = clock.tick0 === null ? 0 : clock.time(m.tick, tickS);
   const record: Record<string, unknown> = { ...m, ...("data" in m ? m.data : {}) };
   const marker = markerOf(record, t);
@@ -111,15 +119,21 @@ export function onPlotEvent(m: WsMessage): void {
 
 /** A marker on the live plots (a loop event, or a note just added). */
 export function addLiveMarker(marker: Marker): void {
+  if (liveMarkers.some((k) => same(k, marker))) return; // the note's own event after its POST
   liveMarkers = [...liveMarkers, marker];
   dirty = true;
 }
 
 /** A marker on the opened stored run (a note just added to it). */
 export function addViewMarker(marker: Marker): void {
+  if (viewMarkers.some((k) => same(k, marker))) return;
   viewMarkers = [...viewMarkers, marker].sort((a, b) => a.t - b.t);
   const v = store.get("viewing");
   if (v !== null) link.setMarkers(withSteps(viewMarkers, v.cols));
+}
+
+function same(a: Marker, b: Marker): boolean {
+  return a.kind === b.kind && a.text === b.text && Math.abs(a.t - b.t) < 1e-6;
 }
 
 /** The run time "now" on the live plots (the newest row), s. */
