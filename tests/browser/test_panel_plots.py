@@ -188,3 +188,16 @@ def test_live_readouts_and_the_tracking_error_trace(page: Page, server: Server) 
     pairs = [(*at[t], e) for t, e in zip(got["E"][0], got["E"][1], strict=True) if t in at and e is not None]
     assert pairs and all(abs((r - m) - e) < 1e-9 for r, m, e in pairs)  # reference − measured
     assert abs(float(got["shown"].split()[0]) - pairs[-1][1]) < 1.0  # the newest measured °C
+
+
+def test_a_calibration_runs_segments_are_marked(page: Page, server: Server) -> None:
+    plan = {"widths_ms": [10, 30], "idle_s": 1, "hold_s": 10, "cool_s": 10}
+    r = server.http.post("/api/calibration/thermal", json=plan)
+    assert r.status_code in (200, 201, 202), r.text
+    rid = r.json()["run_id"]
+    page.wait_for_function(f"window.__smalab.liveRun() === {rid}", timeout=60000)
+    markers = page.locator("#chart-temp .plot-marker.marker-calibration")
+    expect(markers).to_have_count(2, timeout=30000)  # each width's start, from the job's plan
+    expect(markers.nth(0)).to_have_attribute("title", re.compile(r"calibration segment 1 of 2: 10 ms"))
+    expect(markers.nth(1)).to_have_attribute("title", re.compile(r"calibration segment 2 of 2: 30 ms"))
+    server.http.post(f"/api/calibration/jobs/{rid}/stop")

@@ -8,7 +8,7 @@ import { api } from "../api";
 import type { TelemetryMessage, WsMessage } from "../generated/ws";
 import { $, button } from "../dom";
 import { LiveClock } from "../logic/live";
-import { type Marker, markerOf, markersOfEvents, setpointSteps } from "../logic/markers";
+import { type Marker, calibrationSegments, markerOf, markersOfEvents, setpointSteps } from "../logic/markers";
 import { type Columns, SeriesStore, emptyColumns } from "../logic/series";
 import { StressStore } from "../logic/stress";
 import { WallClock } from "../logic/wallclock";
@@ -38,6 +38,7 @@ let plots: Plots;
 let link: PlotLink;
 let liveMarkers: Marker[] = []; // the loop's events of the run on the plots (and notes)
 let viewMarkers: Marker[] = []; // an opened stored run's
+let segmentsOf: number | null = null; // the live calibration run whose segments are marked
 
 /** The live series and plots for this many wires (the rig's, or the telemetry's). */
 function setWireCount(n: number): void {
@@ -146,6 +147,27 @@ export function shownRun(): number | null {
   return store.get("viewing")?.run.id ?? store.get("health")?.run_id ?? null;
 }
 
+/** A calibration run's segments (its job's plan), as markers; none for another run. */
+async function segmentMarkers(rid: number): Promise<Marker[]> {
+  const run = store.get("runs").find((r) => r.id === rid) ?? store.get("viewing")?.run;
+  if (run?.id !== rid || run.purpose !== "calibration_thermal") return [];
+  try {
+    return calibrationSegments((await api.calibrationJob(rid)).segments);
+  } catch {
+    return [];
+  }
+}
+
+/** The live run, once the runs list says it is a calibration: its segments marked. */
+async function markLiveSegments(): Promise<void> {
+  const rid = clock.run;
+  if (rid === null || segmentsOf === rid) return;
+  const run = store.get("runs").find((r) => r.id === rid);
+  if (run === undefined) return; // not listed yet: the next list
+  segmentsOf = rid;
+  for (const m of await segmentMarkers(rid)) if (clock.run === rid) addLiveMarker(m);
+}
+
 /** The markers with the set-point steps of every wire's reference in `cols`. */
 function withSteps(markers: Marker[], cols: Columns): Marker[] {
   const steps = cols.wires.flatMap((w, k) => setpointSteps(cols.t, w.ref, k));
@@ -184,7 +206,7 @@ async function loadViewEvents(v: Viewing): Promise<void> {
       if (typeof t === "number" && typeof w === "number" && e["kind"] !== "note") clockOf.push(t, w);
     }
     viewWall = clockOf;
-    viewMarkers = [...markersOfEvents(events), ...viewMarkers];
+    viewMarkers = [...markersOfEvents(events), ...(await segmentMarkers(v.run.id)), ...viewMarkers];
     link.setMarkers(withSteps(viewMarkers, v.cols));
     if (link.following) plots.show(v.cols, v.cols.t.length);
   } catch {
@@ -275,6 +297,7 @@ export function mountPlots(): void {
   }
   store.on("rig", (rig) => rig && setWireCount(rig.n_wires));
   store.on("viewing", showViewing);
+  store.on("runs", () => void markLiveSegments());
   store.on("cursorS", (t) => link.showCursor(t));
   requestAnimationFrame(redraw);
 }
