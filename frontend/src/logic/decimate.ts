@@ -18,36 +18,53 @@ export function minMaxIndices(t: V[], series: V[][], buckets: number, start = 0,
   const t1 = last(t, start, end);
   if (t0 === null || t1 === null || t1 <= t0) return all();
   const span = (t1 - t0) / b;
-  const keep = new Set<number>();
-  let i = start;
-  while (i < end) {
+  const keep = new Uint8Array(n); // a flag per row: one pass, no set, no sort
+  const q = series.length;
+  const lo = new Int32Array(q);
+  const hi = new Int32Array(q);
+  const loV = new Float64Array(q);
+  const hiV = new Float64Array(q);
+  const flush = (firstRow: number, lastRow: number): void => {
+    keep[firstRow - start] = 1;
+    keep[lastRow - start] = 1;
+    for (let k = 0; k < q; k++) {
+      if (lo[k]! >= 0) keep[lo[k]! - start] = 1;
+      if (hi[k]! >= 0) keep[hi[k]! - start] = 1;
+    }
+  };
+  let bucket = -1;
+  let bucketEnd = -Infinity; // t at which the current bucket ends
+  let firstRow = -1;
+  let lastRow = -1;
+  for (let i = start; i < end; i++) {
     const ti = t[i];
-    if (ti === null || ti === undefined) {
-      i++;
-      continue;
+    if (ti === null || ti === undefined) continue;
+    if (ti >= bucketEnd && bucket < b - 1) {
+      if (firstRow >= 0) flush(firstRow, lastRow);
+      bucket = Math.min(b - 1, Math.floor((ti - t0) / span));
+      bucketEnd = bucket === b - 1 ? Infinity : t0 + (bucket + 1) * span;
+      firstRow = i;
+      lo.fill(-1);
+      hi.fill(-1);
     }
-    const k = Math.min(b - 1, Math.floor((ti - t0) / span));
-    let j = i;
-    const lo = series.map(() => -1);
-    const hi = series.map(() => -1);
-    for (; j < end; j++) {
-      const tj = t[j];
-      if (tj !== null && tj !== undefined && Math.min(b - 1, Math.floor((tj - t0) / span)) !== k) break;
-      series.forEach((s, q) => {
-        const v = s[j];
-        if (v === null || v === undefined || Number.isNaN(v)) return;
-        const l = lo[q] ?? -1;
-        const h = hi[q] ?? -1;
-        if (l < 0 || v < (s[l] ?? Infinity)) lo[q] = j;
-        if (h < 0 || v > (s[h] ?? -Infinity)) hi[q] = j;
-      });
+    lastRow = i;
+    for (let k = 0; k < q; k++) {
+      const v = series[k]![i];
+      if (v === null || v === undefined || v !== v) continue; // no value, or NaN
+      if (lo[k]! < 0 || v < loV[k]!) {
+        lo[k] = i;
+        loV[k] = v;
+      }
+      if (hi[k]! < 0 || v > hiV[k]!) {
+        hi[k] = i;
+        hiV[k] = v;
+      }
     }
-    keep.add(i);
-    keep.add(j - 1);
-    for (const x of [...lo, ...hi]) if (x >= 0) keep.add(x);
-    i = j;
   }
-  return [...keep].sort((a, c) => a - c);
+  if (firstRow >= 0) flush(firstRow, lastRow);
+  const out: number[] = [];
+  for (let i = 0; i < n; i++) if (keep[i]) out.push(start + i);
+  return out;
 }
 
 /** Columns (t first) reduced to the rows `minMaxIndices` keeps for `buckets` pixel columns. */

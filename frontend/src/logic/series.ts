@@ -67,6 +67,19 @@ export class SeriesStore {
       start = lowerBound(t, last - seconds);
     }
     const stride = Math.max(1, Math.ceil((t.length - start) / maxPoints));
+    if (stride === 1) {
+      // every row (the plots decimate per pixel themselves): copied in one slice per column
+      return {
+        t: t.slice(start),
+        wires: this.cols.wires.map((w) => ({
+          ref: w.ref.slice(start),
+          meas: w.meas.slice(start),
+          width: w.width.slice(start),
+          strainModel: w.strainModel.slice(start),
+          strainMeas: w.strainMeas.slice(start),
+        })),
+      };
+    }
     const out = emptyColumns(this.wires);
     for (let i = start; i < t.length; i += stride) {
       out.t.push(t[i] ?? null);

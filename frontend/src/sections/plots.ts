@@ -215,8 +215,9 @@ async function loadViewEvents(v: Viewing): Promise<void> {
 }
 
 let lastDraw = 0;
+let drawCost = 0; // ms the last redraw took: a long whole run waits longer between redraws
 function redraw(now: number): void {
-  if (dirty && store.get("viewing") === null && now - lastDraw >= REDRAW_MS) {
+  if (dirty && store.get("viewing") === null && now - lastDraw >= Math.max(REDRAW_MS, 3 * drawCost)) {
     lastDraw = now;
     const cols = live.view(windowS, ALL_ROWS);
     plots.show(cols, live.length);
@@ -224,6 +225,7 @@ function redraw(now: number): void {
     link.setMarkers(withSteps(liveMarkers, cols));
     showReadouts(live, stress);
     dirty = false;
+    drawCost = performance.now() - now;
   }
   requestAnimationFrame(redraw);
 }
