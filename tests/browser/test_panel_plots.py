@@ -201,3 +201,17 @@ def test_a_calibration_runs_segments_are_marked(page: Page, server: Server) -> N
     expect(markers.nth(0)).to_have_attribute("title", re.compile(r"calibration segment 1 of 2: 10 ms"))
     expect(markers.nth(1)).to_have_attribute("title", re.compile(r"calibration segment 2 of 2: 30 ms"))
     server.http.post(f"/api/calibration/jobs/{rid}/stop")
+
+
+def test_set_point_steps_and_an_emergency_stop_are_marked(page: Page, server: Server) -> None:
+    traj = server.upload({"kind": "steps", "steps": [{"T_C": 40, "hold_s": 2}, {"T_C": 50, "hold_s": 300}]})
+    run = server.start_run(traj["id"])
+    page.wait_for_function(f"window.__smalab.liveRun() === {run['id']}", timeout=60000)
+    step = page.locator("#chart-temp .plot-marker.marker-setpoint")
+    expect(step).to_have_count(1, timeout=60000)
+    expect(step).to_have_attribute("title", re.compile(r"set point wire 0: 40\.0 → 50\.0 °C"))
+    assert abs(float(step.get_attribute("data-t") or "nan") - 2.0) < 0.1
+    assert server.http.post("/api/estop").status_code == 200
+    stop = page.locator("#chart-width .plot-marker.marker-estop")
+    expect(stop).to_have_count(1, timeout=30000)
+    expect(stop).to_have_attribute("title", re.compile(r"emergency stop"))
