@@ -88,7 +88,9 @@ export class PlotLink {
   }
 
   private cursorMoved(u: uPlot): void {
-    if (this.applying) return;
+    // Only the plot under the mouse says where the cursor is (the others follow it by sync,
+    // with no event of their own): the store hears one time per move, not one per plot.
+    if (this.applying || u.cursor.event == null) return;
     const left = u.cursor.left ?? -10;
     const t = left < 0 ? null : u.posToVal(left, "x");
     if (locked(u)) {
