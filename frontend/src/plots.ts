@@ -62,7 +62,9 @@ function chart(
     scales: { x: { time: false, range: xRange }, y: { range: yRange } },
     axes: [axis("time (s)"), axis(yLabel, { size: (_u, values) => axisSize(values ?? [], true) })],
     series: [
-      { label: "run time · wall clock", value: (_u, v) => (v == null ? "—" : hoverTime(v, wallAt?.(v) ?? null)) },
+      wallAt
+        ? { label: "run time · wall clock", value: (_u, v) => (v == null ? "—" : hoverTime(v, wallAt(v))) }
+        : { label: "t (s)" },
       ...series,
     ],
     cursor: link ? link.cursor() : { drag: { x: true, y: false } },
