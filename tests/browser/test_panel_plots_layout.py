@@ -10,6 +10,7 @@ import pytest
 from playwright.sync_api import Browser, Page, expect
 
 from tests.browser import panel_fixtures as fixtures
+from tests.browser.conftest import ARTIFACTS
 from tests.server import Server
 
 server, page = fixtures.server, fixtures.page  # the module's server and page
@@ -53,6 +54,8 @@ def dark_page(browser: Browser, server: Server) -> Iterator[Page]:
     pg.goto(server.url + "/")
     expect(pg.get_by_text("connected", exact=True)).to_be_visible(timeout=15000)
     yield pg
+    ARTIFACTS.mkdir(exist_ok=True)
+    pg.screenshot(path=str(ARTIFACTS / "panel-dark.png"), full_page=True)
     ctx.close()
     assert not errors, errors
 
@@ -65,6 +68,7 @@ def background(page: Page, selector: str) -> str:
 def test_the_dark_theme_follows_the_system_and_the_switch_overrides_it(dark_page: Page) -> None:
     page = dark_page
     expect(page.locator("html")).to_have_attribute("data-theme", "dark")
+    page.screenshot(path=str(ARTIFACTS / "panel-dark-system.png"))
     assert background(page, "body") == "rgb(18, 22, 27)"
     assert background(page, "#chart-temp") == "rgb(27, 33, 41)"
     axis = page.evaluate("getComputedStyle(document.documentElement).getPropertyValue('--plot-text').trim()")
