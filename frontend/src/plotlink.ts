@@ -19,6 +19,7 @@ export class PlotLink {
   private published: number | null = null;
   private external: number | null = null; // the cursor time someone else set (kept across redraws)
   private pinned = false; // a click locked the cursor
+  private readonly seen = new WeakMap<uPlot, MouseEvent>(); // each plot's last mouse event handled
   private markers: Marker[] = [];
 
   constructor(
@@ -88,9 +89,12 @@ export class PlotLink {
   }
 
   private cursorMoved(u: uPlot): void {
-    // Only the plot under the mouse says where the cursor is (the others follow it by sync,
-    // with no event of their own): the store hears one time per move, not one per plot.
-    if (this.applying || u.cursor.event == null) return;
+    // Only a new mouse event on the plot under the mouse says where the cursor is: the others
+    // follow it by sync with no event of their own, and uPlot's own refresh of the cursor after
+    // new data keeps the last (stale) event: neither is a move of the user's.
+    const ev = u.cursor.event;
+    if (this.applying || ev == null || this.seen.get(u) === ev) return;
+    this.seen.set(u, ev);
     const left = u.cursor.left ?? -10;
     const t = left < 0 ? null : u.posToVal(left, "x");
     if (locked(u)) {

@@ -18,6 +18,7 @@ from tests.server import Server
 server, page = fixtures.server, fixtures.page  # the module's server and page
 
 PLOTS = ("temp", "error", "width", "strain", "stress")
+LAST_T = "(() => { const t = window.__smalab.plot('temp').data[0]; return t[t.length - 1] ?? -1; })()"
 
 
 def cursor(page: Page, which: str) -> dict[str, Any]:
@@ -215,3 +216,27 @@ def test_set_point_steps_and_an_emergency_stop_are_marked(page: Page, server: Se
     stop = page.locator("#chart-width .plot-marker.marker-estop")
     expect(stop).to_have_count(1, timeout=30000)
     expect(stop).to_have_attribute("title", re.compile(r"emergency stop"))
+
+
+def test_a_note_after_a_reload_during_a_run_goes_at_the_runs_own_time(page: Page, server: Server) -> None:
+    run = start_run(page, server)
+    rid = run["id"]
+    page.wait_for_function(f"{LAST_T} > 5", timeout=60000)
+    page.reload()  # the live axis now starts where this page first saw the run, 5 s or more in
+    expect(page.get_by_text("connected", exact=True)).to_be_visible(timeout=15000)
+    page.wait_for_function(f"window.__smalab.liveRun() === {rid} && {LAST_T} > 0.5", timeout=60000)
+    t = page.evaluate(LAST_T)
+    page.get_by_label("Note on the plots").fill("after a reload")
+    page.get_by_role("button", name="Add note").click()  # no cursor: now
+    expect(page.locator("#note-said")).to_contain_text(f"Note added to run {rid} at", timeout=30000)
+    marker = page.locator("#chart-temp .plot-marker.marker-note[title*='after a reload']")
+    expect(marker).to_have_count(1)
+    after = page.evaluate(LAST_T)
+    assert t - 0.1 <= float(marker.get_attribute("data-t") or "nan") <= after  # "now" on this axis
+    deadline = time.monotonic() + 60
+    notes: list[dict[str, Any]] = []
+    while not notes and time.monotonic() < deadline:
+        events = server.http.get(f"/api/runs/{rid}/events").json()["data"]
+        notes = [e for e in events if e["kind"] == "note"]
+        time.sleep(0.2)
+    assert notes and notes[0]["run_t_s"] > t + 4.0, (notes, t)  # the run's time, not this page's axis

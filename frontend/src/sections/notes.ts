@@ -4,7 +4,7 @@
 import { api } from "../api";
 import { clearError, showError } from "../dom";
 import { store } from "../store";
-import { addLiveMarker, addViewMarker, liveTime, shownRun } from "./plots";
+import { addLiveMarker, addViewMarker, liveTime, liveToRunTime, shownRun } from "./plots";
 
 const MAX_CHARS = 2000; // the API's limit (NoteCreate.text)
 
@@ -28,10 +28,13 @@ async function addNote(input: HTMLInputElement, said: HTMLElement): Promise<void
     return;
   }
   try {
-    const note = await api.addNote(rid, { t_s: Math.round(t * 1000) / 1000, text });
+    const viewing = store.get("viewing")?.run.id === rid;
+    const runT = viewing ? t : await liveToRunTime(t);
+    const note = await api.addNote(rid, { t_s: Math.max(0, Math.round(runT * 1000) / 1000), text });
     clearError();
-    const marker = { t: note.run_t_s, kind: "note" as const, text: `note: ${note.text}` };
-    if (store.get("viewing")?.run.id === rid) addViewMarker(marker);
+    // The marker at the plot's time of the note (the live axis may start after the run did).
+    const marker = { t: viewing ? note.run_t_s : t + (note.run_t_s - runT), kind: "note" as const, text: `note: ${note.text}` };
+    if (viewing) addViewMarker(marker);
     else addLiveMarker(marker);
     input.value = "";
     said.textContent = `Note added to run ${rid} at ${note.run_t_s.toFixed(2)} s.`;

@@ -106,10 +106,14 @@ export function onPlotEvent(m: WsMessage): void {
   if (m.type !== "run_event" && m.type !== "safety_event") return;
   if (m.type === "run_event" && m.kind === "note") {
     // A note (this panel's or another client's): on the run it was added to, if shown.
-    const marker = markerOf({ kind: "note", text: m.data.text }, m.data.run_t_s);
-    if (marker === null) return;
-    if (store.get("viewing")?.run.id === m.run_id) addViewMarker(marker);
-    else if (m.run_id === clock.run) addLiveMarker(marker);
+    if (store.get("viewing")?.run.id === m.run_id) {
+      const marker = markerOf({ kind: "note", text: m.data.text }, m.data.run_t_s);
+      if (marker !== null) addViewMarker(marker);
+    } else if (m.run_id === clock.run) {
+      // at its tick on the live time axis (which starts where this panel first saw the run)
+      const marker = markerOf({ kind: "note", text: m.data.text }, clock.time(m.tick, tickS));
+      if (marker !== null) addLiveMarker(marker);
+    }
     return;
   }
   const t = clock.tick0 === null ? 0 : clock.time(m.tick, tickS);
@@ -135,6 +139,17 @@ export function addViewMarker(marker: Marker): void {
 
 function same(a: Marker, b: Marker): boolean {
   return a.kind === b.kind && a.text === b.text && Math.abs(a.t - b.t) < 1e-6;
+}
+
+/** Live plot time (s) to the run's own time (s from its start): the live axis starts at the
+ * first row this panel saw of the run, later than its start when the page was opened during it
+ * (the run's run_started tick read from its events then). */
+export async function liveToRunTime(t: number): Promise<number> {
+  const rid = clock.run;
+  if (rid === null || clock.tick0 === null) return t;
+  const events = (await api.runEvents(rid)).data;
+  const start = events.find((e) => e["kind"] === "run_started")?.["tick"];
+  return typeof start === "number" ? t + (clock.tick0 - start) * tickS : t;
 }
 
 /** The run time "now" on the live plots (the newest row), s. */
