@@ -63,6 +63,7 @@ from smalab.backend.api.schemas.trajectories import (
 )
 from smalab.backend.api.schemas.view import (
     ReplayRequest,
+    ReplayState,
     ViewPublic,
     WireDrawn,
 )
@@ -94,6 +95,7 @@ __all__ = [
     "NotePublic",
     "QueuePublic",
     "ReplayRequest",
+    "ReplayState",
     "RigPublic",
     "RunCreate",
     "RunEventsPublic",
