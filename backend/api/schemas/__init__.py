@@ -50,6 +50,8 @@ from smalab.backend.api.schemas.joints import (
     RigJoint,
 )
 from smalab.backend.api.schemas.runs import (
+    NoteCreate,
+    NotePublic,
     QueuePublic,
     RunCreate,
     RunEventsPublic,
@@ -105,6 +107,8 @@ __all__ = [
     "PaperGainsPublic",
     "PaperGainsUpdate",
     "Preview",
+    "NoteCreate",
+    "NotePublic",
     "QueuePublic",
     "ReplayRequest",
     "ReplayState",
