@@ -345,12 +345,37 @@ def open_for_read(path: Path) -> h5py.File:
         raise CorruptRunFile(path, "the file is missing")
     try:
         return h5py.File(path, "r")
-    except OSError:
-        pass
+    except OSError as exc:
+        if "already open for write" not in str(exc):  # libhdf5's words for the SWMR writer's flag
+            raise CorruptRunFile(path, _why(exc)) from None
+    # Only a file a killed writer left flagged is opened as an SWMR reader: on a truncated
+    # file that reader retries its metadata reads without end, holding h5py's global lock
+    # (every other file of the server then waits). Seen: a finished file cut to 100 kB.
+    short = _truncated(path)
+    if short:
+        raise CorruptRunFile(path, short)
     try:
         return h5py.File(path, "r", libver="latest", swmr=True)
     except _errors() as exc:
         raise CorruptRunFile(path, _why(exc)) from None
+
+
+def _truncated(path: Path) -> str | None:
+    """Why the file is shorter than its superblock says it is, if it is (superblock
+    versions 2 and 3, the only ones an SWMR writer makes: the end-of-file address after
+    the base and extension addresses). A writer killed mid-run leaves the address of its
+    last superblock flush, below the file's size, so it passes."""
+    with path.open("rb") as fh:
+        head = fh.read(48)
+    if len(head) < 12 or head[:8] != b"\x89HDF\r\n\x1a\n" or head[8] not in (2, 3):
+        return None
+    size_of_offsets = head[9]
+    at = 12 + 2 * size_of_offsets
+    if size_of_offsets not in (4, 8) or len(head) < at + size_of_offsets:
+        return None
+    eof = int.from_bytes(head[at : at + size_of_offsets], "little")
+    size = path.stat().st_size
+    return f"truncated: {size} of its {eof} bytes" if size < eof else None
 
 
 def _why(exc: BaseException) -> str:

@@ -206,6 +206,12 @@ def test_a_corrupt_run_file_is_named(tmp_path: Path) -> None:
     path.write_bytes(data[: len(data) // 2])  # truncated
     with pytest.raises(CorruptRunFile, match="run-000001.h5 cannot be read"):
         runfile.read(path)
+    # Cut short of its metadata: an SWMR reader of it would retry without end under h5py's
+    # global lock (a finished file cut to 100 kB hung the server's note and events routes).
+    path.write_bytes(data[:100_000])
+    for read in (runfile.read_events, runfile.read_attrs, runfile.read):
+        with pytest.raises(CorruptRunFile, match="truncated"):
+            read(path)
     path.write_bytes(b"\0garbage" * 1000)  # not HDF5 at all
     with pytest.raises(CorruptRunFile, match="run-000001.h5"):
         runfile.read(path)
