@@ -9,6 +9,8 @@ from __future__ import annotations
 import csv
 import io
 import json
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -177,3 +179,26 @@ def test_angle_trajectories_are_refused_on_a_rig_without_joints(tmp_path: Path) 
         r = srv.http.post("/api/plans", json={"trajectory": REVERSAL})
         assert r.status_code == 422 and "[[joint]]" in r.json()["detail"]
         assert srv.http.get("/api/runs").json()["count"] == 0
+
+
+def test_one_plan_at_a_time(server: Server) -> None:
+    """A long plan holds the planner; another asked meanwhile is a 503 in words, then plans again."""
+    long = {"kind": "steps", "variable": "angle_deg", "joint": 0,
+            "steps": [{"angle_deg": 10 if k % 2 else -10, "hold_s": 60} for k in range(30)]}  # fmt: skip
+    first: list[int] = []
+    t = threading.Thread(
+        target=lambda: first.append(
+            server.http.post("/api/plans", json={"trajectory": long}, timeout=300).status_code
+        )
+    )
+    t.start()
+    busy = None
+    while t.is_alive() and busy is None:
+        r = server.http.post("/api/plans", json={"trajectory": REVERSAL})
+        if r.status_code == 503:
+            busy = r.json()["detail"]
+        time.sleep(0.3)  # under the previews' rate limit
+    t.join(300)
+    assert busy is not None and "another plan is being computed" in busy, "the long plan ended first"
+    assert first and first[0] in (200, 422)
+    assert server.http.post("/api/plans", json={"trajectory": REVERSAL}).status_code == 422  # planned again

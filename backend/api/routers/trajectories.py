@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 from typing import Any
 
 from fastapi import APIRouter, Depends, Request, Response
@@ -79,6 +80,9 @@ async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPrevi
     return s.TrajectoryPreview(**pub.model_dump(exclude={"id", "created_s"}))
 
 
+PLANNING = threading.Lock()  # POST /api/plans: one at a time
+
+
 @router.post("/api/plans", response_model=s.PlanPublic)
 async def post_plan(body: s.JointRunCreate, request: Request, lab: LabDep) -> s.PlanPublic:
     """The plan of a joint-angle trajectory on this rig's joints, stored nowhere: each wire's
@@ -90,7 +94,18 @@ async def post_plan(body: s.JointRunCreate, request: Request, lab: LabDep) -> s.
         raise ApiError(429, f"too many plans: try again in {wait_s:.1f} s")
     joints = lab.instrument.joints
     req = joints.request(body.trajectory, body.trajectory_id, body.rule, body.early_C, body.stretch)
-    return s.PlanPublic(**await asyncio.to_thread(joints.preview, req))
+    # One plan at a time: a long trajectory plans for minutes of CPU (about 7 ms per second of
+    # it, measured), and the threads it would hold are the ones notes, previews and run checks use.
+    if not PLANNING.acquire(blocking=False):
+        raise ApiError(503, "another plan is being computed on this server: try again when it is done")
+
+    def plan() -> dict[str, Any]:
+        try:  # released by the thread: a request cancelled meanwhile does not free it early
+            return joints.preview(req)
+        finally:
+            PLANNING.release()
+
+    return s.PlanPublic(**await asyncio.to_thread(plan))
 
 
 def angle_public(row: TrajectoryRow, angles: list[SampledAngle]) -> s.TrajectoryPublic:
