@@ -66,6 +66,51 @@ def test_sample_and_hello_reply_parse_to_their_fields() -> None:
     assert p.Hello.parse(frame.payload) == p.Hello(1, 2, 1, 0, 50, True)
 
 
+# A cannula's board (docs/protocol.md, "Joints"): K joints' encoders on the channels' i32 fields.
+FOUR = p.Sample(
+    1000,
+    p.BoardState.ARMED,
+    0x01,
+    0,
+    (p.Channel(4125, 0, 114), p.Channel(3050, 0, -57), p.Channel(2200, 0, 0), p.Channel(2210, 0, 0)),
+)
+EIGHT = p.Sample(
+    40000,
+    p.BoardState.ARMED,
+    0x41,
+    1,
+    (
+        p.Channel(6012, 0, 398),
+        p.Channel(2415, 0, -398),
+        p.Channel(5530, 0, 114),
+        p.Channel(2398, 0, -57),
+        p.Channel(2200, 0, 0),
+        p.Channel(2200, 0, 0),
+        p.Channel(7100, 0, -(2**31)),
+        p.Channel(2205, p.RTD_LOW_THRESHOLD, 2**31 - 1),
+    ),
+)
+
+
+@pytest.mark.parametrize(
+    ("name", "seq", "sample"), [("sample_four_channels", 11, FOUR), ("sample_eight_channels", 12, EIGHT)]
+)
+def test_joint_samples_are_the_documented_bytes_both_ways(name: str, seq: int, sample: p.Sample) -> None:
+    built = p.encode(p.MsgType.SAMPLE, seq, sample.payload())
+    assert built == V[name]
+    assert built.hex(" ").upper() in (Path(__file__).parents[2] / "docs" / "protocol.md").read_text()
+    (frame,) = p.FrameParser().feed(V[name])
+    assert (frame.type, frame.seq) == (p.MsgType.SAMPLE, seq)
+    assert p.Sample.parse(frame.payload) == sample
+    assert len(frame.payload) == 5 + 7 * len(sample.channels) <= p.MAX_PAYLOAD
+
+
+def test_a_ninth_channel_does_not_fit_a_frame() -> None:
+    nine = p.Sample(0, p.BoardState(0), 0, 0, (p.Channel(2200, 0, 0),) * 9)  # 68 bytes > 64
+    with pytest.raises(ValueError, match="exceeds 64"):
+        p.encode(p.MsgType.SAMPLE, 0, nine.payload())
+
+
 def test_parser_finds_frames_after_garbage_and_drops_corrupt_ones() -> None:
     parser = p.FrameParser()
     bad = bytearray(V["config_armed"])

@@ -1,6 +1,7 @@
 // CRC, the shared byte vectors (test/vectors.txt), and the parser's resync rules.
 #include <gtest/gtest.h>
 
+#include <cstdint>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -106,6 +107,36 @@ Expected expected_for(const std::string& name) {
         s.channels[0] = {NO_READING, 0, 0};
         return {MsgType::SAMPLE, 10, payload_of(s, s.size())};
     }
+    if (name == "sample_four_channels") {  // a 2-joint cannula: the joints' encoders on channels 0 and 1
+        SampleMsg s;
+        s.conversion = 1000;
+        s.state = STATE_ARMED;
+        s.outputs_mask = 0x01;
+        s.rx_errors = 0;
+        s.n_channels = 4;
+        s.channels[0] = {4125, 0, 114};
+        s.channels[1] = {3050, 0, -57};
+        s.channels[2] = {2200, 0, 0};
+        s.channels[3] = {2210, 0, 0};
+        return {MsgType::SAMPLE, 11, payload_of(s, s.size())};
+    }
+    if (name == "sample_eight_channels") {  // a 4-joint cannula: every channel, the i32 extremes
+        SampleMsg s;
+        s.conversion = 40000;
+        s.state = STATE_ARMED;
+        s.outputs_mask = 0x41;
+        s.rx_errors = 1;
+        s.n_channels = 8;
+        s.channels[0] = {6012, 0, 398};
+        s.channels[1] = {2415, 0, -398};
+        s.channels[2] = {5530, 0, 114};
+        s.channels[3] = {2398, 0, -57};
+        s.channels[4] = {2200, 0, 0};
+        s.channels[5] = {2200, 0, 0};
+        s.channels[6] = {7100, 0, INT32_MIN};
+        s.channels[7] = {2205, 0x40, INT32_MAX};
+        return {MsgType::SAMPLE, 12, payload_of(s, s.size())};
+    }
     ADD_FAILURE() << "vector " << name << " has no expected fields in this test";
     return {MsgType::HELLO, 0, {}};
 }
@@ -121,9 +152,10 @@ TEST(Crc, EmptyIsInit) { EXPECT_EQ(crc16(nullptr, 0), 0xFFFF); }
 
 TEST(Vectors, FileHasEveryExample) {
     const auto v = load_vectors();
-    EXPECT_EQ(v.size(), 11u);
+    EXPECT_EQ(v.size(), 13u);
     for (const char* name : {"hello", "outputs_ch0_ch2", "outputs_all_off", "config_armed", "config_dry_run", "reset",
-                             "ack_config_ok", "ack_reset_hot", "hello_reply", "sample_two_channels", "sample_watchdog"}) {
+                             "ack_config_ok", "ack_reset_hot", "hello_reply", "sample_two_channels", "sample_watchdog",
+                             "sample_four_channels", "sample_eight_channels"}) {
         EXPECT_TRUE(v.count(name)) << name;
     }
 }
@@ -202,6 +234,31 @@ TEST(Vectors, DecodePayloadFields) {
     EXPECT_EQ(s.rx_errors, 3);
     ASSERT_EQ(s.n_channels, 1);
     EXPECT_EQ(s.channels[0].T_centi_C, NO_READING);
+
+    // A cannula's joints read on the channels' encoder fields (docs/protocol.md, "Joints").
+    f = parse_one(v["sample_four_channels"]);
+    ASSERT_TRUE(SampleMsg::decode(f.payload, f.len, s));
+    ASSERT_EQ(s.n_channels, 4);
+    EXPECT_EQ(s.conversion, 1000);
+    EXPECT_EQ(s.channels[0].T_centi_C, 4125);
+    EXPECT_EQ(s.channels[0].encoder_counts, 114);
+    EXPECT_EQ(s.channels[1].encoder_counts, -57);
+    EXPECT_EQ(s.channels[3].T_centi_C, 2210);
+
+    f = parse_one(v["sample_eight_channels"]);
+    ASSERT_EQ(f.len, 61u);
+    ASSERT_TRUE(SampleMsg::decode(f.payload, f.len, s));
+    ASSERT_EQ(s.n_channels, 8);
+    EXPECT_EQ(s.conversion, 40000);
+    EXPECT_EQ(s.outputs_mask, 0x41);
+    EXPECT_EQ(s.rx_errors, 1);
+    EXPECT_EQ(s.channels[0].encoder_counts, 398);
+    EXPECT_EQ(s.channels[1].encoder_counts, -398);
+    EXPECT_EQ(s.channels[2].encoder_counts, 114);
+    EXPECT_EQ(s.channels[3].encoder_counts, -57);
+    EXPECT_EQ(s.channels[6].encoder_counts, INT32_MIN);
+    EXPECT_EQ(s.channels[7].encoder_counts, INT32_MAX);
+    EXPECT_EQ(s.channels[7].rtd_fault, 0x40);
 }
 
 TEST(Payloads, DecodeRejectsWrongLength) {
