@@ -138,7 +138,27 @@ def check_joints(f: RigFile) -> None:
                 raise _located(
                     ("joint", j, "encoder_channel"), f"counter {ch} is a [[wires]] entry's counter_channel"
                 )
+            _check_driver_encoder(f, j, ch)
             encoders[ch] = j
+
+
+S626_COUNTERS = 6  # the Sensoray 626's counter channels, 0-5 (comedi's s626 driver)
+
+
+def _check_driver_encoder(f: RigFile, j: int, ch: int) -> None:
+    """A joint's encoder_channel as the rig's driver has it. The serial board's channel count and
+    its encoder inputs are checked when it answers HELLO (hardware/serial_driver.py)."""
+    loc = ("joint", j, "encoder_channel")
+    if f.driver == "s626" and ch >= S626_COUNTERS:
+        raise _located(loc, f"the Sensoray 626 has counters 0 to {S626_COUNTERS - 1}; got {ch}")
+    if f.driver == "serial" and f.has_encoder:
+        for w, wire in enumerate(f.wires):
+            if wire.channel == ch:
+                raise _located(
+                    loc,
+                    f"board channel {ch}'s encoder input is wire {w}'s strain encoder (has_encoder = true): "
+                    "set has_encoder = false, or put the joint's encoder on a channel no wire uses",
+                )
 
 
 @dataclass(frozen=True)

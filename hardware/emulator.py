@@ -5,10 +5,22 @@ simulated rig's physics behind it.
     # prints: device /dev/pts/N
     smalab serve --rig serial --device /dev/pts/N
 
+    python -m smalab.hardware.emulator --rig rigs/serial-cannula.toml --link /tmp/smalab-board
+    smalab serve --rig rigs/serial-cannula.toml     # its [serial] device = "/tmp/smalab-board"
+
 `Board` is the firmware's rules (docs/protocol.md) in Python with time passed
 in, tested against the same vectors as the C++ core; `run_pty` is the thin
-part: a PTY, the wall clock, and `sim.rig.SimRig` advanced tick by tick with
-the outputs the board has on.
+part: a PTY, the wall clock, and the simulated rig advanced tick by tick with
+the outputs the board has on. The rig is the sim driver's (`SimDriver`, the
+same physics `smalab serve --rig sim` runs): given a rig file with `[[joint]]`
+sections each joint is balanced as the sim driver balances it, and its
+encoder's counts go out on the encoder field of the channel its
+`encoder_channel` names (docs/protocol.md, "Joints").
+
+The emulator stands in for a board, which no host load delays: where the OS
+permits it runs at SCHED_FIFO priority EMULATOR_FIFO_PRIORITY, below the loop's
+(without it, on a machine at load 7 on 2 cores, its SAMPLEs were measured up
+to 172 ms apart, past the driver's 100 ms comms timeout: docs/hardware.md).
 """
 
 from __future__ import annotations
@@ -22,15 +34,17 @@ import sys
 import time
 import tty
 from dataclasses import dataclass, field, replace
-
-import numpy as np
+from pathlib import Path
 
 from smalab.hardware import protocol as p
+from smalab.hardware.driver import Reading
+from smalab.hardware.sim_driver import SimDriver
 from smalab.sim.params import RigParams, RTDParams
-from smalab.sim.rig import SimRig, encoder_counts
+from smalab.sim.rig import conversion_ticks
 
 FW_MAX_TRIP_C = 120.0
 FW_VERSION = (1, 0)
+EMULATOR_FIFO_PRIORITY = 5  # below the loop's 10 (backend/loop/process.py)
 
 
 @dataclass(frozen=True)
@@ -137,6 +151,38 @@ class Board:
         return frame
 
 
+@dataclass(frozen=True)
+class Wiring:
+    """Which board channel each wire's output and RTD are on, and each joint's encoder."""
+
+    wire_channels: tuple[int, ...]
+    joint_channels: tuple[int | None, ...] = ()  # None: a joint with no encoder (a camera)
+    has_encoder: bool = True  # the wires' own strain encoders (a rig file's has_encoder)
+
+    @property
+    def n_channels(self) -> int:
+        used = [*self.wire_channels, *(c for c in self.joint_channels if c is not None)]
+        return max(used) + 1
+
+    def readings(self, r: Reading, ambient_C: float) -> tuple[ChannelReading, ...]:
+        """Each board channel's reading: its wire's RTD (a channel with no wire reads the room),
+        and on its encoder field its joint's encoder, else its wire's, else 0."""
+        wire_of = {c: w for w, c in enumerate(self.wire_channels)}
+        joint_of = {c: j for j, c in enumerate(self.joint_channels) if c is not None}
+        out = []
+        for c in range(self.n_channels):
+            w = wire_of.get(c)
+            T = r.T_C[w] if w is not None else ambient_C
+            if c in joint_of and r.joint_counts is not None:
+                enc = r.joint_counts[joint_of[c]]
+            elif w is not None and self.has_encoder and r.encoder_counts is not None:
+                enc = r.encoder_counts[w]
+            else:
+                enc = 0
+            out.append(ChannelReading(float(T), 0, int(enc)))
+        return tuple(out)
+
+
 def _open_pty() -> tuple[int, int, str]:
     master, slave = os.openpty()
     tty.setraw(slave)
@@ -144,10 +190,28 @@ def _open_pty() -> tuple[int, int, str]:
     return master, slave, os.ttyname(slave)
 
 
+def _try_fifo() -> bool:
+    """SCHED_FIFO where permitted (a board is not delayed by the host's load); quietly not."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(EMULATOR_FIFO_PRIORITY))
+    except (OSError, AttributeError):
+        return False
+    return True
+
+
 def run_pty(
-    rig: RigParams, seed: int, has_encoder: bool, corrupt_every: int = 0, link: str | None = None
+    rig: RigParams,
+    seed: int,
+    has_encoder: bool,
+    corrupt_every: int = 0,
+    link: str | None = None,
+    wiring: Wiring | None = None,
+    realtime: bool = True,
 ) -> None:
     """Serve one board on a new PTY until SIGTERM/SIGINT. Prints the device path first."""
+    wiring = wiring if wiring is not None else Wiring(tuple(range(rig.n_wires)), has_encoder=has_encoder)
+    if realtime:
+        _try_fifo()
     master, slave, name = _open_pty()
     if link:
         if os.path.lexists(link):
@@ -157,14 +221,14 @@ def run_pty(
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
     signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
-    board = Board(n_channels=rig.n_wires, has_encoder=has_encoder)
-    sim = SimRig(rig, seed)
+    board = Board(n_channels=wiring.n_channels, has_encoder=has_encoder)
+    sim = SimDriver(rig, seed=seed, watchdog_ms=1e9)  # never kicked: the board has its own watchdog
+    sim.open()
     tick_ms = rig.tick_s * 1000.0
-    conv_every = round(1.0 / (rig.rtd.conversion_hz * rig.tick_s))
+    conv_every = conversion_ticks(rig)
     t0 = time.monotonic()
     done_ticks = 0
     sent = 0
-    pending: list[list[bool]] = []
 
     def send(data: bytes) -> None:
         nonlocal sent
@@ -191,22 +255,28 @@ def run_pty(
             due = int((time.monotonic() - t0) * 1000.0 / tick_ms)
             while done_ticks < due:
                 mask = board.outputs_mask
-                pending.append([bool(mask >> w & 1) for w in range(rig.n_wires)])
+                sim.write([bool(mask >> c & 1) for c in wiring.wire_channels])
                 done_ticks += 1
                 if done_ticks % conv_every == 0:
-                    block = sim.step(np.array(pending, dtype=np.bool_))
-                    pending = []
-                    enc = encoder_counts(block.T_true_C[-1], rig)
-                    readings = tuple(
-                        ChannelReading(float(block.T_meas_C[-1][w]), 0, int(enc[w]))
-                        for w in range(rig.n_wires)
-                    )
+                    readings = wiring.readings(sim.read(), rig.ambient_C)
                     send(board.on_conversion(readings, int(done_ticks * tick_ms)))
     finally:
+        sim.close()
         os.close(master)
         os.close(slave)
         if link and os.path.islink(link):
             os.unlink(link)
+
+
+def _from_rig_file(path: str) -> tuple[RigParams, int, Wiring]:
+    """The simulated rig, its seed and the board's wiring of a rig file (driver "serial")."""
+    from smalab.backend.rigfile import load_rig_file  # the rig file, read as `smalab serve` reads it
+
+    spec = load_rig_file(Path(path))
+    if spec.serial is None:
+        raise ValueError(f'{path}: driver "{spec.driver}"; the emulator stands in for driver "serial"')
+    wiring = Wiring(spec.serial.channels, spec.serial.joint_channels, spec.file.has_encoder)
+    return spec.rig, spec.seed, wiring
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -214,19 +284,33 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m smalab.hardware.emulator", description=__doc__.split("\n\n")[0]
     )
     ap.add_argument("--channels", type=int, default=1, help="wires on the board (1-8)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--rig", default=None, help="a rig file (driver serial): its wires, channels and [[joint]]s"
+    )
+    ap.add_argument("--seed", type=int, default=None, help="the RTD noise's seed (default: the rig's, or 0)")
     ap.add_argument("--ambient", type=float, default=22.0, help="room temperature, °C")
     ap.add_argument("--noise", type=float, default=0.02, help="RTD noise sd, °C")
     ap.add_argument("--no-encoder", action="store_true", help="a board with no encoder fitted")
     ap.add_argument("--corrupt-every", type=int, default=0, help="corrupt every Nth frame sent (0: none)")
     ap.add_argument("--link", default=None, help="also make this symlink to the PTY")
+    ap.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO")
     args = ap.parse_args(argv)
-    if not 1 <= args.channels <= p.MAX_CHANNELS:
-        print(f"error: --channels must be 1..{p.MAX_CHANNELS}", file=sys.stderr)  # noqa: T201
-        return 2
-    rig = RigParams(n_wires=args.channels, ambient_C=args.ambient)
-    rig = replace(rig, rtd=RTDParams(noise_C=args.noise))
-    run_pty(rig, args.seed, not args.no_encoder, args.corrupt_every, args.link)
+    wiring: Wiring | None = None
+    if args.rig is not None:
+        try:
+            rig, seed, wiring = _from_rig_file(args.rig)
+        except (OSError, ValueError) as exc:
+            print(f"error: {exc}", file=sys.stderr)  # noqa: T201
+            return 2
+    else:
+        if not 1 <= args.channels <= p.MAX_CHANNELS:
+            print(f"error: --channels must be 1..{p.MAX_CHANNELS}", file=sys.stderr)  # noqa: T201
+            return 2
+        rig = RigParams(n_wires=args.channels, ambient_C=args.ambient)
+        rig = replace(rig, rtd=RTDParams(noise_C=args.noise))
+        seed = 0
+    seed = args.seed if args.seed is not None else seed
+    run_pty(rig, seed, not args.no_encoder, args.corrupt_every, args.link, wiring, not args.no_realtime)
     return 0
 
 

@@ -6,6 +6,10 @@ has arrived without waiting. The board sends a SAMPLE per RTD conversion
 (50 Hz); none for `comms_timeout_ms`, or a port that fails, is `Fault.COMMS`,
 latched until the operator's reset. The board's own latches (watchdog,
 over-temperature, sensor) come back as faults too: the loop trips on any.
+
+A cannula's joints (a rig file's `[[joint]]`, `SerialConfig.joint_channels`)
+read their angle sensors on the encoder fields of the channels they name:
+`Reading.joint_counts`, one per joint (docs/protocol.md, "Joints").
 """
 
 from __future__ import annotations
@@ -45,6 +49,9 @@ class BoardError(RuntimeError):
 class SerialConfig:
     device: str
     channels: tuple[int, ...] = (0,)  # the board channel of each wire
+    # Each joint's encoder: the board channel whose encoder field it is; None: no encoder (a camera).
+    joint_channels: tuple[int | None, ...] = ()
+    wire_encoders: bool = True  # each wire's channel encoder is its strain encoder (a rig's has_encoder)
     baud: int = 460_800  # ignored by USB CDC boards
     watchdog_ms: int = 50
     trip_C: float = 95.0  # the board's own over-temperature trip, °C
@@ -59,6 +66,12 @@ class SerialConfig:
             raise ValueError(f"serial channels must be distinct, got {list(self.channels)}")
         if any(not 0 <= c < p.MAX_CHANNELS for c in self.channels):
             raise ValueError(f"serial channels must be 0..{p.MAX_CHANNELS - 1}, got {list(self.channels)}")
+        joints = [c for c in self.joint_channels if c is not None]
+        if len(set(joints)) != len(joints) or any(not 0 <= c < p.MAX_CHANNELS for c in joints):
+            raise ValueError(
+                f"serial joint encoder channels must be distinct and 0..{p.MAX_CHANNELS - 1}, "
+                f"got {list(self.joint_channels)}"
+            )
         if not 5 <= self.watchdog_ms <= 1000:
             raise ValueError(f"board watchdog_ms must be 5..1000, got {self.watchdog_ms}")
         if not 0 < self.trip_C <= 120.0:
@@ -218,6 +231,7 @@ class SerialDriver:
                 f"the rig uses board channel {max(self.cfg.channels)}; "
                 f"the board has {hello.n_channels} channels"
             )
+        self._check_joint_channels(hello)
         ack = self._ask(
             p.MsgType.CONFIG, p.config_payload(self.cfg.watchdog_ms, self.cfg.trip_C, self.cfg.armed)
         )
@@ -231,6 +245,22 @@ class SerialDriver:
             )
         if not self._await(lambda: self._sample is not None and not self._board_latched(), 0.5):
             raise BoardError(f"no SAMPLE from the board within 0.5 s after RESET on {self.cfg.device}")
+
+    def _check_joint_channels(self, hello: p.Hello) -> None:
+        """Each joint's encoder must be on a channel the board has, with encoder inputs fitted."""
+        for j, ch in enumerate(self.cfg.joint_channels):
+            if ch is None:
+                continue
+            if ch >= hello.n_channels:
+                raise BoardError(
+                    f"joint {j}'s encoder_channel {ch} is not on the board: it has {hello.n_channels} "
+                    f"channels (0 to {hello.n_channels - 1}, its HELLO_REPLY)"
+                )
+            if not hello.has_encoder:
+                raise BoardError(
+                    f"joint {j}'s encoder is on channel {ch}, but the board reports no encoder inputs "
+                    '(HELLO_REPLY caps bit 0 clear): fit them, or give the joint sensor = "camera"'
+                )
 
     def _board_latched(self) -> bool:
         if self._sample is None:
@@ -339,12 +369,32 @@ class SerialDriver:
                 faults.add(Fault.COMMS)  # the board lost its configuration: it was reset or re-powered
         enc = (
             tuple(c.encoder_counts if c is not None else 0 for c in chans)
-            if self.hello is not None and self.hello.has_encoder
+            if self.cfg.wire_encoders and self.hello is not None and self.hello.has_encoder
             else None
         )
         return Reading(
-            T_C=T, conversion=max(self._conversion, 0), encoder_counts=enc, faults=frozenset(faults)
+            T_C=T,
+            conversion=max(self._conversion, 0),
+            encoder_counts=enc,
+            joint_counts=self._joint_counts(sample, faults),
+            faults=frozenset(faults),
         )
+
+    def _joint_counts(self, sample: p.Sample, faults: set[Fault]) -> tuple[int, ...] | None:
+        """Each joint's encoder counts from its channel's field (0 for a joint with no encoder);
+        None on a rig without joints. A SAMPLE without a joint's channel is Fault.COMMS."""
+        if not self.cfg.joint_channels:
+            return None
+        counts = []
+        for ch in self.cfg.joint_channels:
+            if ch is None:
+                counts.append(0)
+            elif ch < len(sample.channels):
+                counts.append(sample.channels[ch].encoder_counts)
+            else:
+                faults.add(Fault.COMMS)
+                counts.append(0)
+        return tuple(counts)
 
     @property
     def lost(self) -> str | None:
