@@ -359,6 +359,10 @@ def resolve(f: RigFile, source: str = "built-in") -> RigSpec:
             ),
             device=c.device,
             active_high=c.ssr_active_high,
+            joint_encoders=tuple(
+                (c.counter_subdevice, j.encoder_channel) if j.encoder_channel is not None else None
+                for j in f.joint
+            ),
         )
     spec = RigSpec(f.name, f.driver, source, f, rig, model_wire, plant, serial, s626)
     if f.driver not in BUILT_IN_SECTIONS:

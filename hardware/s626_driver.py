@@ -2,7 +2,9 @@
 
 Per wire: one DIO line switches the wire's solid-state relay, one analog input
 reads the RTD conditioner's voltage (°C = offset_C + slope_C_per_V * V), and
-optionally one counter channel reads the wire's rotary encoder.
+optionally one counter channel reads the wire's rotary encoder. A cannula's
+joints (a rig file's `[[joint]]`) read their angle encoders on the counters
+`S626Config.joint_encoders` names: `Reading.joint_counts`, one per joint.
 
 Layout of the comedi `s626` kernel driver (drivers/comedi/drivers/s626.c):
 subdevice 0 analog input (16 differential channels, 14-bit, maxdata 0x3fff;
@@ -40,6 +42,7 @@ from typing import TYPE_CHECKING, Any
 
 from smalab.hardware.driver import Fault, Reading
 from smalab.hardware.registry import DriverSetup
+from smalab.hardware.s626_counters import arm_counter, read_counter
 
 if TYPE_CHECKING:
     from smalab.hardware.driver import Driver
@@ -112,10 +115,14 @@ class S626Config:
     device: str = "/dev/comedi0"
     active_high: bool = True
     rtd_every_n_reads: int = 10  # read the analog inputs on every Nth read() (10: 50 Hz at 500 Hz)
+    # Each joint's angle encoder: (counter subdevice, channel), or None (a camera); () without joints.
+    joint_encoders: tuple[tuple[int, int] | None, ...] = ()
 
     def __post_init__(self) -> None:
         if isinstance(self.wires, list):
             object.__setattr__(self, "wires", tuple(self.wires))
+        joints = tuple(None if k is None else tuple(k) for k in self.joint_encoders)
+        object.__setattr__(self, "joint_encoders", joints)
         if not isinstance(self.wires, tuple) or not self.wires:
             raise ValueError("S626Config: wires must be a non-empty tuple of S626Wire")
         if not isinstance(self.device, str) or not self.device:
@@ -146,6 +153,18 @@ class S626Config:
                         f"wire {seen[key]}"
                     )
                 seen[key] = i
+        for j, key in enumerate(self.joint_encoders):
+            if key is None:
+                continue
+            for name, v in zip(("subdevice", "channel"), key, strict=True):
+                _check_index(f"S626Config joint {j}", f"encoder {name}", v)
+            if key in enc:
+                owner = f"wire {enc[key]}" if enc[key] >= 0 else f"joint {-enc[key] - 1}"
+                raise ValueError(
+                    f"S626Config joint {j}: encoder counter subdevice {key[0]} channel {key[1]} is "
+                    f"already used by {owner}"
+                )
+            enc[key] = -j - 1
         dio_subs = {k[0] for k in ssr}
         clash = dio_subs & ({k[0] for k in rtd} | {k[0] for k in enc})
         if clash:
@@ -209,6 +228,8 @@ class S626Driver:
         self._calls = 0
         self._comms = False
         self._has_encoders = any(w.encoder is not None for w in config.wires)
+        self._joint_maxdata: list[int] = [0] * len(config.joint_encoders)
+        self._joint_counts: list[int] = [0] * len(config.joint_encoders)
 
     # -- helpers ----------------------------------------------------------------------------------
 
@@ -292,6 +313,9 @@ class S626Driver:
             wanted[w.rtd_subdevice] = (int(lib.COMEDI_SUBD_AI), "analog input")
             if w.encoder is not None:
                 wanted[w.encoder[0]] = (int(lib.COMEDI_SUBD_COUNTER), "counter")
+        for key in cfg.joint_encoders:
+            if key is not None:
+                wanted[key[0]] = (int(lib.COMEDI_SUBD_COUNTER), "counter")
         for sub in sorted(wanted):
             kind, label = wanted[sub]
             got = int(lib.comedi_get_subdevice_type(dev, sub))
@@ -315,30 +339,10 @@ class S626Driver:
             self._ranges[i] = rng
             self._ai_maxdata[i] = maxdata
             if w.encoder is not None:
-                sub, chan = w.encoder
-                enc_max = int(lib.comedi_get_maxdata(dev, sub, chan))
-                if enc_max <= 0:
-                    raise RuntimeError(
-                        f"wire {i}: comedi_get_maxdata(subdevice {sub}, channel {chan}) failed: "
-                        f"{self._errstr()}"
-                    )
-                self._enc_maxdata[i] = enc_max
-                # The s626 counters must be configured before they are read; its INSN_CONFIG takes
-                # data[0] as the preload value (not an INSN_CONFIG_* id), n = 1. Preload 0 also passes
-                # the comedi core's length check (0 is INSN_CONFIG_DIO_INPUT, which wants n == 1).
-                data = lib.lsampl_array(1)
-                data[0] = 0
-                insn = lib.comedi_insn_struct()
-                insn.insn = lib.INSN_CONFIG
-                insn.n = 1
-                insn.data = data.cast()
-                insn.subdev = sub
-                insn.chanspec = lib.cr_pack(chan, 0, lib.AREF_OTHER)
-                if int(lib.comedi_do_insn(dev, insn)) < 0:
-                    raise RuntimeError(
-                        f"wire {i}: configuring counter subdevice {sub} channel {chan} failed: "
-                        f"{self._errstr()}"
-                    )
+                self._enc_maxdata[i] = arm_counter(lib, dev, *w.encoder, f"wire {i}", self._errstr)
+        for j, key in enumerate(cfg.joint_encoders):
+            if key is not None:
+                self._joint_maxdata[j] = arm_counter(lib, dev, *key, f"joint {j}", self._errstr)
         # s626: configuring a line writes the group's direction mask to its output register (its
         # output lines read bit 1 for the microseconds until the writes below), so configure every
         # line first and only then set each one off.
@@ -399,38 +403,41 @@ class S626Driver:
             self._sensor_faults = frozenset(faults)
             self._conversion += 1
 
+    def _read_counter(self, key: tuple[int, int], maxdata: int, held: int) -> int:
+        """The counter's signed counts; where comedi fails, COMMS latches and `held` is kept."""
+        counts = read_counter(self._lib, self._dev, *key, maxdata)
+        if counts is None:
+            self._latch_comms(f"comedi_data_read(counter subdevice {key[0]}, channel {key[1]})")
+            return held
+        return counts
+
     def _read_counters(self) -> None:
-        lib, dev = self._lib, self._dev
         for i, w in enumerate(self.config.wires):
-            if w.encoder is None:
-                continue
-            sub, chan = w.encoder
-            try:
-                ret, raw = lib.comedi_data_read(dev, sub, chan, 0, lib.AREF_OTHER)
-                ret, raw = int(ret), int(raw)
-            except Exception:
-                ret, raw = -1, 0
-            if ret < 0:
-                self._latch_comms(f"comedi_data_read(counter subdevice {sub}, channel {chan})")
-                continue
-            modulus = self._enc_maxdata[i] + 1  # 2**24 on the s626
-            raw &= modulus - 1
-            self._counts[i] = raw - modulus if raw >= modulus // 2 else raw
+            if w.encoder is not None:
+                self._counts[i] = self._read_counter(w.encoder, self._enc_maxdata[i], self._counts[i])
+
+    def _read_joint_counters(self) -> None:
+        for j, key in enumerate(self.config.joint_encoders):
+            if key is not None:
+                self._joint_counts[j] = self._read_counter(key, self._joint_maxdata[j], self._joint_counts[j])
 
     def read(self) -> Reading:
         """The temperatures of the latest analog sweep (taken now on every Nth call), the encoder
-        counts as signed integers (0 for wires without an encoder), and the faults."""
+        counts as signed integers (0 for wires without an encoder), each joint's encoder counts
+        (0 for a joint without one; read every call, like the wires'), and the faults."""
         self._require_open()
         if self._calls % self.config.rtd_every_n_reads == 0:
             self._convert()
         self._calls += 1
         if self._has_encoders:
             self._read_counters()
+        self._read_joint_counters()
         faults = (self._sensor_faults | {Fault.COMMS}) if self._comms else self._sensor_faults
         return Reading(
             T_C=tuple(self._T),
             conversion=self._conversion,
             encoder_counts=tuple(self._counts) if self._has_encoders else None,
+            joint_counts=tuple(self._joint_counts) if self.config.joint_encoders else None,
             faults=faults,
         )
 
