@@ -253,13 +253,19 @@ def run_pty(
                 send(board.on_bytes(data, now_ms))
             board.tick(now_ms)
             due = int((time.monotonic() - t0) * 1000.0 / tick_ms)
+            newest = b""
             while done_ticks < due:
                 mask = board.outputs_mask
                 sim.write([bool(mask >> c & 1) for c in wiring.wire_channels])
                 done_ticks += 1
                 if done_ticks % conv_every == 0:
                     readings = wiring.readings(sim.read(), rig.ambient_C)
-                    send(board.on_conversion(readings, int(done_ticks * tick_ms)))
+                    newest = board.on_conversion(readings, int(done_ticks * tick_ms))
+            # Behind by more than one conversion (this process was not scheduled): every
+            # conversion was made and checked, but only the newest is sent, as a board's
+            # full USB buffer would drop the rest. A burst of stale SAMPLEs would reach the
+            # host 2 ms apart, each 20 ms of heating: a rate of change the loop trips on.
+            send(newest)
     finally:
         sim.close()
         os.close(master)

@@ -107,7 +107,7 @@ def test_a_run_on_the_board_completes_and_tracks_its_steps(tmp_path: Path, backe
         traj = server.upload({"kind": "steps", "steps": steps})
         run = server.start_run(traj["id"], controller="model")
         done = server.wait_run(run["id"], timeout_s=60)
-        assert done["state"] == "complete", done
+        assert done["state"] == "complete", done["reason"]
         table = rows(server, run["id"])
         assert len(table) >= 0.95 * 14 * 500  # 14 s at 500 Hz, every tick kept
         assert all(r["T_true_C"] in ("", "nan") for r in table)  # no truth on hardware
@@ -190,7 +190,7 @@ def test_a_link_that_corrupts_frames_still_runs(tmp_path: Path, backend: str) ->
         traj = server.upload({"kind": "steps", "steps": [{"T_C": 28, "hold_s": 3}]})
         run = server.start_run(traj["id"])
         done = server.wait_run(run["id"], timeout_s=30)
-        assert done["state"] == "complete", done
+        assert done["state"] == "complete", done["reason"]
 
 
 def test_serve_without_a_board_fails_in_words(tmp_path: Path) -> None:

@@ -32,7 +32,7 @@ def test_every_rig_in_rigs_loads(path: Path) -> None:
     assert spec.rig.n_wires == len(spec.file.wires)
 
 
-@pytest.mark.parametrize("name", ["sim-cannula.toml", "s626-cannula.toml"])
+@pytest.mark.parametrize("name", ["sim-cannula.toml", "s626-cannula.toml", "serial-cannula.toml"])
 def test_the_cannula_rigs_reach_the_planner_and_the_kinematics(name: str) -> None:
     spec = load_rig_file(RIGS / name)
     c = cannula_of(spec.file)
