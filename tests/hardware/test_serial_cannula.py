@@ -24,7 +24,8 @@ from tests.server import Server
 
 ROOT = Path(__file__).resolve().parents[2]
 CANNULA = ROOT / "rigs" / "serial-cannula.toml"
-pytestmark = pytest.mark.timeout(480)  # a board, a server and a 23 s run on a loaded machine
+pytestmark = pytest.mark.timeout(480)
+COMMS_SLACK_MS = 500  # a board, a server and a 23 s run on a loaded machine
 
 # Joint 0 bends to 6° by 8 s and holds; joint 1 holds 0°. The plan preheats wire 0 first
 # (about 9 s), so the run lasts about 23 s of real time.
@@ -61,7 +62,13 @@ def replayed_angles_deg(switch: np.ndarray) -> np.ndarray:
 def test_a_joint_run_on_the_emulated_cannula_records_the_boards_joint_angles(tmp_path: Path) -> None:
     with board("emulator", tmp_path, "--rig", str(CANNULA)) as b:
         rig = tmp_path / "serial-cannula.toml"
-        rig.write_text(re.sub(r'(?m)^device = ".*"', f'device = "{b.device}"', CANNULA.read_text()))
+        text = re.sub(r'(?m)^device = ".*"', f'device = "{b.device}"', CANNULA.read_text())
+        # The emulator is an ordinary process on a shared machine: at load 10 on 2 cores its
+        # SAMPLEs have come over 100 ms apart (docs/hardware.md); a board's are not. Slack, as
+        # test_serial_rig.py gives QEMU.
+        text = text.replace("comms_timeout_ms = 100 ", f"comms_timeout_ms = {COMMS_SLACK_MS} ")
+        assert f"comms_timeout_ms = {COMMS_SLACK_MS} " in text
+        rig.write_text(text)
         with started(Server(tmp_path, speed=None, args=("--rig", str(rig)))) as server:
             h = server.http.get("/api/health").json()
             assert h["driver"] == "serial" and h["n_wires"] == 4 and not h["safety"]["tripped"], h
