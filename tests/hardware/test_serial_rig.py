@@ -51,11 +51,16 @@ STARTUP_TIMEOUT_S = 180.0
 # loaded machine that outlasts the suite's 120 s default.
 pytestmark = pytest.mark.timeout(480)
 QEMU_SLACK = {"watchdog_ms": 250, "comms_timeout_ms": 500}
+# The Python emulator is an ordinary process too: at load 7-10 on 2 cores its SAMPLEs were
+# measured up to 172 ms apart, past the 100 ms default (docs/hardware.md, "Realtime"); a
+# board's are paced by its own clock. Its runs get comms slack; the loop's 50 ms stays.
+EMULATOR_COMMS_MS = 500
 
 
 def rig_file(storage: Path, device: str, backend: str, board_trip_C: float = 95.0) -> Path:
     limits = f"watchdog_ms = {QEMU_SLACK['watchdog_ms']}\n" if backend == "qemu" else ""
-    comms = f"comms_timeout_ms = {QEMU_SLACK['comms_timeout_ms']}\n" if backend == "qemu" else ""
+    comms_ms = QEMU_SLACK["comms_timeout_ms"] if backend == "qemu" else EMULATOR_COMMS_MS
+    comms = f"comms_timeout_ms = {comms_ms}\n"
     path = storage / f"{backend}-board.toml"
     path.write_text(
         f'driver = "serial"\n[limits]\n{limits}'
@@ -77,8 +82,6 @@ def started(server: Server) -> Iterator[Server]:
 
 
 def serial_server(storage: Path, b: Board) -> AbstractContextManager[Server]:
-    if b.backend == "emulator":  # every setting at its default, as a user would start it
-        return started(Server(storage, speed=None, args=("--rig", "serial", "--device", b.device)))
     rig = rig_file(storage, b.device, b.backend)
     return started(Server(storage, speed=None, args=("--rig", str(rig))))
 
