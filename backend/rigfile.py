@@ -329,6 +329,8 @@ def resolve(f: RigFile, source: str = "built-in") -> RigSpec:
         serial = SerialConfig(
             device=f.serial.device,
             channels=tuple(w.channel for w in f.wires),
+            joint_channels=tuple(j.encoder_channel for j in f.joint),
+            wire_encoders=f.has_encoder,
             baud=f.serial.baud,
             watchdog_ms=round(f.limits.watchdog_ms),
             trip_C=f.serial.board_trip_C,
@@ -357,6 +359,10 @@ def resolve(f: RigFile, source: str = "built-in") -> RigSpec:
             ),
             device=c.device,
             active_high=c.ssr_active_high,
+            joint_encoders=tuple(
+                (c.counter_subdevice, j.encoder_channel) if j.encoder_channel is not None else None
+                for j in f.joint
+            ),
         )
     spec = RigSpec(f.name, f.driver, source, f, rig, model_wire, plant, serial, s626)
     if f.driver not in BUILT_IN_SECTIONS:
