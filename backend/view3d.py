@@ -35,7 +35,9 @@ from smalab.backend import derived
 from smalab.backend.errors import Invalid
 from smalab.backend.instrument.listeners import Notification, Telemetry
 from smalab.backend.replayclock import ReplayClock
+from smalab.backend.rigfile_joints import CannulaRig
 from smalab.backend.runtable import RunTable
+from smalab.backend.view3d_cannula_scene import CannulaFrame, CannulaView, JointRunOf
 from smalab.backend.viewreplay import Replay
 from smalab.sim import geometry
 from smalab.sim.params import RigParams, WireParams
@@ -167,8 +169,10 @@ def guarded_viser_serve(secret: str) -> Iterator[list[bool]]:
 
 
 class WireView:
-    def __init__(self, rig: RigParams, wire: WireParams, port: int) -> None:
+    def __init__(self, rig: RigParams, wire: WireParams, port: int, cannula: CannulaRig | None = None,
+                 joint_run: JointRunOf | None = None) -> None:  # fmt: skip
         self.rig = rig
+        self.cannula = CannulaView.of(cannula, rig, wire, temperature_colour, joint_run)  # a cannula rig's
         self.wire = wire
         self.port_asked = port
         self.proxy_secret = secrets.token_urlsafe(32)  # sent by the API's proxy alone (PROXY_HEADER)
@@ -232,10 +236,10 @@ class WireView:
         self.server.initial_camera.position = (length * 0.45, -length * 0.6, length * 0.75)
         self.server.initial_camera.look_at = (length * 0.4, length * 0.3, 0.0)
         self.server.initial_camera.up = (0.0, 0.0, 1.0)
-        sc.add_box("/clamp", color=(90, 90, 100), dimensions=(2.0, 2.0, self.rig.n_wires * WIRE_GAP_MM + 1.0),
-                   position=(-1.0, 0.0, 0.0))  # fmt: skip
+        clamp = sc.add_box("/clamp", color=(90, 90, 100), position=(-1.0, 0.0, 0.0),
+                           dimensions=(2.0, 2.0, self.rig.n_wires * WIRE_GAP_MM + 1.0))  # fmt: skip
         below = -(self.rig.n_wires * WIRE_GAP_MM) / 2 - 1.5  # the encoder sits under the wires' plane
-        sc.add_cylinder(
+        encoder = sc.add_cylinder(
             "/encoder", radius=1.2, height=2.0, color=(60, 60, 60),
             position=(enc.x_cm * 10, enc.y_cm * 10, below),
         )  # fmt: skip
@@ -260,6 +264,8 @@ class WireView:
                 )  # fmt: skip
             )
         self.label = sc.add_label("/label", "waiting for telemetry", position=(0.0, -4.0, 0.0))
+        if self.cannula:
+            self.cannula.build(self.server, [clamp, encoder, *self.tubes, *self.ghosts, *self.pins])
 
     def _kappa(self, strain: float) -> float:
         """Eq. 1, in 1/mm."""
@@ -275,6 +281,7 @@ class WireView:
             self._latest = {
                 "T": row["T_meas_C"].astype(np.float64),
                 "counts": row["encoder_counts"].astype(np.int64),
+                **(self.cannula.row_fields(row) if self.cannula else {}),
             }
 
     def shapes_for(self, T: NDArray[np.float64], counts: NDArray[np.int64] | None) -> list[WireShape]:
@@ -296,11 +303,12 @@ class WireView:
             if latest is None:
                 continue
             try:
-                self.draw(self.shapes_for(latest["T"], latest["counts"]))
+                self.draw(self.shapes_for(latest["T"], latest["counts"]),
+                          self.cannula.live(latest) if self.cannula else None)  # fmt: skip
             except Exception:  # a viewer problem must not end the view
                 log.exception("3D view redraw failed")
 
-    def draw(self, shapes: list[WireShape]) -> None:
+    def draw(self, shapes: list[WireShape], cannula: CannulaFrame | None = None) -> None:
         length = self.wire.length_cm * 10
         radius = self.wire.d_cm * 10 / 2
         enc = self.rig.encoder
@@ -321,6 +329,8 @@ class WireView:
             play = self._play if self.replaying is not None else None
             mode = f"replaying run {play.run_id} at t = {play.shown_s:.1f} s" if play else "live"
             self.label.text = f"{mode}: T = {T_text} °C"
+            if self.cannula and cannula is not None:
+                self.cannula.draw(cannula)
         self.shapes = shapes
         self.updates += 1
 
@@ -356,7 +366,8 @@ class WireView:
             clock = ReplayClock(end_s, t_s or 0.0, speed or 1.0, bool(paused), now)
 
             def draw(k: int) -> None:
-                self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]))
+                c = self.cannula.replayed(table, k) if self.cannula else None
+                self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]), c)
 
             self._play = Replay(run_id, table, clock, bool(hold), draw, self._replay_ended)
             self.replaying = run_id
@@ -387,6 +398,7 @@ class WireView:
             "replaying": self.replaying,
             "replay": self.replay_state(),
             "colour_scale": {"cold_C": self.rig.ambient_C, "hot_C": HOT_C},
+            "cannula": self.cannula.snapshot() if self.cannula else None,
             "wires": [
                 {
                     "curvature_model_per_mm": sh.kappa_model_per_mm,

@@ -95,7 +95,9 @@ def create_app(settings: Settings) -> FastAPI:
         hub.bind(asyncio.get_running_loop())
         inst.subscribe(hub.listener)
         await asyncio.to_thread(inst.start)
-        wire_view = WireView(inst.rig, inst.model_wire, settings.viser_port)  # on loopback only
+        wire_view = WireView(  # on loopback only
+            inst.rig, inst.model_wire, settings.viser_port, inst.joints.cannula, inst.joints.joint_run
+        )
         await asyncio.to_thread(wire_view.start)
         inst.subscribe(wire_view.listener)
         assert wire_view.port is not None

@@ -48,6 +48,32 @@ class ColourScale(BaseModel):
     hot_C: float
 
 
+class JointDrawn(BaseModel):
+    joint: int
+    name: str
+    wires: list[int] = Field(description="its wire pair, rig wire indices (a bends it toward + angles)")
+    angle_deg: float | None = Field(
+        description="the joint's angle as drawn, read back from the tube (null: no angle recorded)"
+    )
+    angle_ref_deg: float | None = Field(
+        description="the reference angle drawn in the ghost (null: none, outside a joint run's plan)"
+    )
+    wire_T_C: list[float | None] = Field(description="the two wires' temperatures drawn, °C")
+    wire_colours: list[list[int]] = Field(description="the two wires' colours (RGB) on the colour scale")
+
+
+class CannulaDrawn(BaseModel):
+    """A rig with [[joint]] sections: the cannula as the view last drew it (mm, in its plane;
+    the base at the origin pointing along +x)."""
+
+    joints: list[JointDrawn]
+    tip_mm: list[float] = Field(description="the tip (x, y) as drawn: the centre of the tube's last ring, mm")
+    tip_ref_mm: list[float] | None = Field(description="the ghost's tip as drawn, mm (null: no ghost)")
+    tip_path_mm: list[list[float]] = Field(description="the tip's path drawn, oldest first, (x, y) mm")
+    run_id: int | None = Field(description="live: the run of the row drawn (null: none, or a replay)")
+    t_traj_s: float | None = Field(description="the trajectory's clock at the row drawn, s")
+
+
 class ViewPublic(BaseModel):
     url: str | None = Field(description="where the view is served: a path on this server (/view/)")
     updates: int
@@ -56,3 +82,4 @@ class ViewPublic(BaseModel):
     replay: ReplayState | None = Field(None, description="where the replay is (null: live telemetry)")
     colour_scale: ColourScale
     wires: list[WireDrawn]
+    cannula: CannulaDrawn | None = Field(None, description="the cannula drawn (null: a rig without joints)")

@@ -850,6 +850,40 @@ export interface components {
             data: components["schemas"]["CalibrationPublic"][];
         };
         /**
+         * CannulaDrawn
+         * @description A rig with [[joint]] sections: the cannula as the view last drew it (mm, in its plane;
+         *     the base at the origin pointing along +x).
+         */
+        CannulaDrawn: {
+            /** Joints */
+            joints: components["schemas"]["JointDrawn"][];
+            /**
+             * Run Id
+             * @description live: the run of the row drawn (null: none, or a replay)
+             */
+            run_id: number | null;
+            /**
+             * T Traj S
+             * @description the trajectory's clock at the row drawn, s
+             */
+            t_traj_s: number | null;
+            /**
+             * Tip Mm
+             * @description the tip (x, y) as drawn: the centre of the tube's last ring, mm
+             */
+            tip_mm: number[];
+            /**
+             * Tip Path Mm
+             * @description the tip's path drawn, oldest first, (x, y) mm
+             */
+            tip_path_mm: number[][];
+            /**
+             * Tip Ref Mm
+             * @description the ghost's tip as drawn, mm (null: no ghost)
+             */
+            tip_ref_mm: number[] | null;
+        };
+        /**
          * ColourScale
          * @description How the wires are coloured by temperature: blue at cold_C, white half way, red at hot_C.
          */
@@ -1023,6 +1057,38 @@ export interface components {
              * @description the 3D view: a path on this server (/view/)
              */
             viser_url?: string | null;
+        };
+        /** JointDrawn */
+        JointDrawn: {
+            /**
+             * Angle Deg
+             * @description the joint's angle as drawn, read back from the tube (null: no angle recorded)
+             */
+            angle_deg: number | null;
+            /**
+             * Angle Ref Deg
+             * @description the reference angle drawn in the ghost (null: none, outside a joint run's plan)
+             */
+            angle_ref_deg: number | null;
+            /** Joint */
+            joint: number;
+            /** Name */
+            name: string;
+            /**
+             * Wire T C
+             * @description the two wires' temperatures drawn, °C
+             */
+            wire_T_C: (number | null)[];
+            /**
+             * Wire Colours
+             * @description the two wires' colours (RGB) on the colour scale
+             */
+            wire_colours: number[][];
+            /**
+             * Wires
+             * @description its wire pair, rig wire indices (a bends it toward + angles)
+             */
+            wires: number[];
         };
         /**
          * JointPlanPublic
@@ -2265,6 +2331,8 @@ export interface components {
         };
         /** ViewPublic */
         ViewPublic: {
+            /** @description the cannula drawn (null: a rig without joints) */
+            cannula?: components["schemas"]["CannulaDrawn"] | null;
             /**
              * Clients
              * @description browsers connected to the view now
