@@ -17,6 +17,7 @@ draws the path that led there).
 from __future__ import annotations
 
 import math
+import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,7 +46,8 @@ TRAIL_COLOUR = (250, 200, 40)
 class CannulaFrame:
     """What one redraw draws: per joint the measured angle and the reference (deg, NaN where
     none), per rig wire its temperature (°C), the row's run and trajectory clock, and in a
-    replay the tip's path up to it (mm; None live: the drawn tip is appended)."""
+    replay the tip's path up to it (mm; None live: the drawn tip is appended) and the row's
+    run time."""
 
     angles_deg: Array
     ref_deg: Array
@@ -53,6 +55,7 @@ class CannulaFrame:
     run_id: int | None = None
     t_traj_s: float | None = None
     trail_mm: Array | None = None
+    t_s: float | None = None  # a replay: the run time of the row, s
 
 
 def plan_reference_deg(joint_run: dict[str, Any] | None, t_traj_s: float, n_joints: int) -> Array:
@@ -120,6 +123,7 @@ def replay_frame(table: RunTable, k: int, trail: ReplayTrail, n_joints: int) -> 
         None,
         t if math.isfinite(t) else None,
         trail.up_to(k),
+        float(table.t_s[k]),
     )
 
 
@@ -143,6 +147,7 @@ class CannulaView:
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
         self._replay_trail: ReplayTrail | None = None
         self.frame: CannulaFrame | None = None
+        self._drawing = threading.Lock()  # a read-back sees one whole frame: its nodes and its row
         self.trail: Array = np.zeros((0, 2))
         self.line = geo.centreline(rig.cannula, [0.0] * rig.cannula.n_joints)
 
@@ -210,6 +215,10 @@ class CannulaView:
 
     # -- drawing (inside the view's atomic block) --------------------------------
     def draw(self, frame: CannulaFrame) -> None:
+        with self._drawing:
+            self._draw(frame)
+
+    def _draw(self, frame: CannulaFrame) -> None:
         c = self.rig.cannula
         known = np.isfinite(frame.angles_deg)
         line = geo.centreline(c, np.where(known, frame.angles_deg, 0.0))
@@ -252,6 +261,10 @@ class CannulaView:
     def snapshot(self) -> dict[str, Any]:
         """What is drawn, read from the nodes: each joint's angle as drawn (its tube's rings),
         the reference drawn (the ghost's), the tip (the tube's last ring), the tip's path."""
+        with self._drawing:
+            return self._snapshot()
+
+    def _snapshot(self) -> dict[str, Any]:
         f = self.frame
         body = np.asarray(self.body.vertices)
         drawn = geo.angles_drawn_deg(body, self.line)
@@ -283,4 +296,5 @@ class CannulaView:
             "tip_path_mm": [[float(x), float(y)] for x, y in self.trail],
             "run_id": f.run_id if f is not None else None,
             "t_traj_s": f.t_traj_s if f is not None else None,
+            "t_s": f.t_s if f is not None else None,
         }

@@ -93,7 +93,7 @@ def test_a_telemetry_row_drawn_as_the_cannula(view: WireView) -> None:
     angles = [j["angle_deg"] for j in c["joints"]]
     assert angles == pytest.approx([114 / CPD, -57 / CPD], abs=1e-3)  # 10.02°, -5.01°
     assert c["joints"][0]["angle_ref_deg"] == pytest.approx(4.0, abs=1e-3)  # the plan at 0.25 s
-    assert c["joints"][1]["angle_ref_deg"] is None and c["t_traj_s"] == 0.25
+    assert c["joints"][1]["angle_ref_deg"] is None and c["t_traj_s"] == 0.25 and c["t_s"] is None
     assert c["tip_mm"] == pytest.approx(tip_pose(CANNULA.cannula, [114 / CPD, -57 / CPD])[:2], abs=1e-3)
     # the ghost: joint 0 at its reference, joint 1 (no reference) where it is
     assert c["tip_ref_mm"] == pytest.approx(tip_pose(CANNULA.cannula, [4.0, -57 / CPD])[:2], abs=1e-3)
@@ -142,6 +142,7 @@ def test_a_stored_joint_run_replayed_at_a_time(view: WireView) -> None:
     assert [j["angle_deg"] for j in c["joints"]] == pytest.approx(list(want), abs=1e-3)
     assert [j["angle_ref_deg"] for j in c["joints"]] == [pytest.approx(15.0, abs=1e-3), None]
     assert c["run_id"] is None and c["t_traj_s"] == pytest.approx(table.t_traj_s[k])
+    assert c["t_s"] == pytest.approx(table.t_s[k])
     assert c["joints"][0]["wire_T_C"] == pytest.approx([28.0, 28.0])
     # the path that led there: one tip per 0.2 s of run time, then the tip drawn
     path = np.array(c["tip_path_mm"])

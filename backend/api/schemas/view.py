@@ -72,6 +72,7 @@ class CannulaDrawn(BaseModel):
     tip_path_mm: list[list[float]] = Field(description="the tip's path drawn, oldest first, (x, y) mm")
     run_id: int | None = Field(description="live: the run of the row drawn (null: none, or a replay)")
     t_traj_s: float | None = Field(description="the trajectory's clock at the row drawn, s")
+    t_s: float | None = Field(None, description="a replay: the run time of the row drawn, s (null: live)")
 
 
 class ViewPublic(BaseModel):

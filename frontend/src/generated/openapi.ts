@@ -863,6 +863,11 @@ export interface components {
              */
             run_id: number | null;
             /**
+             * T S
+             * @description a replay: the run time of the row drawn, s (null: live)
+             */
+            t_s?: number | null;
+            /**
              * T Traj S
              * @description the trajectory's clock at the row drawn, s
              */
