@@ -182,6 +182,7 @@ class WireView:
         self._thread: threading.Thread | None = None
         self._play: Replay | None = None
         self._replay_lock = threading.Lock()  # one start, move or stop of a replay at a time
+        self._drawing = threading.Lock()  # a live row kept before a replay began is not drawn over it
         self.replaying: int | None = None
         self.updates = 0
         self.shapes: list[WireShape] = []
@@ -303,8 +304,10 @@ class WireView:
             if latest is None:
                 continue
             try:
-                self.draw(self.shapes_for(latest["T"], latest["counts"]),
-                          self.cannula.live(latest) if self.cannula else None)  # fmt: skip
+                with self._drawing:
+                    if self.replaying is None:
+                        self.draw(self.shapes_for(latest["T"], latest["counts"]),
+                                  self.cannula.live(latest) if self.cannula else None)  # fmt: skip
             except Exception:  # a viewer problem must not end the view
                 log.exception("3D view redraw failed")
 
@@ -367,7 +370,8 @@ class WireView:
 
             def draw(k: int) -> None:
                 c = self.cannula.replayed(table, k) if self.cannula else None
-                self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]), c)
+                with self._drawing:
+                    self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]), c)
 
             self._play = Replay(run_id, table, clock, bool(hold), draw, self._replay_ended)
             self.replaying = run_id

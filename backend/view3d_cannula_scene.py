@@ -37,8 +37,8 @@ JointRunOf = Callable[[int], dict[str, Any] | None]
 
 TRAIL_POINTS = 300
 TRAIL_STEP_S = 0.2  # s of run time between a replay's path points (one 200 ms PWM period)
-BODY_COLOUR = (150, 150, 160)
-GHOST_COLOUR = (120, 220, 140)
+BODY_COLOUR = (95, 95, 105)  # darker than the colour scale's white (a wire half way to hot)
+GHOST_COLOUR = (60, 200, 90)
 TRAIL_COLOUR = (250, 200, 40)
 
 
@@ -170,8 +170,8 @@ class CannulaView:
         sc = server.scene
         c = self.rig.cannula
         reach = c.base_mm + sum(c.bend_mm) + sum(c.segments_mm)
-        server.initial_camera.position = (reach * 0.5, -reach * 0.55, reach * 0.8)
-        server.initial_camera.look_at = (reach * 0.5, reach * 0.1, 0.0)
+        server.initial_camera.position = (reach * 0.5, -reach * 0.3, reach * 0.75)  # above, a little in front
+        server.initial_camera.look_at = (reach * 0.5, reach * 0.05, 0.0)
         server.initial_camera.up = (0.0, 0.0, 1.0)
         r = geo.BODY_RADIUS_MM
         sc.add_box(
@@ -179,7 +179,7 @@ class CannulaView:
         )
         v, f = geo.tube(self.line.xy, self.line.heading, r)
         self.body = sc.add_mesh_simple("/cannula/body", v, f, color=BODY_COLOUR, side="double")
-        self.ghost = sc.add_mesh_simple("/cannula/reference", v, f, color=GHOST_COLOUR, opacity=0.3,
+        self.ghost = sc.add_mesh_simple("/cannula/reference", v, f, color=GHOST_COLOUR, opacity=0.35,
                                         side="double", visible=False)  # fmt: skip
         self.wires: list[Any] = []
         for j, pair in enumerate(self.rig.pairs):
