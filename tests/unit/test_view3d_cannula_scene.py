@@ -180,3 +180,16 @@ def test_a_rig_without_joints_has_no_cannula() -> None:
         assert all(t.visible for t in v.tubes)
     finally:
         v.stop()
+
+
+def test_a_live_row_kept_before_a_replay_is_not_drawn_over_it(view: WireView) -> None:
+    table = _table(1001, 0.002, joints=True)
+    view.replay(10, lambda: table, t_s=1.0, paused=True, hold=True)
+    wait_for(lambda: replayed(view, lambda c: c["t_s"] is not None), "the replay's frame")
+    row = rows([[200, 200]], [50.0] * 4, 5, 0.25)[0]
+    with view._lock:  # a row the pump kept just before the replay began, not yet drawn
+        view._latest = {"T": row["T_meas_C"], "counts": row["encoder_counts"], **view.cannula.row_fields(row)}  # type: ignore[union-attr]
+    time.sleep(0.5)  # 15 redraw periods
+    c = view.snapshot()["cannula"]
+    assert c["t_s"] == pytest.approx(table.t_s[row_at(table.t_s, 1.0)]) and c["run_id"] is None
+    assert c["joints"][0]["angle_deg"] == pytest.approx(table.joints["angle_deg"][500][0], abs=1e-3)
