@@ -172,7 +172,7 @@ class WireView:
     def __init__(self, rig: RigParams, wire: WireParams, port: int, cannula: CannulaRig | None = None,
                  joint_run: JointRunOf | None = None) -> None:  # fmt: skip
         self.rig = rig
-        self.cannula = CannulaView.of(cannula, rig, wire, temperature_colour, joint_run)  # a cannula rig's
+        self.cannula = CannulaView.of(cannula, rig, wire, temperature_colour, joint_run)  # None: no joints
         self.wire = wire
         self.port_asked = port
         self.proxy_secret = secrets.token_urlsafe(32)  # sent by the API's proxy alone (PROXY_HEADER)
