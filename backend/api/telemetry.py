@@ -32,8 +32,8 @@ from fastapi import WebSocket
 
 from smalab.backend.api.telemetry_batch import Sensing, StressSensor, telemetry_message
 from smalab.backend.api.telemetry_joints import JOINT_FIELDS, JointRunOf, JointTelemetry
-from smalab.backend.api.ws_messages import StatusMessage, event_message
-from smalab.backend.instrument.listeners import Notification, Telemetry
+from smalab.backend.api.ws_messages import StatusMessage, event_message, note_message
+from smalab.backend.instrument.listeners import NoteAdded, Notification, Telemetry
 from smalab.sim.params import RigParams, WireParams
 
 CLIENT_QUEUE = 64  # batches: about 1.3 s of telemetry
@@ -132,6 +132,8 @@ class TelemetryHub:
             if joint_fields:  # additive: a rig without joints sends exactly what it did
                 batch = batch.model_copy(update=joint_fields)
             text = batch.model_dump_json(exclude=None if joint_fields else JOINT_FIELDS)
+        elif isinstance(note, NoteAdded):
+            text = note_message(note.run_id, note.record).model_dump_json()
         else:
             msg = event_message(note)
             if msg is None:

@@ -61,6 +61,8 @@ export const api = {
   view: () => ok("3D view", client.GET("/api/view")),
   stopReplay: () => ok("back to live", client.DELETE("/api/view/replay")),
   runEvents: (id: number) => ok(`run ${id}: its events`, client.GET("/api/runs/{rid}/events", rid(id))),
+  addNote: (id: number, body: S["NoteCreate"]) =>
+    ok(`note on run ${id}`, client.POST("/api/runs/{rid}/notes", { ...rid(id), body })),
   queue: () => ok("queue", client.GET("/api/queue")),
   unqueue: (id: number) => ok(`remove run ${id}`, client.DELETE("/api/queue/{rid}", rid(id))),
   gains: () => ok("gains", client.GET("/api/gains")),
@@ -73,6 +75,9 @@ export const api = {
   tuneJob: (id: number) => ok(`tuning ${id}`, client.GET("/api/tune/jobs/{jid}", { params: { path: { jid: id } } })),
   stopTune: (id: number) =>
     ok(`tuning ${id}`, client.POST("/api/tune/jobs/{jid}/stop", { params: { path: { jid: id } } })),
+  tunePresets: () => ok("gains presets", client.GET("/api/tune/presets")),
+  saveTunePreset: (id: number, name: string) =>
+    ok(`preset ${name}`, client.POST("/api/tune/jobs/{jid}/preset", { params: { path: { jid: id } }, body: { name } })),
   calibration: () => ok("calibration", client.GET("/api/calibration")),
   calibrations: () => ok("calibration versions", client.GET("/api/calibration/versions")),
   useCalibration: (version: number | null) => ok("calibration", client.PUT("/api/calibration", { body: { version } })),

@@ -7,7 +7,8 @@ import type { WsMessage } from "./generated/ws";
 import { mountCalibration } from "./sections/calibration";
 import { mountChartData } from "./sections/chartdata";
 import { mountGains, onGainsApplied } from "./sections/gains";
-import { mountPlots, onRunStarted, onTelemetry, plotData } from "./sections/plots";
+import { mountNotes } from "./sections/notes";
+import { mountPlots, liveRun, onPlotEvent, onRunStarted, onTelemetry, plotCursor, plotData } from "./sections/plots";
 import { mountRun, onRunGainsApplied } from "./sections/run";
 import { mountRuns } from "./sections/runs";
 import { mountStatus } from "./sections/status";
@@ -15,7 +16,7 @@ import { mountTrajectory, previewData } from "./sections/trajectory";
 import { mountTimeline } from "./sections/timeline";
 import { mountTune } from "./sections/tune";
 import { mountView3d } from "./sections/view3d";
-import type { PlotData } from "./plots";
+import type { PlotData, PlotName } from "./plots";
 import { mountSignIn, socketProtocols } from "./signin";
 import { loadGains, loadHealth, loadRuns, loadTrajectories, store } from "./store";
 import { TelemetrySocket, socketUrl } from "./telemetry";
@@ -23,10 +24,23 @@ import { TelemetrySocket, socketUrl } from "./telemetry";
 /** A handle for tests (and the curious): what each plot draws, per wire. */
 declare global {
   interface Window {
-    __smalab?: { plot: (which: "temp" | "width" | "strain" | "stress" | "preview") => PlotData };
+    __smalab?: {
+      plot: (which: PlotName | "preview") => PlotData;
+      cursor: typeof plotCursor;
+      liveRun: typeof liveRun;
+      cursorS: (t?: number | null) => number | null; // read (no argument) or set the shared cursor
+    };
   }
 }
-window.__smalab = { plot: (which) => (which === "preview" ? previewData() : plotData(which)) };
+window.__smalab = {
+  plot: (which) => (which === "preview" ? previewData() : plotData(which)),
+  cursor: plotCursor,
+  liveRun,
+  cursorS: (...t) => {
+    if (t.length) store.set("cursorS", t[0] ?? null);
+    return store.get("cursorS");
+  },
+};
 
 function onMessage(m: WsMessage): void {
   switch (m.type) {
@@ -36,11 +50,13 @@ function onMessage(m: WsMessage): void {
     case "status":
       break;
     case "safety_event":
+      onPlotEvent(m);
       void loadHealth();
       void loadRuns();
       break;
     case "run_event":
       if (m.kind === "run_started") onRunStarted(m.run_id, m.tick);
+      onPlotEvent(m);
       if (m.kind === "gains_applied") {
         onGainsApplied(m.data);
         onRunGainsApplied(m.run_id);
@@ -61,6 +77,7 @@ async function main(): Promise<void> {
   mountTrajectory();
   mountGains();
   mountPlots();
+  mountNotes($("follow-live").parentElement ?? $("chart-temp"));
   mountRuns();
   mountCalibration();
   mountView3d();
