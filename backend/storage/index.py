@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
-from smalab.backend.storage import runfile
+from smalab.backend.storage import runfile, runnotes
 from smalab.backend.storage.errors import CorruptIndex, CorruptRunFile, StorageError, StorageFull
 from smalab.backend.storage.space import free_bytes
 
@@ -176,6 +176,8 @@ class Index:
             c if c in have else f"NULL AS {c}" for c in self._RUN_COLS.split(", ")
         )
         if reindex:
+            for p in runnotes.remove_stale_copies(self.folder / "runs"):
+                log.warning("removed %s: a note's copy a stopped server left (its run file is whole)", p)
             try:
                 self.reindex_files()
             except StorageFull as exc:  # the files stay (a new run never overwrites one); said at start-up

@@ -24,6 +24,15 @@ from smalab.backend.storage import runfile
 from smalab.backend.storage.errors import CorruptRunFile
 
 
+def remove_stale_copies(runs: Path) -> list[Path]:
+    """The `.note` copies a process killed mid-note left (the run files beside them are whole:
+    a copy replaces its file only when complete). Called when the storage folder opens."""
+    stale = sorted(runs.glob("run-*.h5.note")) if runs.is_dir() else []
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
+
+
 def append_events(path: Path, events: list[dict[str, Any]]) -> None:
     """Add `events` (JSON objects) to the `events` dataset of the closed run file at `path`,
     atomically (see the module doc). Raises CorruptRunFile when it is not a readable run file,

@@ -135,6 +135,8 @@ def test_bad_notes_are_refused_in_words_and_change_nothing(server: Server) -> No
         ({"t_s": 1e6, "text": "long after"}, 422, "not within run"),
         ({"text": "no time"}, 422, "t_s"),
         ({"t_s": 1.0, "text": "x", "extra": 1}, 422, "extra"),
+        ({"t_s": "1", "text": "a string time"}, 422, "t_s"),
+        ({"t_s": True, "text": "a true time"}, 422, "t_s"),
     ]
     for body, status, words in cases:
         r = server.http.post(f"/api/runs/{rid}/notes", json=body)

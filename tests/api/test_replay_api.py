@@ -59,7 +59,8 @@ def test_seek_pause_speed_and_back_to_live(server: Server) -> None:
     v = view_when(server, lambda v: v["replay"]["paused"] and v["replay"]["t_s"] >= end_s - 0.01)
     assert v["replaying"] == rid and v["replay"]["speed"] == 50
     # bad times and speeds: 422 with a message, the replay unchanged
-    for body in ({"t_s": end_s + 5}, {"t_s": -1}, {"speed": 0}, {"speed": 500}, {"t_s": "soon"}):
+    for body in ({"t_s": end_s + 5}, {"t_s": -1}, {"speed": 0}, {"speed": 500}, {"t_s": "soon"},
+                 {"t_s": "1"}, {"t_s": True}, {"paused": "yes"}, {"hold": 1}):  # fmt: skip
         bad = server.http.post(f"/api/runs/{rid}/replay", json=body)
         assert bad.status_code == 422, (body, bad.text)
         assert bad.json()["detail"], body

@@ -95,3 +95,16 @@ def test_a_writer_killed_while_adding_notes_leaves_the_file_whole(tmp_path: Path
         prev = texts
     assert kills == 12 and len(prev) > 12, len(prev)  # the writers did add notes between kills
     assert all(e["kind"] in ("run_started", "note") for e in runfile.read_events(path))
+
+
+def test_a_copy_a_killed_note_left_is_removed_when_the_storage_opens(tmp_path: Path) -> None:
+    from smalab.backend.storage.index import Index
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    path = runs / "run-000001.h5"
+    finished_file(path)
+    (runs / "run-000001.h5.note").write_bytes(path.read_bytes()[:5000])  # a copy cut short by a kill
+    Index(tmp_path / "index.sqlite").close()
+    assert sorted(p.name for p in runs.iterdir()) == ["run-000001.h5"]
+    assert len(runfile.read(path)[1]["tick"]) == 20_000  # the run file itself untouched

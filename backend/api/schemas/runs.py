@@ -145,7 +145,9 @@ class RunEventsPublic(BaseModel):
 class NoteCreate(_In):
     """An operator's note at a run time of a run (kept with its events, in its file)."""
 
-    t_s: float = Field(ge=0, description="run time the note is at, s from the run's start (within the run)")
+    t_s: float = Field(
+        ge=0, strict=True, description="run time the note is at, s from the run's start (within the run)"
+    )
     text: str = Field(min_length=1, max_length=2000, description="the note")
 
 

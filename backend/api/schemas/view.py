@@ -16,11 +16,14 @@ class ReplayRequest(_In):
         allow_inf_nan=False,
         json_schema_extra={"examples": [{"speed": 5}, {"t_s": 42.5, "paused": True, "hold": True}]},
     )
-    speed: float | None = Field(None, gt=0, le=100, description="times real time")
-    t_s: float | None = Field(None, ge=0, description="the run time to show, s (0 to the run's end)")
-    paused: bool | None = Field(None, description="hold at t_s (scrubbing) rather than play on")
+    speed: float | None = Field(None, gt=0, le=100, strict=True, description="times real time")
+    t_s: float | None = Field(
+        None, ge=0, strict=True, description="the run time to show, s (0 to the run's end)"
+    )
+    paused: bool | None = Field(None, strict=True, description="hold at t_s (scrubbing) rather than play on")
     hold: bool | None = Field(
         None,
+        strict=True,
         description="at the run's end keep its last frame (until moved or stopped), not go back to live",
     )
 
