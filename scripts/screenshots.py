@@ -43,7 +43,9 @@ def shoot(page: Page, url: str, run_id: int, out: Path) -> None:
     end = float(page.locator("#tl-scrub").get_attribute("max") or 0)
     page.get_by_role("slider", name="Run time (s)").fill(f"{end / 2:.2f}")
     if page.viewport_size and page.viewport_size["width"] >= 760:
-        page.evaluate("window.scrollTo(0, 0)")  # one column on a phone: stay at the plots Open scrolled to
+        page.evaluate("window.scrollTo(0, 0)")
+    else:  # one column on a phone: the plots' top (the slider's fill scrolled to the timeline)
+        page.evaluate("document.querySelector('#plots').scrollIntoView()")
     page.wait_for_timeout(800)  # the plots' last redraw
     page.screenshot(path=str(out), full_page=False)
 
