@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from smalab.backend.control.program import PLANNED
 from smalab.backend.errors import Invalid
 from smalab.backend.loop.joint_guard import PairGuard
 from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
+from smalab.backend.planning.kinematics import Unreachable, joint_tables, solve_ik
 from smalab.backend.planning.period_fit import plan_joints
 from smalab.backend.planning.planner import JointPlan, PlannerOptions, PlanRefused
 from smalab.backend.rigfile_joints import CannulaRig
@@ -76,6 +77,54 @@ def require_cannula(cannula: CannulaRig | None) -> CannulaRig:
             "sections (rigs/sim-cannula.toml); give the wires temperature or strain trajectories"
         )
     return cannula
+
+
+class TipUnreachable(Invalid):
+    """A tip waypoint the cannula cannot reach within its joints' ranges (422 with the waypoint)."""
+
+    def __init__(self, message: str, waypoint: int, t_s: float) -> None:
+        super().__init__(message)
+        self.extra = {"waypoint": waypoint, "t_s": t_s}
+
+
+class TipPathIn(Protocol):
+    """A tip path as the API takes it (schemas.joints.TipPath)."""
+
+    waypoints_mm: list[tuple[float, float]]
+    t_s: list[float]
+    sample_s: float
+
+
+def tip_path_spec(
+    waypoints_mm: Sequence[tuple[float, float]],
+    t_s: Sequence[float],
+    sample_s: float,
+    cannula: CannulaRig | None,
+) -> dict[str, Any]:
+    """A tip path as a joint-angle trajectory (`{"joints": [a table per joint]}`): the waypoints
+    solved by least-squares IK within the joints' ranges (kinematics.joint_tables); refused
+    (TipUnreachable) naming the first waypoint out of reach, its time and the nearest point."""
+    c = require_cannula(cannula)
+    times = [float(t) for t in t_s]
+    points = [(float(x), float(y)) for x, y in waypoints_mm]
+    try:
+        spec = joint_tables(c.cannula, times, points, sample_s)
+    except Unreachable as exc:
+        i = next((k for k, p in enumerate(points) if not _reachable(c, p)), 0)
+        raise TipUnreachable(f"tip path: {exc}", i, times[i]) from None
+    except ValueError as exc:
+        raise Invalid(f"tip path: {exc}") from None
+    for table in spec["joints"]:  # type: ignore[attr-defined]
+        table["name"] = "tip path"
+    return spec
+
+
+def _reachable(c: CannulaRig, point: tuple[float, float]) -> bool:
+    try:
+        solve_ik(c.cannula, point)
+    except Unreachable:
+        return False
+    return True
 
 
 def parse(spec: dict[str, Any], cannula: CannulaRig | None) -> list[Any]:

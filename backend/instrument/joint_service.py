@@ -91,10 +91,13 @@ class JointService:
 
     def request(
         self, spec: dict[str, Any] | None, trajectory_id: int | None, rule: jr.RuleName,
-        early_C: float | None, stretch: bool,
+        early_C: float | None, stretch: bool, tip_path: jr.TipPathIn | None = None,
     ) -> jr.JointRequest:  # fmt: skip
-        """The joint request from an inline trajectory or a stored one (NotFound, Invalid)."""
-        if spec is None:
+        """The joint request from an inline trajectory, a stored one or a tip path (NotFound,
+        Invalid; a tip waypoint out of reach: TipUnreachable)."""
+        if tip_path is not None:
+            spec = jr.tip_path_spec(tip_path.waypoints_mm, tip_path.t_s, tip_path.sample_s, self.cannula)
+        elif spec is None:
             assert trajectory_id is not None
             row = self.inst.index.trajectory(trajectory_id)
             if row is None:

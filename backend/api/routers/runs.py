@@ -40,7 +40,7 @@ def post_run(body: s.RunCreate, inst: InstrumentDep) -> s.RunPublic:
     meta = metadata.checked(metadata.over_defaults(inst.settings.run_metadata, given))  # 422 before anything
     if body.joints is not None:  # a joint run: the planner's programs (docs/joints.md)
         j = body.joints
-        req = inst.joints.request(j.trajectory, j.trajectory_id, j.rule, j.early_C, j.stretch)
+        req = inst.joints.request(j.trajectory, j.trajectory_id, j.rule, j.early_C, j.stretch, j.tip_path)
         run = inst.joints.create_run(req, body.controller, paper, model, body.seed, metadata=meta)
         return run_public(run, inst.rig.n_wires)
     run = inst.create_run(  # the metadata in the index with the run, and in its file from its start

@@ -84,12 +84,22 @@ async def post_plan(body: s.JointRunCreate, request: Request, lab: LabDep) -> s.
     """The plan of a joint-angle trajectory on this rig's joints, stored nowhere: each wire's
     program, the switches, the cooling waits, the execution time and the warnings. One the
     joints cannot follow is a 422 with `detail` (the reason), `t_s` and `nearest` (the plan of
-    the nearest feasible version: accept it with `"stretch": true`, or null)."""
+    the nearest feasible version: accept it with `"stretch": true`, or null). A `tip_path`
+    (waypoints in mm) is solved for the joints' angles first; a waypoint out of reach is a 422
+    naming it (`waypoint`, `t_s`) and the nearest point the tip gets to."""
     wait_s = lab.preview_limit.take(request.client.host if request.client else "")  # as the previews
     if wait_s > 0:
         raise ApiError(429, f"too many plans: try again in {wait_s:.1f} s")
     joints = lab.instrument.joints
-    req = joints.request(body.trajectory, body.trajectory_id, body.rule, body.early_C, body.stretch)
+    req = await asyncio.to_thread(
+        joints.request,
+        body.trajectory,
+        body.trajectory_id,
+        body.rule,
+        body.early_C,
+        body.stretch,
+        body.tip_path,
+    )
     return s.PlanPublic(**await asyncio.to_thread(joints.preview, req))
 
 

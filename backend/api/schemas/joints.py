@@ -8,9 +8,33 @@ from pydantic import BaseModel, Field, model_validator
 
 from smalab.backend.api.schemas.base import MAX_ID, _In
 
+MAX_WAYPOINTS = 200
+
+
+class TipPath(_In):
+    """A tip path (kinematics.joint_tables): the tip's planar waypoints, solved for the joints'
+    angles by least-squares IK within their ranges; each joint's angles then a table."""
+
+    waypoints_mm: list[tuple[float, float]] = Field(
+        min_length=2, max_length=MAX_WAYPOINTS, description="(x, y) of the tip, mm; the base points along +x"
+    )
+    t_s: list[float] = Field(
+        min_length=2, max_length=MAX_WAYPOINTS, description="each waypoint's time, s, from 0, increasing"
+    )
+    sample_s: float = Field(1.0, gt=0.0, le=60.0, description="the angle tables' sample step, s")
+
+    @model_validator(mode="after")
+    def _times(self) -> TipPath:
+        if len(self.t_s) != len(self.waypoints_mm):
+            n = len(self.waypoints_mm)
+            raise ValueError(f"{n} waypoints need {n} times (t_s), got {len(self.t_s)}")
+        if self.t_s[0] != 0.0 or any(not b > a for a, b in zip(self.t_s, self.t_s[1:], strict=False)):
+            raise ValueError("the waypoints' times start at 0 s and increase")
+        return self
+
 
 class JointRunCreate(_In):
-    """A joint-angle trajectory (inline, or a stored one by id) and the switch rule."""
+    """A joint-angle trajectory (inline, a stored one by id, or a tip path) and the switch rule."""
 
     trajectory: dict[str, Any] | None = Field(
         None, description='{"variable": "angle_deg", "joint": k, ...} or {"joints": [...]}'
@@ -18,6 +42,7 @@ class JointRunCreate(_In):
     trajectory_id: int | None = Field(
         None, ge=1, le=MAX_ID, strict=True, description="a stored angle trajectory"
     )
+    tip_path: TipPath | None = Field(None, description="a tip path instead of joint angles")
     rule: Literal["paper", "early"] = Field(
         "paper", description="paper: hand over below M_f; early: below early_C (beyond the paper)"
     )
@@ -26,8 +51,11 @@ class JointRunCreate(_In):
 
     @model_validator(mode="after")
     def _one(self) -> JointRunCreate:
-        if (self.trajectory is None) == (self.trajectory_id is None):
-            raise ValueError("give either trajectory (inline) or trajectory_id (a stored angle trajectory)")
+        given = [f for f in ("trajectory", "trajectory_id", "tip_path") if getattr(self, f) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "give one of trajectory (inline), trajectory_id (a stored angle trajectory) or tip_path"
+            )
         return self
 
 

@@ -252,7 +252,9 @@ export interface paths {
          * @description The plan of a joint-angle trajectory on this rig's joints, stored nowhere: each wire's
          *     program, the switches, the cooling waits, the execution time and the warnings. One the
          *     joints cannot follow is a 422 with `detail` (the reason), `t_s` and `nearest` (the plan of
-         *     the nearest feasible version: accept it with `"stretch": true`, or null).
+         *     the nearest feasible version: accept it with `"stretch": true`, or null). A `tip_path`
+         *     (waypoints in mm) is solved for the joints' angles first; a waypoint out of reach is a 422
+         *     naming it (`waypoint`, `t_s`) and the nearest point the tip gets to.
          */
         post: operations["post_plan_api_plans_post"];
         delete?: never;
@@ -1126,7 +1128,7 @@ export interface components {
         };
         /**
          * JointRunCreate
-         * @description A joint-angle trajectory (inline, or a stored one by id) and the switch rule.
+         * @description A joint-angle trajectory (inline, a stored one by id, or a tip path) and the switch rule.
          */
         JointRunCreate: {
             /**
@@ -1147,6 +1149,8 @@ export interface components {
              * @default false
              */
             stretch?: boolean;
+            /** @description a tip path instead of joint angles */
+            tip_path?: components["schemas"]["TipPath"] | null;
             /**
              * Trajectory
              * @description {"variable": "angle_deg", "joint": k, ...} or {"joints": [...]}
@@ -2189,6 +2193,32 @@ export interface components {
             x_A2: (number | null)[];
         } & {
             [key: string]: unknown;
+        };
+        /**
+         * TipPath
+         * @description A tip path (kinematics.joint_tables): the tip's planar waypoints, solved for the joints'
+         *     angles by least-squares IK within their ranges; each joint's angles then a table.
+         */
+        TipPath: {
+            /**
+             * Sample S
+             * @description the angle tables' sample step, s
+             * @default 1
+             */
+            sample_s?: number;
+            /**
+             * T S
+             * @description each waypoint's time, s, from 0, increasing
+             */
+            t_s: number[];
+            /**
+             * Waypoints Mm
+             * @description (x, y) of the tip, mm; the base points along +x
+             */
+            waypoints_mm: [
+                number,
+                number
+            ][];
         };
         /** TrajectoriesPublic */
         TrajectoriesPublic: {
