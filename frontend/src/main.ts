@@ -7,6 +7,7 @@ import type { WsMessage } from "./generated/ws";
 import { mountCalibration } from "./sections/calibration";
 import { mountChartData } from "./sections/chartdata";
 import { mountGains, onGainsApplied } from "./sections/gains";
+import { jointPlotData, mountJoints, onJointTelemetry } from "./sections/joints";
 import { mountNotes } from "./sections/notes";
 import { mountPlots, liveRun, onPlotEvent, onRunStarted, onTelemetry, plotCursor, plotData } from "./sections/plots";
 import { mountRun, onRunGainsApplied } from "./sections/run";
@@ -29,6 +30,7 @@ declare global {
       cursor: typeof plotCursor;
       liveRun: typeof liveRun;
       cursorS: (t?: number | null) => number | null; // read (no argument) or set the shared cursor
+      joint: (k: number) => PlotData | null; // a joint plot (sections/joints.ts)
     };
   }
 }
@@ -40,12 +42,14 @@ window.__smalab = {
     if (t.length) store.set("cursorS", t[0] ?? null);
     return store.get("cursorS");
   },
+  joint: jointPlotData,
 };
 
 function onMessage(m: WsMessage): void {
   switch (m.type) {
     case "telemetry":
       onTelemetry(m);
+      onJointTelemetry(m);
       break;
     case "status":
       break;
@@ -84,6 +88,7 @@ async function main(): Promise<void> {
   mountTimeline();
   mountChartData();
   mountTune();
+  mountJoints();
   const socket = new TelemetrySocket(
     socketUrl("/ws/telemetry"),
     onMessage,

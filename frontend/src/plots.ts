@@ -35,7 +35,7 @@ function themed(name: string, fallback: string): () => string {
   return () => getComputedStyle(document.documentElement).getPropertyValue(name).trim() || fallback;
 }
 
-function axis(label: string, extra: Partial<uPlot.Axis> = {}): uPlot.Axis {
+export function axis(label: string, extra: Partial<uPlot.Axis> = {}): uPlot.Axis {
   return {
     label,
     stroke: themed("--plot-text", "#1b1f24"),
@@ -46,7 +46,7 @@ function axis(label: string, extra: Partial<uPlot.Axis> = {}): uPlot.Axis {
   };
 }
 
-function chart(
+export function chart(
   el: HTMLElement,
   title: string,
   yLabel: string,
@@ -76,7 +76,7 @@ function chart(
 
 const WIRE_COLOURS = ["#c2410c", "#2b6cd0", "#2b9a4a", "#8a4ad0", "#b8860b", "#0e7490"];
 
-function colour(w: number): string {
+export function colour(w: number): string {
   return WIRE_COLOURS[w % WIRE_COLOURS.length] ?? "#555";
 }
 
@@ -189,7 +189,7 @@ export class PreviewPlot {
   }
 }
 
-function plotData(p: uPlot): PlotData {
+export function plotData(p: uPlot): PlotData {
   return {
     labels: p.series.slice(1).map((s) => String(s.label ?? "")),
     data: p.data.map((col) => Array.from(col as ArrayLike<number | null | undefined>, (v) => v ?? null)),

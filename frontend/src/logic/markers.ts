@@ -5,7 +5,7 @@
 
 type V = number | null;
 
-export const MARKER_KINDS = ["gains", "preheat", "setpoint", "trip", "estop", "end", "calibration", "note"] as const;
+export const MARKER_KINDS = ["gains", "preheat", "setpoint", "trip", "estop", "end", "calibration", "note", "switch", "wait"] as const;
 export type MarkerKind = (typeof MARKER_KINDS)[number];
 
 export interface Marker {

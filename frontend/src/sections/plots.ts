@@ -318,3 +318,9 @@ export function mountPlots(): void {
   store.on("cursorS", (t) => link.showCursor(t));
   requestAnimationFrame(redraw);
 }
+
+/** What the joint plots (sections/joints.ts) share with these: the link (one time axis, cursor
+ * and markers), the live clock (the same t = 0 s), and the window (s; null: the whole run). */
+export function sharedPlots(): { link: PlotLink; clock: LiveClock; windowS: number | null } {
+  return { link, clock, windowS };
+}

@@ -1,0 +1,136 @@
+"""The panel's Joints section in chromium on `smalab serve --rig rigs/sim-cannula.toml` (issue 11
+§5, §6): shown only on a rig with joints; a refused plan says why and when, and Accept offers the
+stretched version with its timeline; a joint run's angle plot shows the measured angle reaching
+the reference, with the plan's switch and wait markers on the joint plot and the wires' plots,
+live and for the stored run opened again."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+from playwright.sync_api import Browser, Page, expect
+
+from tests.browser.conftest import ROOT, panel_page
+from tests.server import Server
+
+RIG = ROOT / "rigs" / "sim-cannula.toml"
+WAIT_S = 600.0  # a busy 2-core machine: the sim clock slows rather than the test failing
+# 15° then -5° after 15 s: sooner than wire 0 can cool below M_f (refused; stretched, it runs).
+REVERSAL = {"kind": "steps", "variable": "angle_deg", "joint": 0,
+            "steps": [{"angle_deg": 15, "hold_s": 15}, {"angle_deg": -5, "hold_s": 15}]}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    assert (ROOT / "frontend" / "dist" / "index.html").exists(), "build the panel: ./scripts/setup"
+    with Server(tmp_path_factory.mktemp("joints"), speed=20.0, args=("--rig", str(RIG))) as srv:
+        yield srv
+
+
+@pytest.fixture
+def page(browser: Browser, server: Server, request: pytest.FixtureRequest) -> Iterator[Page]:
+    with panel_page(browser, server.url, request.node.name, show_3d=False) as pg:
+        yield pg
+    for run in server.http.get("/api/queue").json()["data"]:
+        server.http.delete(f"/api/queue/{run['id']}")
+
+
+def _joint_plot(page: Page, k: int) -> dict[str, Any]:
+    out: dict[str, Any] = page.evaluate(f"window.__smalab.joint({k})")
+    return out
+
+
+def _type_reversal(page: Page) -> None:
+    page.select_option("#joint-input", "angles")
+    page.fill("#joint-spec", json.dumps(REVERSAL))
+
+
+def test_the_section_shows_only_on_a_rig_with_joints(page: Page, browser: Browser, tmp_path: Path) -> None:
+    expect(page.locator("#joints")).to_be_visible(timeout=15000)
+    expect(page.locator("#joint-charts .chart")).to_have_count(2)
+    assert _joint_plot(page, 0)["labels"][:2] == ["reference (deg)", "measured (deg)"]
+    with Server(tmp_path, speed=5.0) as plain, panel_page(browser, plain.url, "plain", show_3d=False) as pg:
+        expect(pg.locator("#controls")).to_be_visible()
+        pg.wait_for_function("document.getElementById('rig').textContent !== 'rig: —'", timeout=15000)
+        expect(pg.locator("#joints")).to_be_hidden()
+
+
+def test_a_refused_plan_says_why_and_accept_offers_the_stretched_one(page: Page) -> None:
+    _type_reversal(page)
+    page.click("#joint-preview")
+    refusal = page.locator("#joint-refusal")
+    expect(refusal).to_contain_text("Refused at t = 15.0 s", timeout=30000)
+    expect(refusal).to_contain_text("cooling")
+    expect(refusal).to_contain_text("The nearest feasible version takes")
+    expect(page.locator("#joint-plan")).to_be_hidden()
+    page.click("#joint-accept")
+    expect(page.locator("#joint-summary")).to_contain_text("the stretched version, accepted", timeout=30000)
+    expect(refusal).to_be_hidden()
+    # wire 0 heats first, wire 1 after the wait; the waits are drawn and listed with reasons
+    expect(page.locator('.joint-tl-bar[data-wire="0"] .joint-heat').first).to_be_attached()
+    expect(page.locator('.joint-tl-bar[data-wire="1"] .joint-heat').first).to_be_attached()
+    expect(page.locator('.joint-tl-bar[data-wire="0"] .joint-wait').first).to_be_attached()
+    details = page.locator("#joint-details")
+    expect(details).to_contain_text("switch to wire 1 at")
+    expect(details).to_contain_text("1 switch(es), the fewest 1")
+    expect(page.locator("#errors")).to_be_hidden()
+
+
+def test_a_tip_path_out_of_reach_is_refused_naming_the_waypoint(page: Page) -> None:
+    page.select_option("#joint-input", "tip")
+    page.fill("#joint-spec", json.dumps({"waypoints_mm": [[92, 0], [60, 60]], "t_s": [0, 10]}))
+    page.click("#joint-preview")
+    refusal = page.locator("#joint-refusal")
+    expect(refusal).to_contain_text("Refused at t = 10.0 s", timeout=30000)
+    expect(refusal).to_contain_text("waypoint 1")
+    expect(page.locator("#joint-accept")).to_have_count(0)  # nothing nearer to offer
+
+
+def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page, server: Server) -> None:
+    _type_reversal(page)
+    page.click("#joint-preview")
+    page.click("#joint-accept")
+    expect(page.locator("#joint-summary")).to_contain_text("accepted", timeout=30000)
+    page.select_option("#controller", "model")
+    page.click("#joint-start")
+    expect(page.locator("#joint-message")).to_contain_text("Joint run", timeout=30000)
+    rid = int(page.locator("#joint-message").inner_text().split()[2])
+    done = server.wait_run(rid, WAIT_S)
+    assert done["state"] == "complete", done["reason"]
+
+    def reached(p: dict[str, Any]) -> bool:
+        ref = [v for v in p["data"][1] if v is not None]
+        meas = [v for v in p["data"][2] if v is not None]
+        return bool(ref and meas) and ref[-1] == -5.0 and abs(meas[-1] - ref[-1]) < 2.0
+
+    page.wait_for_function(
+        "(() => { const p = window.__smalab.joint(0); const r = p.data[1].filter(v => v !== null);"
+        " const m = p.data[2].filter(v => v !== null); return r.length > 0 && m.length > 0"
+        " && r[r.length-1] === -5 && Math.abs(m[m.length-1] + 5) < 2; })()",
+        timeout=60000,
+    )
+    live = _joint_plot(page, 0)
+    assert reached(live)
+    assert max(v for v in live["data"][2] if v is not None) > 12.0  # it went to 15° first
+    assert any(v is not None for v in live["data"][3])  # the moment estimate
+    for chart in ("#chart-joint-0", "#chart-temp"):  # the plan's markers on every linked plot
+        expect(page.locator(f"{chart} .plot-marker.marker-switch")).to_have_count(1, timeout=30000)
+        expect(page.locator(f"{chart} .plot-marker.marker-wait").first).to_be_attached()
+    title = page.locator("#chart-joint-0 .plot-marker.marker-switch").get_attribute("title") or ""
+    assert "switch to wire 1" in title
+
+    page.wait_for_function("document.getElementById('joint-message').textContent !== ''")
+    page.get_by_role("button", name=f"Open run {rid}").click()
+    expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}", timeout=30000)
+    page.wait_for_function(
+        "(() => { const p = window.__smalab.joint(0); const m = p.data[2].filter(v => v !== null);"
+        " return m.length > 10 && Math.abs(m[m.length-1] + 5) < 2; })()",
+        timeout=30000,
+    )
+    stored = _joint_plot(page, 0)
+    assert reached(stored)
+    expect(page.locator("#chart-joint-0 .plot-marker.marker-switch")).to_have_count(1, timeout=30000)
