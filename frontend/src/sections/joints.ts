@@ -130,7 +130,8 @@ export function onJointTelemetry(m: TelemetryMessage): void {
   for (let i = 0; i < m.tick.length; i++) {
     const tick = m.tick[i] ?? 0;
     const rid = m.run_id[i] ?? 0;
-    if (tick % every !== 0 || (rid !== 0 && rid !== clock.run)) continue;
+    // the run's own rows only: the plots keep a joint run (and its markers) once it ends
+    if (tick % every !== 0 || rid === 0 || rid !== clock.run) continue;
     live.t.push(clock.time(tick, m.tick_s));
     live.joints.forEach((j, k) => {
       j.angle.push(m.joint_angle_deg?.[k]?.[i] ?? null);
