@@ -47,14 +47,35 @@ function showValues(controller: Controller, fieldsOf: GainField<string>[], g: Re
 const showGains = (g: PaperGains | null): void => showValues("paper", GAIN_FIELDS, g);
 const showModelGains = (g: Record<string, number> | null): void => showValues("model", MODEL_GAIN_FIELDS, g);
 
+/** The value in force of a field (null: not known yet). */
+function inForce(controller: Controller, key: string): number | null {
+  const g: Record<string, number> | null = controller === "paper" ? store.get("gains") : store.get("modelGains");
+  return g?.[key] ?? null;
+}
+
+/** Say next to the field why its value was refused (aria-invalid, the range), or clear that. */
+function markField(inp: HTMLInputElement, why: string | null): void {
+  const said = document.getElementById(`${inp.id}-why`);
+  if (why === null) inp.removeAttribute("aria-invalid");
+  else inp.setAttribute("aria-invalid", "true");
+  if (said) said.textContent = why ?? "";
+}
+
 async function commitGain(controller: Controller, field: GainField<string>, inp: HTMLInputElement): Promise<void> {
-  const parsed = parseGain(field, inp.value);
+  const asked = inp.value.trim();
+  const parsed = parseGain(field, asked);
   if (!parsed.ok) {
+    const now = inForce(controller, field.key);
+    const kept = now === null ? "" : `; ${field.label} stays ${now}`;
+    const range = `${field.min} to ${field.max} ${field.unit}`;
+    const why = parsed.error.includes(range) || parsed.error.includes("between") ? parsed.error : `${parsed.error} (${range})`;
+    markField(inp, `${why}: "${asked}" was not applied${kept}.`);
     showError(parsed.error);
-    showGains(store.get("gains"));
-    showModelGains(store.get("modelGains"));
+    // The field back to the value in force (it no longer has the focus after Enter).
+    if (now !== null) inp.value = String(now);
     return;
   }
+  markField(inp, null);
   // The answer is what was asked; the gains_applied event says when it is in force.
   const change = { [field.key]: parsed.value };
   await act(() => api.patchGains(controller === "paper" ? { paper: change } : { model: change }));
@@ -82,8 +103,13 @@ function buildGains(): void {
     inp.setAttribute("aria-label", f.label);
     const unit = document.createElement("small");
     unit.textContent = f.unit;
+    const why = document.createElement("small");
+    why.id = `${id}-why`;
+    why.className = "gain-why";
+    why.setAttribute("aria-live", "polite");
+    inp.setAttribute("aria-describedby", why.id);
     label.htmlFor = id;
-    label.append(name, inp, unit);
+    label.append(name, inp, unit, why);
     form.append(label);
     inp.title = `${f.min} to ${f.max} ${f.unit}`;
     // `change` fires when an edit is committed: Enter, or leaving the field.
