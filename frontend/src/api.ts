@@ -61,6 +61,7 @@ export const api = {
   view: () => ok("3D view", client.GET("/api/view")),
   stopReplay: () => ok("back to live", client.DELETE("/api/view/replay")),
   runEvents: (id: number) => ok(`run ${id}: its events`, client.GET("/api/runs/{rid}/events", rid(id))),
+  runStress: (id: number) => ok(`run ${id}: its stress`, client.GET("/api/runs/{rid}/stress", rid(id))),
   addNote: (id: number, body: S["NoteCreate"]) =>
     ok(`note on run ${id}`, client.POST("/api/runs/{rid}/notes", { ...rid(id), body })),
   queue: () => ok("queue", client.GET("/api/queue")),

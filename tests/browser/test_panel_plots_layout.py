@@ -89,9 +89,10 @@ def test_an_empty_plot_keeps_its_axes(page: Page, server: Server) -> None:
     server.wait_run(run["id"], timeout_s=120)
     page.reload()
     expect(page.get_by_text("connected", exact=True)).to_be_visible(timeout=15000)
+    # Its stress not to be had (as for a run with no data): the stress plot stays empty, with axes.
+    page.route("**/api/runs/*/stress", lambda route: route.fulfill(status=404, body="{}"))
     page.get_by_role("button", name=f"Open run {run['id']}").click()
     expect(page.locator("#viewing")).to_contain_text(f"Showing run {run['id']}", timeout=30000)
-    # A stored run has no stress (force sensing is live only): its plot is empty, with axes.
     expect(page.locator("#chart-stress")).to_have_attribute("data-points", "0")
     c = page.evaluate("window.__smalab.cursor('stress')")
     assert c["min"] is not None and c["max"] is not None and c["max"] > c["min"], c

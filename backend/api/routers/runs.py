@@ -7,6 +7,7 @@ import io
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 from fastapi import APIRouter, Depends, Query, Response
 from fastapi.responses import FileResponse
 
@@ -127,6 +128,33 @@ def run_csv(inst: InstrumentDep, rid: int = RunId) -> Response:
         text,
         media_type="text/csv",
         headers={"Content-Disposition": f'attachment; filename="run-{rid}.csv"'},
+    )
+
+
+@router.get("/api/runs/{rid}/stress", response_model=s.RunStressPublic)
+def run_stress(inst: InstrumentDep, rid: int = RunId) -> s.RunStressPublic:
+    """The run's force sensing, one row per PWM period: what its file holds (written at its
+    end), else computed now from its temperature and encoder (a run still going). 404: no data."""
+    run = run_row(inst, rid)
+    path = Path(run.path)
+    if not path.exists():
+        raise NotFound(f"run {rid} has no data yet")
+    _, cols, _ = runfile.read(path)
+    if "stress_MPa" not in cols:
+        cols = {**cols, **inst.tables.derived_columns(path)}
+    n = len(cols["t_s"])
+    # Each period's first tick (the stress is held over its ticks) and the run's last, so the
+    # plot spans the run's time as the others do.
+    rows = np.unique(np.append(np.arange(0, n, max(1, inst.per)), n - 1)) if n else np.arange(0)
+
+    def per_wire(name: str) -> list[list[float | None]]:
+        v = np.asarray(cols[name], dtype=np.float64)[rows]
+        return [[float(x) if np.isfinite(x) else None for x in v[:, w]] for w in range(v.shape[1])]
+
+    return s.RunStressPublic(
+        t_s=[float(x) for x in np.asarray(cols["t_s"], dtype=np.float64)[rows]],
+        stress_MPa=per_wire("stress_MPa"),
+        stress_sd_MPa=per_wire("stress_sd_MPa"),
     )
 
 

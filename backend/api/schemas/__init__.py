@@ -59,6 +59,7 @@ from smalab.backend.api.schemas.runs import (
     RunMetadata,
     RunPublic,
     RunsPublic,
+    RunStressPublic,
     WireProgramCreate,
     WirePublic,
 )
@@ -114,6 +115,7 @@ __all__ = [
     "ReplayState",
     "RigPublic",
     "RunCreate",
+    "RunStressPublic",
     "RunEventsPublic",
     "RunLinks",
     "RunMetadata",

@@ -142,6 +142,18 @@ class RunEventsPublic(BaseModel):
     count: int
 
 
+class RunStressPublic(BaseModel):
+    """A run's force sensing from its file (the panel's stress plot of a stored run): per PWM
+    period (and at the run's last tick), the run time and each wire's stress and 1 sd (period
+    means, Eq. 3); null where not sensed (outside the transformation, or no encoder)."""
+
+    t_s: list[float] = Field(
+        description="run time of each period's first tick and of the run's last, s (the CSV's t_s)"
+    )
+    stress_MPa: list[list[float | None]] = Field(description="per wire, per period, MPa")
+    stress_sd_MPa: list[list[float | None]] = Field(description="per wire, per period: 1 sd, MPa")
+
+
 class NoteCreate(_In):
     """An operator's note at a run time of a run (kept with its events, in its file)."""
 

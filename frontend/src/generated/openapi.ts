@@ -531,6 +531,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/runs/{rid}/stress": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Run Stress
+         * @description The run's force sensing, one row per PWM period: what its file holds (written at its
+         *     end), else computed now from its temperature and encoder (a run still going). 404: no data.
+         */
+        get: operations["run_stress_api_runs__rid__stress_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/session": {
         parameters: {
             query?: never;
@@ -1899,6 +1920,29 @@ export interface components {
              * @description each wire's program
              */
             wires: components["schemas"]["WirePublic"][];
+        };
+        /**
+         * RunStressPublic
+         * @description A run's force sensing from its file (the panel's stress plot of a stored run): per PWM
+         *     period (and at the run's last tick), the run time and each wire's stress and 1 sd (period
+         *     means, Eq. 3); null where not sensed (outside the transformation, or no encoder).
+         */
+        RunStressPublic: {
+            /**
+             * Stress Mpa
+             * @description per wire, per period, MPa
+             */
+            stress_MPa: (number | null)[][];
+            /**
+             * Stress Sd Mpa
+             * @description per wire, per period: 1 sd, MPa
+             */
+            stress_sd_MPa: (number | null)[][];
+            /**
+             * T S
+             * @description run time of each period's first tick and of the run's last, s (the CSV's t_s)
+             */
+            t_s: number[];
         };
         /** RunsPublic */
         RunsPublic: {
@@ -5638,6 +5682,110 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunPublic"];
+                };
+            };
+            /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description not from the panel's own origin, or a change without a same-origin proof (docs/security.md) */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description no such thing */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description conflicts with the rig's state */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description upload too large */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description unsupported media type */
+            415: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description invalid input, explained in words */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description another client holds control */
+            423: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description too many requests: try again shortly */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    run_stress_api_runs__rid__stress_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description run id */
+                rid: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunStressPublic"];
                 };
             };
             /** @description needs the bearer token (a server with a token: always when bound beyond loopback) */

@@ -77,3 +77,23 @@ export function band(sigma: V, sd: V): [V, V] {
 function finite(v: V | undefined): V {
   return typeof v === "number" && Number.isFinite(v) ? v : null;
 }
+
+/** A stored run's stress (GET /api/runs/{id}/stress: per wire σ and its sd, one row per PWM
+ * period) as the stress plot's columns, as StressStore.view gives them. */
+export function stressColumns(t: readonly number[], sigma: readonly (readonly V[])[], sd: readonly (readonly V[])[]): V[][] {
+  const out: V[][] = [t.slice()];
+  sigma.forEach((s, w) => {
+    const lo: V[] = [];
+    const hi: V[] = [];
+    const mid: V[] = [];
+    t.forEach((_, i) => {
+      const v = finite(s[i]);
+      const [a, b] = band(v, finite(sd[w]?.[i]));
+      mid.push(v);
+      lo.push(a);
+      hi.push(b);
+    });
+    out.push(mid, lo, hi);
+  });
+  return out;
+}

@@ -10,7 +10,7 @@ import { $, button } from "../dom";
 import { LiveClock } from "../logic/live";
 import { type Marker, calibrationSegments, markerOf, markersOfEvents, setpointSteps } from "../logic/markers";
 import { type Columns, SeriesStore, emptyColumns } from "../logic/series";
-import { StressStore } from "../logic/stress";
+import { StressStore, stressColumns } from "../logic/stress";
 import { WallClock } from "../logic/wallclock";
 import { PlotLink } from "../plotlink";
 import { type PlotData, type PlotName, Plots } from "../plots";
@@ -157,6 +157,11 @@ export function liveTime(): number | null {
   return live.length ? (live.cols.t[live.length - 1] ?? null) : null;
 }
 
+/** The time (s, the plots' axis) of the cursor a click pinned; null when none is. */
+export function pinnedTime(): number | null {
+  return link.pinnedAt;
+}
+
 /** The run the plots show: the opened stored run's id, else the live run's (null: none). */
 export function shownRun(): number | null {
   return store.get("viewing")?.run.id ?? store.get("health")?.run_id ?? null;
@@ -191,6 +196,7 @@ function withSteps(markers: Marker[], cols: Columns): Marker[] {
 
 function showViewing(v: Viewing | null): void {
   viewMarkers = [];
+  link.unpin(); // a cursor pinned on other data means nothing here
   if (v === null) {
     $("viewing").textContent = "";
     dirty = true;
@@ -199,13 +205,25 @@ function showViewing(v: Viewing | null): void {
   viewWall = new WallClock(0);
   link.setFollow(true);
   plots.show(v.cols, v.cols.t.length);
-  plots.showStress(null); // a run's file has no stress: force sensing is live only
+  plots.showStress(null); // until its file's stress comes
   link.setMarkers(withSteps([], v.cols));
   $("viewing").replaceChildren(
     document.createTextNode(`Showing run ${v.run.id} (${v.run.state}). `),
     button("Back to live", () => store.set("viewing", null)),
   );
   void loadViewEvents(v);
+  void loadViewStress(v);
+}
+
+/** The opened run's force sensing from its file (one row per PWM period). */
+async function loadViewStress(v: Viewing): Promise<void> {
+  try {
+    const s = await api.runStress(v.run.id);
+    if (store.get("viewing") !== v) return;
+    plots.showStress(stressColumns(s.t_s, s.stress_MPa, s.stress_sd_MPa));
+  } catch {
+    /* no stress to show (no data): the plot keeps its axes */
+  }
 }
 
 /** The opened run's events from its file: its markers, and its wall clock (each event has
