@@ -2,9 +2,12 @@
  * the store's `cursorS` is that cursor's run time, set on hover and drawn wherever someone else
  * sets it, e.g. the replay timeline), wheel zoom and drag pan on the time axis, "Follow live"
  * (on: the x range follows the newest data; any zoom or pan turns it off), and the event
- * markers every plot draws (DOM flags over the plot, each with its words as its title). */
+ * markers every plot draws (DOM flags over the plot, each with its words as its title). Every
+ * linked plot has the same y-axis width (the widest any of them needs), so their plot areas
+ * start at the same x and one time is at one x on all of them. */
 import uPlot from "uplot";
 import type { Marker } from "./logic/markers";
+import { axisSize } from "./logic/ticks";
 
 export const SYNC_KEY = "smalab-plots";
 const ZOOM_STEP = 1.25; // one wheel notch: the time range x or / 1.25
@@ -19,13 +22,22 @@ export class PlotLink {
   private published: number | null = null;
   private external: number | null = null; // the cursor time someone else set (kept across redraws)
   private pinned = false; // a click locked the cursor
+  private pinnedT: number | null = null; // the run time (s) it was pinned at
   private readonly seen = new WeakMap<uPlot, MouseEvent>(); // each plot's last mouse event handled
   private markers: Marker[] = [];
+  private readonly yNeeds = new Map<uPlot, number>(); // px each plot's y tick labels need
+  private yShared = 0; // px: the y-axis width every linked plot has
+  private resizing = false;
 
   constructor(
     private readonly setCursorS: (t: number | null) => void,
     private readonly onFollow: (on: boolean) => void,
   ) {}
+
+  /** The time (s, the plots' axis) of the cursor a click pinned; null when none is pinned. */
+  get pinnedAt(): number | null {
+    return this.pinned ? this.pinnedT : null;
+  }
 
   get following(): boolean {
     return this.follow;
@@ -68,6 +80,28 @@ export class PlotLink {
     }
   }
 
+  /** The y-axis size (uPlot's axes[1].size) of a linked plot: the widest that any linked plot's
+   * labels need; when that changes, the other plots are laid out again to the same width. */
+  yAxisSize(u: uPlot, labels: string[]): number {
+    this.yNeeds.set(u, axisSize(labels, true));
+    const shared = Math.max(...this.yNeeds.values());
+    if (shared !== this.yShared) {
+      this.yShared = shared;
+      if (!this.resizing) queueMicrotask(() => this.relayout(u));
+    }
+    return shared;
+  }
+
+  private relayout(except: uPlot): void {
+    this.resizing = true;
+    try {
+      // the same size again: uPlot lays its axes out anew (convergeSize), calling yAxisSize
+      for (const c of this.charts) if (c !== except) c.setSize({ width: c.width, height: c.height });
+    } finally {
+      this.resizing = false;
+    }
+  }
+
   /** The cursor options of a linked plot. */
   cursor(): uPlot.Cursor {
     // lock: a click pins the cursor (uPlot's), so a note can be added at its time
@@ -78,7 +112,12 @@ export class PlotLink {
     return {
       hooks: {
         init: [(u) => this.attach(u)],
-        destroy: [(u) => this.charts.delete(u)],
+        destroy: [
+          (u) => {
+            this.charts.delete(u);
+            this.yNeeds.delete(u);
+          },
+        ],
         setCursor: [(u) => this.cursorMoved(u)],
         // uPlot commits new scales after setData returns: here the cursor someone else set
         // is put back at its time (uPlot keeps it at its pixel).
@@ -101,6 +140,7 @@ export class PlotLink {
       // A click pinned the cursor (uPlot's lock, on every linked plot): it stays at this time.
       if (!this.pinned) {
         this.pinned = true;
+        this.pinnedT = t;
         this.external = t;
         this.published = t;
         this.setCursorS(t);
@@ -108,6 +148,7 @@ export class PlotLink {
       return;
     }
     this.pinned = false;
+    this.pinnedT = null;
     if (t === this.published) return;
     this.published = t;
     this.external = null; // a hover takes the cursor over
@@ -122,9 +163,11 @@ export class PlotLink {
     for (const c of this.charts) c.setScale("x", r);
   }
 
-  private unpin(): void {
+  /** No cursor pinned any more (a pan, another run shown). */
+  unpin(): void {
     for (const c of this.charts) (c.cursor as Lockable)._lock = false;
     this.pinned = false;
+    this.pinnedT = null;
     this.external = null;
   }
 

@@ -60,7 +60,11 @@ function chart(
     width: Math.max(el.clientWidth - 4, 300),
     height: Number(el.dataset.height ?? "") || 200,
     scales: { x: { time: false, range: xRange }, y: { range: yRange } },
-    axes: [axis("time (s)"), axis(yLabel, { size: (_u, values) => axisSize(values ?? [], true) })],
+    // A linked plot's y axis is as wide as every linked plot's (one time at one x on all).
+    axes: [
+      axis("time (s)"),
+      axis(yLabel, { size: (u, values) => (link ? link.yAxisSize(u, values ?? []) : axisSize(values ?? [], true)) }),
+    ],
     series: [
       wallAt
         ? { label: "run time · wall clock", value: (_u, v) => (v == null ? "—" : hoverTime(v, wallAt(v))) }

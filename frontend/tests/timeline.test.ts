@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { Latest, Timeline, endOf } from "../src/logic/timeline";
+import { Latest, Timeline, endOf, scrubMax, scrubStep } from "../src/logic/timeline";
 
 describe("the replay timeline", () => {
   it("plays at its speed, stops at the end and plays again from the start", () => {
@@ -57,5 +57,22 @@ describe("Latest", () => {
     await new Promise((r) => setTimeout(r, 0));
     expect(l.idle).toBe(true);
     expect(most).toBe(1);
+  });
+});
+
+describe("the scrub bar's step", () => {
+  it("is about 1/200 of the run, at least 0.1 s, a round number", () => {
+    expect(scrubStep(20)).toBe(0.1);
+    expect(scrubStep(5)).toBe(0.1);
+    expect(scrubStep(0)).toBe(0.1);
+    expect(scrubStep(120)).toBe(1);
+    expect(scrubStep(60)).toBe(0.5);
+    expect(scrubStep(3600)).toBe(20);
+  });
+
+  it("has a max on a whole step that reaches the run's end", () => {
+    expect(scrubMax(19.998, 0.1)).toBe(20);
+    expect(scrubMax(20, 0.1)).toBe(20);
+    expect(scrubMax(123.4, 1)).toBe(124);
   });
 });

@@ -87,3 +87,19 @@ export class Latest<T> {
     }
   }
 }
+
+const NICE_STEPS = [0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100, 200, 500, 1000];
+
+/** The scrub bar's keyboard step (s) for a run of `endS` s: about 1/200 of the run, at least
+ * 0.1 s, rounded up to 1, 2 or 5 times a power of ten (one ArrowRight moves that much;
+ * PageUp / PageDown ten of them). */
+export function scrubStep(endS: number): number {
+  const raw = Number.isFinite(endS) && endS > 0 ? endS / 200 : 0;
+  return NICE_STEPS.find((s) => s >= raw - 1e-12) ?? Math.ceil(raw / 1000) * 1000;
+}
+
+/** The bar's max: the run's end rounded up to a whole step (a range input only takes values
+ * on its steps, so the end itself is reachable). */
+export function scrubMax(endS: number, step: number): number {
+  return Number((Math.ceil(endS / step - 1e-9) * step).toFixed(6));
+}

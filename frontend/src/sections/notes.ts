@@ -1,32 +1,37 @@
-/** The note box: the operator's note on the run the plots show, at the shared cursor's time
- * (a hover, the replay timeline) or, with no cursor, now (the newest row). Stored with the
- * run's events and in its file (POST /api/runs/{id}/notes); shown as a marker at once. */
+/** The note box: the operator's note on the run the plots show, at the cursor a click pinned,
+ * else at the timeline's time (a stored run), else now (the newest row); the result says which.
+ * Not at a hover: that is gone once the mouse reaches the button. Stored with the run's events
+ * and in its file (POST /api/runs/{id}/notes); shown as a marker at once. */
 import { api } from "../api";
 import { clearError, showError } from "../dom";
 import { store } from "../store";
-import { addLiveMarker, addViewMarker, liveTime, liveToRunTime, shownRun } from "./plots";
+import { addLiveMarker, addViewMarker, liveTime, liveToRunTime, pinnedTime, shownRun } from "./plots";
+import { timelineTime } from "./timeline";
 
 const MAX_CHARS = 2000; // the API's limit (NoteCreate.text)
 
-/** The time a note goes at: the cursor's, else the newest row's (live) or 0 (a stored run). */
-function noteTime(): number | null {
-  const t = store.get("cursorS");
-  if (t !== null) return Math.max(0, t);
-  return store.get("viewing") !== null ? 0 : liveTime();
+/** The time a note goes at (s, the plots' axis) and which time that is, in words. */
+function noteTime(): { t: number; which: string } | null {
+  const pinned = pinnedTime();
+  if (pinned !== null) return { t: Math.max(0, pinned), which: "the pinned cursor" };
+  if (store.get("viewing") !== null) return { t: Math.max(0, timelineTime() ?? 0), which: "the timeline's time" };
+  const now = liveTime();
+  return now === null ? null : { t: now, which: "now" };
 }
 
 async function addNote(input: HTMLInputElement, said: HTMLElement): Promise<void> {
   const text = input.value.trim();
   const rid = shownRun();
-  const t = noteTime();
+  const at = noteTime();
   if (!text) {
     said.textContent = "Write the note first.";
     return;
   }
-  if (rid === null || t === null) {
+  if (rid === null || at === null) {
     said.textContent = "No run on the plots to note: start one, or open a stored run.";
     return;
   }
+  const t = at.t;
   try {
     const viewing = store.get("viewing")?.run.id === rid;
     const runT = viewing ? t : await liveToRunTime(t);
@@ -37,7 +42,7 @@ async function addNote(input: HTMLInputElement, said: HTMLElement): Promise<void
     if (viewing) addViewMarker(marker);
     else addLiveMarker(marker);
     input.value = "";
-    said.textContent = `Note added to run ${rid} at ${note.run_t_s.toFixed(2)} s.`;
+    said.textContent = `Note added to run ${rid} at ${note.run_t_s.toFixed(2)} s (${at.which}).`;
   } catch (err) {
     said.textContent = "";
     showError(err);
@@ -55,7 +60,7 @@ export function mountNotes(after: HTMLElement): void {
   const input = document.createElement("input");
   input.id = "note-text";
   input.maxLength = MAX_CHARS;
-  input.placeholder = "at the cursor's time, or now";
+  input.placeholder = "at the pinned cursor (click a plot), else the timeline's time, else now";
   label.append(input);
   const add = document.createElement("button");
   add.type = "submit";

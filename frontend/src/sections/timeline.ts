@@ -4,7 +4,7 @@
  * (POST /api/runs/{id}/replay {t_s, speed, paused, hold}); "Back to live" ends that replay. */
 import { api } from "../api";
 import { $, act, buttonEl, input, select } from "../dom";
-import { Latest, SPEEDS, Timeline, endOf } from "../logic/timeline";
+import { Latest, SPEEDS, Timeline, endOf, scrubMax, scrubStep } from "../logic/timeline";
 import { store, type Viewing } from "../store";
 
 const TICK_MS = 100; // how often a playing timeline moves the cursor
@@ -110,17 +110,34 @@ function showViewing(v: Viewing | null): void {
   tl.speed = Number(select("tl-speed").value);
   run = v.run.id;
   const bar = input("tl-scrub");
-  bar.max = String(tl.endS);
+  const step = scrubStep(tl.endS); // one ArrowRight: ~1/200 of the run (not 0.01 s)
+  bar.step = String(step);
+  bar.max = String(scrubMax(tl.endS, step));
   box.hidden = false;
   $("tl-title").textContent = `Run ${v.run.id} timeline`;
   show(performance.now());
+}
+
+/** The timeline's run time (s) now; null when no stored run is open. */
+export function timelineTime(): number | null {
+  return tl === null ? null : tl.now(performance.now());
 }
 
 export function mountTimeline(): void {
   const speed = select("tl-speed");
   speed.replaceChildren(...SPEEDS.map((s) => new Option(`${s}x`, String(s), s === 5, s === 5)));
   buttonEl("tl-play").onclick = playPause;
-  input("tl-scrub").addEventListener("input", scrub);
+  const bar = input("tl-scrub");
+  bar.addEventListener("input", scrub);
+  // PageUp / PageDown: ten steps (a range input's own is a tenth of the run).
+  bar.addEventListener("keydown", (e) => {
+    if (e.key !== "PageUp" && e.key !== "PageDown") return;
+    e.preventDefault();
+    const step = Number(bar.step) || 0.1;
+    const t = Number(bar.value) + (e.key === "PageUp" ? 10 : -10) * step;
+    bar.value = String(Math.min(Math.max(t, 0), Number(bar.max)));
+    scrub();
+  });
   speed.addEventListener("change", setSpeed);
   store.on("viewing", showViewing);
   store.on("cursorS", (t) => ($("timeline").dataset.cursorS = t === null ? "" : String(t)));
