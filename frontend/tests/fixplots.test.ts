@@ -1,5 +1,6 @@
 import { describe, expect, it } from "vitest";
 import { stressColumns } from "../src/logic/stress";
+import { MODEL_GAIN_FIELDS } from "../src/logic/gains";
 
 describe("a stored run's stress as the plot's columns", () => {
   it("gives per wire σ, σ − sd and σ + sd, no band where σ or its sd is missing", () => {
@@ -23,5 +24,15 @@ describe("a stored run's stress as the plot's columns", () => {
       [4.5, 5.5, 6.5],
       [5.5, 6.5, 7.5],
     ]);
+  });
+});
+
+describe("the model controller's gain fields", () => {
+  it("have readable names and units, no raw keys", () => {
+    for (const f of MODEL_GAIN_FIELDS) {
+      expect(f.label).not.toMatch(/_/);
+      expect(f.unit).not.toBe("");
+    }
+    expect(MODEL_GAIN_FIELDS.find((f) => f.key === "kick_max_step_C")?.label).toBe("Model kick steps up to");
   });
 });

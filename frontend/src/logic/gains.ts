@@ -58,6 +58,10 @@ const MODEL: Omit<GainField<string>, "min" | "max">[] = [
   { key: "integral_enable_C", label: "Model integral on within", unit: "°C" },
   { key: "integral_max_C", label: "Model integral clamp", unit: "± °C" },
   { key: "max_rate_C_per_s", label: "Model max heating rate", unit: "°C/s" },
+  // the small-step kick (backend/control/model.py): aim past a step up to kick_max_step_C
+  { key: "kick_gain", label: "Model step kick", unit: "× the step" },
+  { key: "kick_window_s", label: "Model kick time", unit: "s" },
+  { key: "kick_max_step_C", label: "Model kick steps up to", unit: "°C" },
 ];
 export const MODEL_GAIN_FIELDS: GainField<string>[] = [
   ...MODEL.filter((f) => RANGES["ModelGainsUpdate"]?.[f.key]),
