@@ -140,12 +140,14 @@ def run_stress(inst: InstrumentDep, rid: int = RunId) -> s.RunStressPublic:
     if not path.exists():
         raise NotFound(f"run {rid} has no data yet")
     _, cols, _ = runfile.read(path)
+    if len(cols["t_s"]) == 0:  # a file made a moment ago: no ticks yet
+        return s.RunStressPublic(t_s=[], stress_MPa=[], stress_sd_MPa=[])
     if "stress_MPa" not in cols:
         cols = {**cols, **inst.tables.derived_columns(path)}
     n = len(cols["t_s"])
     # Each period's first tick (the stress is held over its ticks) and the run's last, so the
     # plot spans the run's time as the others do.
-    rows = np.unique(np.append(np.arange(0, n, max(1, inst.per)), n - 1)) if n else np.arange(0)
+    rows = np.unique(np.append(np.arange(0, n, max(1, inst.per)), n - 1))
 
     def per_wire(name: str) -> list[list[float | None]]:
         v = np.asarray(cols[name], dtype=np.float64)[rows]
