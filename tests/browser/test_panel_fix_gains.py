@@ -41,3 +41,17 @@ def test_refused_gain_says_why_beside_the_field(page: Page, server: Server) -> N
     expect(why).to_be_hidden()
     expect(kp).to_have_value("56", timeout=30000)
     server.http.patch("/api/gains", json={"paper": {"kp": in_force}})
+
+
+def test_save_as_preset_takes_its_name_from_a_field_not_a_prompt(page: Page) -> None:
+    dialogs: list[str] = []
+    page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+    expect(page.get_by_label("Kp", exact=True)).not_to_have_value("", timeout=15000)
+    save = page.locator("#preset-save")
+    save.click()
+    expect(page.locator("#preset-said")).to_have_text("Name the preset first.")
+    page.get_by_label("Gains preset name").fill("warm wire")
+    save.click()
+    expect(page.locator("#preset-said")).to_have_text('Saved preset "warm wire".')
+    expect(page.locator("#presets option", has_text="warm wire")).to_have_count(1)
+    assert dialogs == []

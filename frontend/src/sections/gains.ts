@@ -157,9 +157,27 @@ export function mountGains(): void {
     const p = presets().find((x) => x.name === select("presets").value);
     if (p) void act(() => api.patchGains({ paper: p.gains }));
   };
-  $("preset-save").onclick = () => {
-    const name = prompt("Name of the preset")?.trim();
-    if (!name) return;
+  // The preset's name in a field beside the button (not a prompt(), which blocks the page).
+  const save = $("preset-save");
+  const nameInput = document.createElement("input");
+  nameInput.id = "preset-name";
+  nameInput.maxLength = 80;
+  nameInput.setAttribute("aria-label", "Gains preset name");
+  nameInput.placeholder = "name of the new preset";
+  const said = document.createElement("small");
+  said.id = "preset-said";
+  said.setAttribute("aria-live", "polite");
+  save.before(nameInput);
+  save.after(said);
+  save.onclick = () => {
+    const name = nameInput.value.trim();
+    if (!name) {
+      said.textContent = "Name the preset first.";
+      nameInput.focus();
+      return;
+    }
+    said.textContent = `Saved preset "${name}".`;
+    nameInput.value = "";
     const gains = Object.fromEntries(GAIN_FIELDS.map((f) => [f.key, Number(input(`gain-${f.key}`).value)]));
     const saved = parsePresets(localStorage.getItem(PRESETS_KEY)).filter((p) => p.name !== name);
     localStorage.setItem(PRESETS_KEY, JSON.stringify([...saved, { name, gains }]));
