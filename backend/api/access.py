@@ -95,6 +95,11 @@ class Access:
                 self._lease = None
             return self._lease
 
+    def holds(self, token: str | None) -> bool:
+        """`token` is the current lease's (a reading: it does not renew it)."""
+        lease = self.lease()
+        return lease is not None and bool(token) and hmac.compare_digest(token or "", lease.token)
+
     def check_lease(self, request: HTTPConnection) -> None:
         lease = self.lease()
         if lease is None:

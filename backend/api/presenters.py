@@ -28,7 +28,8 @@ PREVIEW_POINTS = 2000
 
 
 # -- health and rig ----------------------------------------------------------------
-def health_public(lab: Lab) -> s.HealthPublic:
+def health_public(lab: Lab, lease_token: str | None = None) -> s.HealthPublic:
+    """`lease_token`: the asker's X-Lease header (the lease says whether it is theirs)."""
     h = lab.instrument.health()
     lease = lab.access.lease()
     h["lease"] = None
@@ -38,7 +39,11 @@ def health_public(lab: Lab) -> s.HealthPublic:
         version=lab.instrument.calibration_version, problem=lab.instrument.calibrations.problem
     )
     if lease is not None:
-        h["lease"] = {"holder": lease.holder, "expires_in_s": max(lease.expires - time.monotonic(), 0.0)}
+        h["lease"] = {
+            "holder": lease.holder,
+            "expires_in_s": max(lease.expires - time.monotonic(), 0.0),
+            "yours": lab.access.holds(lease_token),
+        }
     return s.HealthPublic(**h)
 
 

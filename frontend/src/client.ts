@@ -15,9 +15,27 @@ export class ApiError extends Error {
   }
 }
 
-let leaseToken: string | null = null;
+/** The operator lease's token, kept for this tab (sessionStorage): a reload gets it back, so the
+ * operator is not locked out of their own run; another tab or browser never has it. */
+const LEASE_KEY = "smalab.lease";
+
+function keptLease(): string | null {
+  try {
+    return sessionStorage.getItem(LEASE_KEY);
+  } catch {
+    return null;
+  }
+}
+
+let leaseToken: string | null = keptLease();
 export function setLease(token: string | null): void {
   leaseToken = token;
+  try {
+    if (token) sessionStorage.setItem(LEASE_KEY, token);
+    else sessionStorage.removeItem(LEASE_KEY);
+  } catch {
+    /* no storage: held for this page only */
+  }
 }
 export function lease(): string | null {
   return leaseToken;

@@ -372,6 +372,13 @@ def test_lease_one_controller_others_watch(server: Server) -> None:
         assert r.status_code == 423 and "alice" in r.json()["detail"]
         assert server.http.post("/api/lease", json={"holder": "bob"}).status_code == 409
         assert server.http.get("/api/gains").status_code == 200  # watching is free
+        # the health says whose the lease is, to the holder only, and reading it renews nothing
+        assert server.http.get("/api/health").json()["lease"]["yours"] is False
+        assert server.http.get("/api/health", headers={"X-Lease": "not it"}).json()["lease"]["yours"] is False
+        left = server.http.get("/api/health").json()["lease"]["expires_in_s"]
+        time.sleep(1.5)
+        mine = server.http.get("/api/health", headers={"X-Lease": token}).json()["lease"]
+        assert mine["yours"] is True and mine["expires_in_s"] < left
         assert server.http.post("/api/estop").status_code == 200  # and so is the emergency stop
         r = server.http.patch("/api/gains", json={"paper": {"kt": 701}}, headers={"X-Lease": token})
         assert r.status_code == 200

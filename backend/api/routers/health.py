@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from smalab.backend.api import schemas as s
+from smalab.backend.api.access import LEASE_HEADER
 from smalab.backend.api.deps import LabDep
 from smalab.backend.api.presenters import health_public, rig_public
 
@@ -12,9 +13,10 @@ router = APIRouter(tags=["status"])
 
 
 @router.get("/api/health", response_model=s.HealthPublic)
-def get_health(lab: LabDep) -> s.HealthPublic:
-    """Status, driver, safety state and the loop's timing."""
-    return health_public(lab)
+def get_health(request: Request, lab: LabDep) -> s.HealthPublic:
+    """Status, driver, safety state and the loop's timing; with an X-Lease header, whether
+    the lease is the asker's (a reading, not a use: it does not renew the lease)."""
+    return health_public(lab, request.headers.get(LEASE_HEADER))
 
 
 @router.get("/api/rig", response_model=s.RigPublic)

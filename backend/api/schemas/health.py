@@ -51,6 +51,7 @@ class SafetyPublic(BaseModel):
 class LeasePublic(BaseModel):
     holder: str
     expires_in_s: float
+    yours: bool = Field(False, description="the request's X-Lease header is this lease's token")
 
 
 class StorageHealth(BaseModel):

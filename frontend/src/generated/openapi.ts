@@ -206,7 +206,8 @@ export interface paths {
         };
         /**
          * Get Health
-         * @description Status, driver, safety state and the loop's timing.
+         * @description Status, driver, safety state and the loop's timing; with an X-Lease header, whether
+         *     the lease is the asker's (a reading, not a use: it does not renew the lease).
          */
         get: operations["get_health_api_health_get"];
         put?: never;
@@ -1208,6 +1209,12 @@ export interface components {
              * @description send as the X-Lease header with every change
              */
             token: string;
+            /**
+             * Yours
+             * @description the request's X-Lease header is this lease's token
+             * @default false
+             */
+            yours?: boolean;
         };
         /** LeasePublic */
         LeasePublic: {
@@ -1215,6 +1222,12 @@ export interface components {
             expires_in_s: number;
             /** Holder */
             holder: string;
+            /**
+             * Yours
+             * @description the request's X-Lease header is this lease's token
+             * @default false
+             */
+            yours?: boolean;
         };
         /** LoopHealth */
         LoopHealth: {

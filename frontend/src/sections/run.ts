@@ -2,7 +2,7 @@
  * programs, preheat, the run's metadata), Start / Stop / Reset / Take control, the run in
  * words, the queue (what runs next, each removable), and the record of the live (else the
  * latest) run: each wire's program, its figures, and every gain change with its run time. */
-import { api, lease, setLease, type Run } from "../api";
+import { api, lease, setLease, type Health, type Run } from "../api";
 import { $, act, button, buttonEl, input, listItems, select, showError } from "../dom";
 import { type MetaFields, metadataOf } from "../logic/metadata";
 import { clockSpeed, runProgressText } from "../logic/progress";
@@ -222,10 +222,37 @@ export async function loadGainChanges(tries = 10): Promise<void> {
   }
 }
 
+/** The lease's life when this panel took it (s): its lapse is said with it. */
+let leaseS: number | null = null;
+let checkingLapse = false;
+
+/** This tab keeps a lease token the server no longer holds as its lease (it lapsed: no change
+ * for the lease's time; another client may have taken it since): asked once more (a reading
+ * begun before the token was kept can answer late), then forgotten and said in words. */
+async function checkLapse(h: Health): Promise<void> {
+  const kept = lease();
+  if (kept === null || h.lease?.yours === true || checkingLapse) return;
+  checkingLapse = true;
+  try {
+    const now = await api.health();
+    if (lease() !== kept || now.lease?.yours === true) return;
+    setLease(null);
+    const after = leaseS === null ? "" : ` after ${Math.round(leaseS)} s without a change`;
+    const other = now.lease ? ` ${now.lease.holder} holds it now.` : " Take control again to operate.";
+    say(`Your control lapsed${after}.${other}`);
+    store.set("health", now);
+  } catch {
+    /* the offline banner says it; asked again at the next health */
+  } finally {
+    checkingLapse = false;
+  }
+}
+
 function showHealth(): void {
   const h = store.get("health");
   if (!h) return;
-  const mine = lease() !== null && h.lease !== null && h.lease !== undefined;
+  void checkLapse(h);
+  const mine = lease() !== null && h.lease?.yours === true;
   buttonEl("take").textContent = mine ? "Release control" : "Take control";
   const run = h.run_id ? store.get("runs").find((r) => r.id === h.run_id) : undefined;
   $("progress").textContent = h.run_id
@@ -255,7 +282,10 @@ export function mountRun(): void {
       return;
     }
     void act(() => api.takeLease(who)).then((l) => {
-      if (l) setLease(l.token);
+      if (l) {
+        setLease(l.token);
+        leaseS = l.expires_in_s;
+      }
       void loadHealth();
     });
   };
@@ -270,7 +300,6 @@ export function mountRun(): void {
     showRecord();
     clearStaleMessage();
   });
-  setInterval(() => {
-    if (lease()) void api.takeLease(holderName() ?? "panel").catch(() => setLease(null));
-  }, 10000);
+  // No timer renews the lease: only the operator's own changes do (the server renews it at each),
+  // so it lapses lease_s after their last change, as the other clients' banner says.
 }

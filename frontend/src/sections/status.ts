@@ -2,7 +2,7 @@
  * loop's timing, who holds control, and the Emergency stop (always there, needs no lease).
  * The status region (#announce, aria-live) says only changes of state; while another client
  * holds control the controls that need it are disabled (their fieldsets) with the reason. */
-import { api, lease, type Health, type Rig, type Run } from "../api";
+import { api, type Health, type Rig, type Run } from "../api";
 import { $, act } from "../dom";
 import { type Watched, healthChanges, onlineChange, runChanges } from "../logic/announce";
 import { loadHealth, loadRuns, store } from "../store";
@@ -30,7 +30,7 @@ function announce(lines: string[]): void {
 /** Another client holds control: every control that needs it is disabled, and the banner says why. */
 function showLock(h: Health): void {
   const holder = h.lease?.holder ?? null;
-  const other = holder !== null && lease() === null;
+  const other = holder !== null && h.lease?.yours !== true;
   const left = h.lease ? Math.max(0, Math.round(h.lease.expires_in_s)) : 0;
   const banner = $("lease-reason");
   banner.hidden = !other;
@@ -62,7 +62,7 @@ function showHealth(h: Health | null): void {
     h.status === "ok",
   );
   const holder = h.lease ? h.lease.holder : null;
-  const mine = lease() !== null && holder !== null;
+  const mine = h.lease?.yours === true; // the server's answer to this tab's X-Lease
   setPill("control", holder ? `control: ${holder}${mine ? " (you)" : ""}` : "control: free", holder ? mine : null);
   showLock(h);
   const now: Watched = { tripped: s.tripped, reason: s.reason ?? null, holder, mine };
