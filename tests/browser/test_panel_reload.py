@@ -59,3 +59,62 @@ def test_a_reload_mid_run_keeps_the_operators_control(page: Page, server: Server
     assert server.http.get("/api/health").json()["lease"]["holder"] == "Alice"
     page.get_by_role("button", name="Release control").click()
     expect(page.locator("#control")).to_have_text("control: free", timeout=30000)
+
+
+STEP = {
+    "kind": "steps",
+    "name": "step at 10 s",
+    "steps": [{"T_C": 40, "hold_s": 10}, {"T_C": 45, "hold_s": 600}],
+}
+
+# The reference on the temperature plot at run time < 8 s and 12-14 s (null: no such row).
+REFERENCE_AT = """() => {
+  const p = window.__smalab.plot('temp');
+  const x = p.data[0] ?? [];
+  const r = p.data[1 + p.labels.findIndex((l) => l.includes('reference'))] ?? []; // data[0]: time
+  let early = null, late = null;
+  for (let i = 0; i < x.length; i++) {
+    if (r[i] == null) continue;
+    if (x[i] < 8) early = r[i];
+    if (x[i] > 12 && x[i] < 14) late = r[i];
+  }
+  return [early, late];
+}"""
+
+
+def test_a_reload_mid_run_plots_on_the_runs_time_with_its_earlier_markers(page: Page, server: Server) -> None:
+    traj = server.upload(STEP)
+    rid = server.start_run(traj["id"])["id"]
+    page.wait_for_function("(window.__smalab.plot('temp').data[0] ?? []).at(-1) > 15", timeout=60000)
+    r = server.http.patch("/api/gains", json={"paper": {"kt": 701}})  # an event before the reload
+    assert r.status_code == 200
+    expect(page.locator("#chart-temp .plot-marker.marker-gains").first).to_be_attached(timeout=30000)
+    page.reload()
+    expect(page.get_by_text("connected", exact=True)).to_be_visible(timeout=30000)
+    page.locator('input[name="window"][value="all"]').check()
+    # the axis is the run's time: the 10 s set-point step sits at 10 s (40 °C before, 45 °C after),
+    # the rows from before the reload drawn too (the run's data so far)
+    page.wait_for_function(
+        f"(() => {{ const [a, b] = ({REFERENCE_AT})(); return a === 40 && b === 45; }})()", timeout=60000
+    )
+    # the gain change from before the reload is a marker again (from the run's events)
+    expect(page.locator("#chart-temp .plot-marker.marker-gains").first).to_be_attached(timeout=30000)
+    assert server.http.get("/api/health").json()["run_id"] == rid
+    server.http.patch("/api/gains", json={"paper": {"kt": 700}})
+
+
+def test_the_run_just_ended_stays_on_the_plots_to_note(page: Page, server: Server) -> None:
+    traj = server.upload({"kind": "steps", "name": "short", "steps": [{"T_C": 40, "hold_s": 10}]})
+    rid = server.start_run(traj["id"])["id"]
+    page.wait_for_function(f"window.__smalab.liveRun() === {rid}", timeout=60000)
+    assert server.wait_run(rid)["state"] == "complete"
+    expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}", timeout=30000)
+    page.wait_for_timeout(3000)  # the live rows after the end do not take the plots back
+    expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}")
+    page.locator("#note-text").fill("after the end")
+    page.get_by_role("button", name="Add note").click()
+    expect(page.locator("#note-said")).to_contain_text(f"Note added to run {rid}", timeout=30000)
+    kinds = [e["kind"] for e in server.http.get(f"/api/runs/{rid}/events").json()["data"]]
+    assert "note" in kinds
+    page.get_by_role("button", name="Back to live").click()
+    expect(page.locator("#viewing")).not_to_contain_text("Showing run")

@@ -35,6 +35,14 @@ export class LiveClock {
     return true;
   }
 
+  /** The run's own start (its run_started tick, read later when the page opened during the
+   * run): t = 0 s moves there. True when it moved (the rows kept so far are on the old axis). */
+  rebase(rid: number, startTick: number): boolean {
+    if (this.run !== rid || this.tick0 === startTick) return false;
+    this.tick0 = startTick;
+    return true;
+  }
+
   /** Run time of a tick, s. */
   time(tick: number, tickS: number): number {
     return (tick - (this.tick0 ?? tick)) * tickS;

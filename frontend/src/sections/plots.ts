@@ -9,7 +9,8 @@ import type { TelemetryMessage, WsMessage } from "../generated/ws";
 import { $, button } from "../dom";
 import { LiveClock } from "../logic/live";
 import { type Marker, calibrationSegments, markerOf, markersOfEvents, setpointSteps } from "../logic/markers";
-import { type Columns, SeriesStore, emptyColumns } from "../logic/series";
+import { type Columns, SeriesStore, WIRE_COLUMNS, emptyColumns } from "../logic/series";
+import { runCsvToColumns } from "../logic/csv";
 import { StressStore } from "../logic/stress";
 import { WallClock } from "../logic/wallclock";
 import { PlotLink } from "../plotlink";
@@ -49,7 +50,12 @@ function setWireCount(n: number): void {
   plots.setWires(Array.from({ length: n }, (_, w) => names?.[w] ?? `wire ${w}`));
 }
 
+/** The run just ended, kept on the plots as if opened (until the next run or Back to live). */
+let keptEnded: number | null = null;
+
 function clearLive(): void {
+  if (keptEnded !== null && store.get("viewing")?.run.id === keptEnded) store.set("viewing", null);
+  keptEnded = null;
   live.clear();
   stress.clear();
   wall.clear();
@@ -72,6 +78,7 @@ export function onTelemetry(m: TelemetryMessage): void {
     if (clock.row(m.run_id[i] ?? 0, tick)) {
       clearLive();
       rows = emptyColumns(live.wires); // this batch's rows of the run before go too
+      void joinRun(clock.run ?? 0);
     }
     const t = clock.time(tick, m.tick_s);
     const w = m.wall_s[i];
@@ -95,6 +102,41 @@ export function onTelemetry(m: TelemetryMessage): void {
   dirty = true;
 }
 
+/** The live plots took up run `rid` from a telemetry row, not its run_started (the page was
+ * opened, or reloaded, during it): the axis moves to the run's time (t = 0 s at its run_started
+ * tick, from its events), its earlier events become markers, and its data so far (its CSV, as
+ * Open reads it) fills the axis before the first row this page saw. */
+async function joinRun(rid: number): Promise<void> {
+  try {
+    const events = (await api.runEvents(rid)).data;
+    const start = events.find((e) => e["kind"] === "run_started")?.["tick"];
+    if (clock.run !== rid || typeof start !== "number") return;
+    if (clock.rebase(rid, start)) clearLive(); // the few rows on the old axis: the CSV has them
+    for (const mk of markersOfEvents(events)) addLiveMarker(mk);
+    const cols = runCsvToColumns(await api.runCsv(rid));
+    if (clock.run !== rid || cols.wires.length !== live.wires) return;
+    const first = live.cols.t[0] ?? Number.POSITIVE_INFINITY;
+    const before = emptyColumns(live.wires);
+    let last = Number.NEGATIVE_INFINITY;
+    cols.t.forEach((t, i) => {
+      if (t === null || t >= first || t - last < PLOT_S - 1e-9) return; // one row per PLOT_S, as live
+      last = t;
+      before.t.push(t);
+      cols.wires.forEach((w, k) => {
+        const into = before.wires[k];
+        if (into) for (const c of WIRE_COLUMNS) into[c].push(w[c][i] ?? null);
+      });
+    });
+    const since = live.cols;
+    live.clear();
+    live.push(before);
+    live.push(since);
+    dirty = true;
+  } catch {
+    /* no events or data yet: the axis stays where this page first saw the run */
+  }
+}
+
 /** The loop's run_started: a new run clears the plots (unless its rows came first). */
 export function onRunStarted(runId: number, tick: number): void {
   if (clock.started(runId, tick)) clearLive();
@@ -116,10 +158,25 @@ export function onPlotEvent(m: WsMessage): void {
     }
     return;
   }
+  if (m.type === "run_event" && m.kind === "run_ended" && m.run_id === clock.run) void keepEndedRun(m.run_id);
   const t = clock.tick0 === null ? 0 : clock.time(m.tick, tickS);
   const record: Record<string, unknown> = { ...m, ...("data" in m ? m.data : {}) };
   const marker = markerOf(record, t);
   if (marker !== null) addLiveMarker(marker);
+}
+
+/** The live run ended: it stays on the plots as if opened from the runs table (its whole data,
+ * its markers, notes go on it), until the next run starts or the operator chooses Back to live. */
+async function keepEndedRun(rid: number): Promise<void> {
+  try {
+    const [runs, text] = await Promise.all([api.runs(), api.runCsv(rid)]);
+    const run = runs.data.find((r) => r.id === rid);
+    if (run === undefined || clock.run !== rid || store.get("viewing") !== null) return; // a newer run, or one opened
+    keptEnded = rid;
+    store.set("viewing", { run, cols: runCsvToColumns(text) });
+  } catch {
+    /* its data cannot be read: the live plots keep it until the idle window trims it */
+  }
 }
 
 /** A marker on the live plots (a loop event, or a note just added). */
