@@ -85,7 +85,9 @@ def test_an_emergency_stop_keeps_the_runs_plots(browser: Browser, server: Server
             page.wait_for_timeout(100)
             t = times(page)
             assert t, "the plots were emptied"
-            # the run's rows as they were (the plots hold under 4000 points here: none thinned)
-            assert t[: len(before)] == before, f"the plots restarted: t from {t[0]} s to {t[-1]} s"
+            # the run from its start, at least as far as before: the live rows, or once the
+            # run's end is known the whole run from its file (kept on the plots as if opened)
+            restarted = f"the plots restarted: t from {t[0]} s to {t[-1]} s"
+            assert t[0] <= before[0] + 0.01 and t[-1] >= before[-1] - 0.01, restarted
         assert server.http.get(f"/api/runs/{run['id']}").json()["state"] == "tripped"
     server.http.post("/api/reset")
