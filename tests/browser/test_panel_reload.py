@@ -118,3 +118,17 @@ def test_the_run_just_ended_stays_on_the_plots_to_note(page: Page, server: Serve
     assert "note" in kinds
     page.get_by_role("button", name="Back to live").click()
     expect(page.locator("#viewing")).not_to_contain_text("Showing run")
+
+
+def test_after_an_emergency_stop_the_run_card_says_tripped(page: Page, server: Server) -> None:
+    traj = server.upload(LONG)
+    rid = server.start_run(traj["id"])["id"]
+    expect(page.locator("#run-state")).to_have_text(f"Run {rid}: running.", timeout=30000)
+    page.get_by_role("button", name="Emergency stop").click()
+    expect(page.locator("#safety")).to_have_text("safety: TRIPPED", timeout=30000)
+    expect(page.locator("#progress")).to_have_text("No run.", timeout=30000)
+    # never "running" beside the trip once the rig says no run goes
+    assert page.locator("#run-state").inner_text() != f"Run {rid}: running."
+    expect(page.locator("#run-state")).to_contain_text(f"Run {rid} tripped", timeout=30000)
+    page.get_by_role("button", name="Reset", exact=True).click()
+    expect(page.locator("#safety")).to_have_text("safety: armed", timeout=30000)

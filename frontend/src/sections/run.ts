@@ -185,8 +185,16 @@ function showRecord(): void {
   el.dataset.run = run ? String(run.id) : "";
   el.dataset.state = run?.state ?? "";
   const state = $("run-state");
-  state.textContent = run ? runStateText(run) : "";
-  state.dataset.state = run?.state ?? "";
+  const h = store.get("health");
+  // The runs list can lag the health: a run it still lists as running while the rig is tripped
+  // with no run going ended at the trip (no run starts while tripped); said so until the next list.
+  const ended = run?.state === "running" && h?.safety.tripped === true && h.run_id == null;
+  state.textContent = run
+    ? ended
+      ? runStateText({ ...run, state: "tripped", reason: h?.safety.reason ?? run.reason })
+      : runStateText(run)
+    : "";
+  state.dataset.state = ended ? "tripped" : (run?.state ?? "");
   listItems(el, run ? runRecordLines(figuresMeaningful(run) ? run : { ...run, metrics: null }) : []);
   const key = run ? `${run.id} ${run.state}` : "";
   if (key !== record.key) {
