@@ -222,9 +222,9 @@ def test_a_note_after_a_reload_during_a_run_goes_at_the_runs_own_time(page: Page
     run = start_run(page, server)
     rid = run["id"]
     page.wait_for_function(f"{LAST_T} > 5", timeout=60000)
-    page.reload()  # the live axis now starts where this page first saw the run, 5 s or more in
+    page.reload()  # the live axis is the run's own time again (from its run_started), 5 s or more in
     expect(page.get_by_text("connected", exact=True)).to_be_visible(timeout=15000)
-    page.wait_for_function(f"window.__smalab.liveRun() === {rid} && {LAST_T} > 0.5", timeout=60000)
+    page.wait_for_function(f"window.__smalab.liveRun() === {rid} && {LAST_T} > 5", timeout=60000)
     t = page.evaluate(LAST_T)
     page.get_by_label("Note on the plots").fill("after a reload")
     page.get_by_role("button", name="Add note").click()  # no cursor: now
@@ -239,4 +239,6 @@ def test_a_note_after_a_reload_during_a_run_goes_at_the_runs_own_time(page: Page
         events = server.http.get(f"/api/runs/{rid}/events").json()["data"]
         notes = [e for e in events if e["kind"] == "note"]
         time.sleep(0.2)
-    assert notes and notes[0]["run_t_s"] > t + 4.0, (notes, t)  # the run's time, not this page's axis
+    assert notes and notes[0]["run_t_s"] >= t - 0.1, (notes, t)  # the run's time
+    # and the marker sits at it: the live axis is the run's time after the reload too
+    assert abs(float(marker.get_attribute("data-t") or "nan") - notes[0]["run_t_s"]) < 1.0, notes
