@@ -37,7 +37,7 @@ def test_scrubbing_and_playing_the_timeline_moves_the_3d_view(page: Page, server
     rid = server.start_run(traj["id"])["id"]
     assert server.wait_run(rid)["state"] == "complete"
     timeline = page.get_by_role("group", name=f"Run {rid} timeline")
-    expect(timeline).to_be_hidden()
+    expect(timeline).to_be_visible(timeout=30000)  # the run just ended stays on the plots, as if opened
     page.get_by_role("button", name=f"Open run {rid}", exact=True).click(timeout=30000)
     expect(timeline).to_be_visible(timeout=30000)
     readout = page.locator("#tl-time")
