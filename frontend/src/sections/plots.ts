@@ -131,6 +131,9 @@ async function joinRun(rid: number): Promise<void> {
     live.clear();
     live.push(before);
     live.push(since);
+    // Read the events once more: the first read can miss one the recorder had not yet flushed
+    // (every 0.5 s); a marker already drawn is not drawn twice.
+    if (clock.run === rid) for (const mk of markersOfEvents((await api.runEvents(rid)).data)) addLiveMarker(mk);
     dirty = true;
   } catch {
     /* no events or data yet: the axis stays where this page first saw the run */
