@@ -167,6 +167,17 @@ class Server:
             time.sleep(0.05)
         raise TimeoutError(f"condition not met in {timeout_s} s; the last health: {h}")
 
+    def view_when(self, predicate: Any, timeout_s: float = 60.0) -> dict[str, Any]:
+        """GET /api/view until `predicate` holds for it (the view redraws about 30 times a second)."""
+        end = time.monotonic() + timeout_s
+        v: dict[str, Any] = {}
+        while time.monotonic() < end:
+            v = self.http.get("/api/view").json()
+            if predicate(v):
+                return dict(v)
+            time.sleep(0.05)
+        raise TimeoutError(f"the 3D view did not get there in {timeout_s} s; it shows: {v}")
+
 
 @contextlib.contextmanager
 def telemetry(server: Server) -> Iterator[ClientConnection]:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
-from typing import Any
 
 import pytest
 
@@ -16,17 +15,6 @@ from tests.server import Server
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     with Server(tmp_path_factory.mktemp("replay"), speed=20.0) as srv:
         yield srv
-
-
-def view_when(server: Server, ok: Any, timeout_s: float = 30.0) -> dict[str, Any]:
-    end = time.monotonic() + timeout_s
-    v: dict[str, Any] = {}
-    while time.monotonic() < end:
-        v = server.http.get("/api/view").json()
-        if ok(v):
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"the view did not get there in {timeout_s} s: {v}")
 
 
 def test_seek_pause_speed_and_back_to_live(server: Server) -> None:
@@ -42,7 +30,7 @@ def test_seek_pause_speed_and_back_to_live(server: Server) -> None:
     rid = run["id"]
     r = server.http.post(f"/api/runs/{rid}/replay", json={"t_s": 12.5, "paused": True, "hold": True})
     assert r.status_code == 202, r.text
-    v = view_when(server, lambda v: v["replay"] is not None and abs(v["replay"]["t_s"] - 12.5) < 0.01)
+    v = server.view_when(lambda v: v["replay"] is not None and abs(v["replay"]["t_s"] - 12.5) < 0.01)
     assert v["replaying"] == rid and v["replay"]["paused"] is True and v["replay"]["speed"] == 1.0
     end_s = v["replay"]["end_s"]
     assert 19.0 < end_s < 21.0
@@ -52,11 +40,11 @@ def test_seek_pause_speed_and_back_to_live(server: Server) -> None:
     assert abs(server.http.get("/api/view").json()["replay"]["t_s"] - 12.5) < 0.01
     # a seek moves what is drawn (the first step is cooler than the second)
     assert server.http.post(f"/api/runs/{rid}/replay", json={"t_s": 5.0}).status_code == 202
-    v = view_when(server, lambda v: abs(v["replay"]["t_s"] - 5.0) < 0.01)
+    v = server.view_when(lambda v: abs(v["replay"]["t_s"] - 5.0) < 0.01)
     assert v["wires"][0]["T_C"] < hot
     # play at 50x: it reaches the end and holds there, paused
     assert server.http.post(f"/api/runs/{rid}/replay", json={"paused": False, "speed": 50}).status_code == 202
-    v = view_when(server, lambda v: v["replay"]["paused"] and v["replay"]["t_s"] >= end_s - 0.01)
+    v = server.view_when(lambda v: v["replay"]["paused"] and v["replay"]["t_s"] >= end_s - 0.01)
     assert v["replaying"] == rid and v["replay"]["speed"] == 50
     # bad times and speeds: 422 with a message, the replay unchanged
     for body in ({"t_s": end_s + 5}, {"t_s": -1}, {"speed": 0}, {"speed": 500}, {"t_s": "soon"},
@@ -76,5 +64,5 @@ def test_a_replay_without_hold_goes_back_to_live_at_its_end(server: Server) -> N
     traj = server.upload({"kind": "steps", "steps": [{"T_C": 45, "hold_s": 10}]})
     rid = server.wait_run(server.start_run(traj["id"])["id"])["id"]
     assert server.http.post(f"/api/runs/{rid}/replay", json={"speed": 20}).status_code == 202
-    view_when(server, lambda v: v["replaying"] is None and v["replay"] is None)
+    server.view_when(lambda v: v["replaying"] is None and v["replay"] is None)
     assert server.http.post("/api/runs/999999/replay", json={"t_s": 1}).status_code == 404

@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import io
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -32,19 +32,6 @@ BEND = {"kind": "table", "variable": "angle_deg", "joint": 0, "name": "bend for 
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     with Server(tmp_path_factory.mktemp("viewcannula"), speed=10.0, args=("--rig", str(RIG))) as srv:
         yield srv
-
-
-def view_when(
-    server: Server, ok: Callable[[dict[str, Any]], bool], timeout_s: float = 60.0
-) -> dict[str, Any]:
-    end = time.monotonic() + timeout_s
-    v: dict[str, Any] = {}
-    while time.monotonic() < end:
-        v = server.http.get("/api/view").json()
-        if ok(v):
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"the view did not get there in {timeout_s} s: {v}")
 
 
 def csv_columns(server: Server, rid: int) -> dict[str, np.ndarray]:
@@ -115,7 +102,7 @@ def test_the_cannula_drawn_live_and_replayed_matches_the_measured_angles(server:
     for t in (t_mid, float(col["t_s"][-1]) - 1.0):
         r = server.http.post(f"/api/runs/{rid}/replay", json={"t_s": t, "paused": True, "hold": True})
         assert r.status_code == 202, r.text
-        v = view_when(server, lambda v, t=t: shows(v, t))
+        v = server.view_when(lambda v, t=t: shows(v, t))
         c = v["cannula"]
         assert v["replaying"] == rid and c["run_id"] is None and c["t_s"] == v["replay"]["t_s"]
         k = int(np.searchsorted(col["t_s"], v["replay"]["t_s"] + 5e-4, side="right")) - 1

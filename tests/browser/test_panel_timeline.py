@@ -4,26 +4,12 @@ time, read back through GET /api/view; Back to live ends the replay."""
 
 from __future__ import annotations
 
-import time
-from typing import Any
-
 from playwright.sync_api import Page, expect
 
 from tests.browser import panel_fixtures as fixtures
 from tests.server import Server
 
 server, page = fixtures.server, fixtures.page  # the module's server and page
-
-
-def view_when(server: Server, ok: Any, timeout_s: float = 60.0) -> dict[str, Any]:
-    end = time.monotonic() + timeout_s
-    v: dict[str, Any] = {}
-    while time.monotonic() < end:
-        v = server.http.get("/api/view").json()
-        if ok(v):
-            return v
-        time.sleep(0.1)
-    raise AssertionError(f"the 3D view did not get there in {timeout_s} s: {v}")
 
 
 def test_scrubbing_and_playing_the_timeline_moves_the_3d_view(page: Page, server: Server) -> None:
@@ -46,21 +32,21 @@ def test_scrubbing_and_playing_the_timeline_moves_the_3d_view(page: Page, server
     page.get_by_role("slider", name="Run time (s)").fill("12.5")
     expect(readout).to_have_text("t = 12.5 of 20.0 s")
     expect(page.locator("#timeline")).to_have_attribute("data-cursor-s", "12.5")
-    v = view_when(server, lambda v: v["replay"] is not None and abs(v["replay"]["t_s"] - 12.5) < 0.01)
+    v = server.view_when(lambda v: v["replay"] is not None and abs(v["replay"]["t_s"] - 12.5) < 0.01)
     assert v["replaying"] == rid and v["replay"]["paused"] is True
     hot = v["wires"][0]["T_C"]
     page.get_by_role("slider", name="Run time (s)").fill("4")
-    v = view_when(server, lambda v: abs(v["replay"]["t_s"] - 4.0) < 0.01)
+    v = server.view_when(lambda v: abs(v["replay"]["t_s"] - 4.0) < 0.01)
     assert v["wires"][0]["T_C"] < hot  # the first step is the cooler one
     # Play at 50x: the cursor and the 3D view run to the end and hold there
     page.get_by_label("Speed").select_option("50")
     page.get_by_role("button", name="Play", exact=True).click()
     expect(page.get_by_role("button", name="Pause", exact=True)).to_be_visible()
-    v = view_when(server, lambda v: v["replay"]["speed"] == 50 and v["replay"]["t_s"] > 4.5)
+    v = server.view_when(lambda v: v["replay"]["speed"] == 50 and v["replay"]["t_s"] > 4.5)
     expect(readout).to_have_text("t = 20.0 of 20.0 s", timeout=30000)
     expect(page.get_by_role("button", name="Play", exact=True)).to_be_visible()
-    v = view_when(
-        server, lambda v: v["replay"]["t_s"] >= v["replay"]["end_s"] - 0.01 and v["replay"]["paused"]
+    v = server.view_when(
+        lambda v: v["replay"]["t_s"] >= v["replay"]["end_s"] - 0.01 and v["replay"]["paused"]
     )
     cursor = float(page.locator("#timeline").get_attribute("data-cursor-s") or 0)
     assert abs(cursor - v["replay"]["end_s"]) < 0.01  # the run's last tick (19.998 s)
@@ -68,4 +54,4 @@ def test_scrubbing_and_playing_the_timeline_moves_the_3d_view(page: Page, server
     page.get_by_role("button", name="Back to live").click()
     expect(timeline).to_be_hidden()
     expect(page.locator("#timeline")).to_have_attribute("data-cursor-s", "")
-    view_when(server, lambda v: v["replaying"] is None and v["replay"] is None)
+    server.view_when(lambda v: v["replaying"] is None and v["replay"] is None)

@@ -2,6 +2,13 @@
  * wire 0's columns have the plain names, wire w's the suffix _w (T_ref_C_1, ...). */
 import { type Columns, type WireColumn, emptyColumns } from "./series";
 
+/** A run CSV's cell as a number: null when empty, "nan" or not finite. */
+export function csvNumber(s: string | undefined): number | null {
+  if (s === undefined || s === "" || s === "nan") return null;
+  const v = Number(s);
+  return Number.isFinite(v) ? v : null;
+}
+
 const CSV_NAMES: Record<WireColumn, string> = {
   ref: "T_ref_C",
   meas: "T_meas_C",
@@ -29,11 +36,7 @@ export function runCsvToColumns(text: string): Columns {
     return at;
   });
   const out = emptyColumns(wires);
-  const num = (s: string | undefined): number | null => {
-    if (s === undefined || s === "" || s === "nan") return null;
-    const v = Number(s);
-    return Number.isFinite(v) ? v : null;
-  };
+  const num = csvNumber;
   for (let i = 1; i < lines.length; i++) {
     const f = (lines[i] ?? "").split(",");
     out.t.push(num(f[t]));

@@ -1,6 +1,7 @@
 /** Joint runs in the panel, the pure part: a plan (POST /api/plans) as per-wire heating bars
  * and markers (switches, cooling waits), a refused plan's body in words, the joint request the
  * editor sends, and a stored joint run's columns from its CSV (`angle_deg_jK`, ...). */
+import { csvNumber } from "./csv";
 import type { Marker } from "./markers";
 
 type V = number | null;
@@ -171,11 +172,7 @@ export function jointCsvColumns(text: string): JointColumns {
     });
     out.joints.push({ angle: [], ref: [], moment: [], momentU: [] });
   }
-  const num = (s: string | undefined): V => {
-    if (s === undefined || s === "" || s === "nan") return null;
-    const v = Number(s);
-    return Number.isFinite(v) ? v : null;
-  };
+  const num = csvNumber;
   for (let i = 1; i < lines.length; i++) {
     const f = (lines[i] ?? "").split(",");
     out.t.push(num(f[t]));
