@@ -98,13 +98,13 @@ class Access:
     def holds(self, token: str | None) -> bool:
         """`token` is the current lease's (a reading: it does not renew it)."""
         lease = self.lease()
-        return lease is not None and bool(token) and hmac.compare_digest(token or "", lease.token)
+        return lease is not None and bool(token) and _same(token or "", lease.token)
 
     def check_lease(self, request: HTTPConnection) -> None:
         lease = self.lease()
         if lease is None:
             return
-        if not hmac.compare_digest(request.headers.get(LEASE_HEADER, ""), lease.token):
+        if not _same(request.headers.get(LEASE_HEADER, ""), lease.token):
             left = lease.expires - time.monotonic()
             raise ApiError(423, f"control is held by {lease.holder!r} for {left:.0f} s more; you can watch")
         with self._lock:
@@ -113,7 +113,7 @@ class Access:
     def acquire(self, holder: str, token: str | None) -> Lease:
         current = self.lease()
         with self._lock:
-            if current is not None and not (token and hmac.compare_digest(token, current.token)):
+            if current is not None and not (token and _same(token, current.token)):
                 left = current.expires - time.monotonic()
                 raise ApiError(409, f"control is held by {current.holder!r} for {left:.0f} s more")
             tok = current.token if current is not None else secrets.token_urlsafe(24)
@@ -124,7 +124,13 @@ class Access:
         current = self.lease()
         if current is None:
             return
-        if not (token and hmac.compare_digest(token, current.token)):
+        if not (token and _same(token, current.token)):
             raise ApiError(423, f"control is held by {current.holder!r}; only they can release it")
         with self._lock:
             self._lease = None
+
+
+def _same(given: str, secret: str) -> bool:
+    """A constant-time comparison of a secret with what a client sent, as bytes: compare_digest
+    refuses str with non-ASCII characters (a TypeError, a 500), and a header may carry any."""
+    return hmac.compare_digest(given.encode("utf-8", "surrogateescape"), secret.encode())

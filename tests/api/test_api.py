@@ -375,6 +375,12 @@ def test_lease_one_controller_others_watch(server: Server) -> None:
         # the health says whose the lease is, to the holder only, and reading it renews nothing
         assert server.http.get("/api/health").json()["lease"]["yours"] is False
         assert server.http.get("/api/health", headers={"X-Lease": "not it"}).json()["lease"]["yours"] is False
+        # a lease header that is not ASCII is just another wrong one (compare_digest raised: a 500)
+        odd = {"X-Lease": "caf\xe9".encode("latin-1")}
+        assert server.http.get("/api/health", headers=odd).json()["lease"]["yours"] is False
+        assert server.http.patch("/api/gains", json={"paper": {"kt": 701}}, headers=odd).status_code == 423
+        assert server.http.post("/api/lease", json={"holder": "bob"}, headers=odd).status_code == 409
+        assert server.http.request("DELETE", "/api/lease", headers=odd).status_code == 423
         left = server.http.get("/api/health").json()["lease"]["expires_in_s"]
         time.sleep(1.5)
         mine = server.http.get("/api/health", headers={"X-Lease": token}).json()["lease"]
