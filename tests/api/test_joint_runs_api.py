@@ -186,11 +186,13 @@ def test_one_plan_at_a_time(server: Server) -> None:
     long = {"kind": "steps", "variable": "angle_deg", "joint": 0,
             "steps": [{"angle_deg": 10 if k % 2 else -10, "hold_s": 60} for k in range(30)]}  # fmt: skip
     first: list[int] = []
-    t = threading.Thread(
-        target=lambda: first.append(
-            server.http.post("/api/plans", json={"trajectory": long}, timeout=300).status_code
-        )
-    )
+
+    def long_plan() -> None:  # until it gets the planner (a short plan of the loop below may hold it)
+        while not first or first[-1] in (429, 503):
+            first.append(server.http.post("/api/plans", json={"trajectory": long}, timeout=300).status_code)
+            time.sleep(0.3)
+
+    t = threading.Thread(target=long_plan)
     t.start()
     busy = None
     while t.is_alive() and busy is None:
@@ -200,5 +202,5 @@ def test_one_plan_at_a_time(server: Server) -> None:
         time.sleep(0.3)  # under the previews' rate limit
     t.join(300)
     assert busy is not None and "another plan is being computed" in busy, "the long plan ended first"
-    assert first and first[0] in (200, 422)
+    assert first and first[-1] in (200, 422)
     assert server.http.post("/api/plans", json={"trajectory": REVERSAL}).status_code == 422  # planned again
