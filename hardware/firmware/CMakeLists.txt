@@ -12,7 +12,7 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 
 set(WARNINGS -Wall -Wextra -Werror -pedantic)
 set(CORE_SOURCES core/protocol.cpp core/tx_queue.cpp core/board.cpp core/rtd.cpp)
-set(PLANT_SOURCES plant/plant.cpp)
+set(PLANT_SOURCES plant/plant.cpp plant/hysteresis.cpp plant/joint_model.cpp plant/joint_plant.cpp)
 
 if(CMAKE_CROSSCOMPILING)
     include(qemu/board.cmake)
@@ -33,6 +33,11 @@ add_executable(plant_pulse plant/pulse_main.cpp)
 target_link_libraries(plant_pulse PRIVATE plant)
 target_compile_options(plant_pulse PRIVATE ${WARNINGS})
 
+# The plant with a cannula's joints, open loop from a schedule (test_firmware_plant.py).
+add_executable(plant_joints plant/joints_main.cpp)
+target_link_libraries(plant_joints PRIVATE plant)
+target_compile_options(plant_joints PRIVATE ${WARNINGS})
+
 find_package(GTest REQUIRED)
 enable_testing()
 
@@ -41,6 +46,7 @@ add_executable(core_tests
     test/test_board.cpp
     test/test_rtd.cpp
     test/test_plant.cpp
+    test/test_joint.cpp
 )
 target_link_libraries(core_tests PRIVATE core plant GTest::gtest_main)
 target_compile_options(core_tests PRIVATE ${WARNINGS})

@@ -114,8 +114,43 @@ bool Plant::step(uint8_t switches) {
         lagged_C_[w] = (1.0 - gamma_) * T_true_C(w) + gamma_ * lagged_C_[w];
     }
     ++tick_;
+    const bool block_end = tick_ % BALANCE_TICKS == 0;
+    for (size_t k = 0; k < n_joints_; ++k) {
+        const JointParams& j = joints_[k].params();
+        joints_[k].track(T_true_C(j.wire_a), T_true_C(j.wire_b), ((switches >> j.wire_a) & 1u) != 0,
+                         ((switches >> j.wire_b) & 1u) != 0, block_end);
+    }
+    for (size_t k = 0; k < n_joints_; ++k) {
+        if (joints_[k].solve_one()) break;  // one equilibrium per tick at most
+    }
     if (tick_ % conv_ticks_ != 0) return false;
     convert();
+    return true;
+}
+
+const char* Plant::joint_error(const JointParams& j, size_t n_wires, const JointParams* joints, size_t n_joints) {
+    if (n_joints >= MAX_JOINTS) return "at most 4 joints";
+    if (j.wire_a >= n_wires || j.wire_b >= n_wires) return "a joint's wire channel is not on the board";
+    if (j.wire_a == j.wire_b) return "a joint's two wires must be on different channels";
+    if (j.encoder_channel >= n_wires) return "a joint's encoder channel is not on the board";
+    if (!(std::isfinite(j.counts_per_deg) && j.counts_per_deg > 0.0)) return "counts_per_deg must be > 0";
+    if (!(j.mount > 0.0 && j.mount < 1.0)) return "a joint's mount must be in (0, 1)";
+    for (size_t k = 0; k < n_joints; ++k) {
+        const JointParams& o = joints[k];
+        if (j.wire_a == o.wire_a || j.wire_a == o.wire_b || j.wire_b == o.wire_a || j.wire_b == o.wire_b)
+            return "a wire channel is in two joints";
+        if (j.encoder_channel == o.encoder_channel) return "two joints on one encoder channel";
+    }
+    return nullptr;
+}
+
+bool Plant::add_joint(const JointParams& j) {
+    JointParams have[MAX_JOINTS];
+    for (size_t k = 0; k < n_joints_; ++k) have[k] = joints_[k].params();
+    if (joint_error(j, n_, have, n_joints_) != nullptr) return false;
+    joints_[n_joints_] = JointPlant(j, rig_.wire);
+    joint_on_[j.encoder_channel] = static_cast<uint8_t>(n_joints_ + 1);
+    ++n_joints_;
     return true;
 }
 

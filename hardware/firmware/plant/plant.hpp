@@ -9,7 +9,9 @@
 // noise and converts at conversion_hz; the converter's output is the MAX31865's
 // 15-bit code (PT100, Callendar–Van Dusen, the board's 430 Ω reference), so the
 // firmware reads it through the same rtd:: code -> °C path as on the real
-// board. The encoder sees the true wire's strain (Eq. 7, 1, 2).
+// board. The encoder sees the true wire's strain (Eq. 7, 1, 2), except on the
+// channels of a cannula's joints' encoders (add_joint; joint_plant.hpp): there
+// it reads its joint's angle, balanced from its pair of hysteretic wires.
 //
 // Pure apart from the seeded noise generator it owns: no clock, no pins; the
 // caller steps it once per tick with the outputs as they are.
@@ -18,6 +20,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "joint_plant.hpp"
 #include "rig_params.hpp"
 
 namespace sma::plant {
@@ -60,13 +63,24 @@ public:
     // a conversion completed at the end of this tick (every conversion_ticks()).
     bool step(uint8_t switches);
 
+    // A [[joint]] on two of this plant's wires, its angle on `encoder_channel`'s encoder
+    // (before the first step). False, and nothing added, for a bad one (see joint_error).
+    bool add_joint(const JointParams& j);
+    // Why a JointParams cannot be added to a plant of n_wires with these joints, or nullptr.
+    static const char* joint_error(const JointParams& j, size_t n_wires, const JointParams* joints, size_t n_joints);
+    size_t n_joints() const { return n_joints_; }
+    bool joint_on(size_t ch) const { return joint_on_[ch] > 0; }  // a joint's encoder is on this channel
+    const JointPlant& joint(size_t k) const { return joints_[k]; }
+
     // An open RTD on a wire from now on (fault injection: the element reads as infinite resistance).
     void open_rtd(size_t wire) { open_[wire] = true; }
 
     // The latest conversion, held between conversions, as the MAX31865 registers hold it.
     uint16_t rtd_code(size_t wire) const { return code_[wire]; }
     uint8_t rtd_fault(size_t wire) const { return fault_[wire]; }
-    int32_t encoder(size_t wire) const { return counts_[wire]; }
+    int32_t encoder(size_t ch) const {
+        return joint_on_[ch] > 0 ? joints_[joint_on_[ch] - 1].counts() : counts_[ch];
+    }
 
     double T_true_C(size_t wire) const { return rig_.ambient_C + rise_C_[wire]; }
     double lagged_C(size_t wire) const { return lagged_C_[wire]; }
@@ -95,6 +109,9 @@ private:
     uint8_t fault_[MAX_WIRES] = {};
     int32_t counts_[MAX_WIRES] = {};
     bool open_[MAX_WIRES] = {};
+    JointPlant joints_[MAX_JOINTS];
+    size_t n_joints_ = 0;
+    uint8_t joint_on_[MAX_WIRES] = {};  // 1 + the joint whose encoder is on this channel, or 0
 };
 
 }  // namespace sma::plant

@@ -78,7 +78,8 @@ sma::ChannelReading read_channel(uint8_t ch) {
     // The MAX31865 in auto-conversion mode: its registers hold the latest code.
     r.rtd_fault = plant->rtd_fault(ch);
     r.T_centi_C = sma::rtd::code_to_centi_C(plant->rtd_code(ch), cfg::RREF_OHM);
-    r.encoder_counts = plant->encoder(ch);
+    // A joint's encoder on its channel's input; the wires' own strain encoders only if fitted.
+    r.encoder_counts = options.has_encoder || plant->joint_on(ch) ? plant->encoder(ch) : 0;
     return r;
 }
 
@@ -289,7 +290,7 @@ extern "C" void firmware_main() {
     trace_uart.init(460800, false);
     host_uart.init(460800, true);
 
-    static char cmdline[256];
+    static char cmdline[512];
     uint32_t ignored = 0;
     if (qemu_board::semihosting_cmdline(cmdline, sizeof cmdline)) options = qemu_board::parse_options(cmdline, ignored);
 
@@ -300,10 +301,22 @@ extern "C" void firmware_main() {
     thresholds.low_code = sma::rtd::ohm_to_code(cfg::RTD_LOW_FAULT_OHM, cfg::RREF_OHM);
     thresholds.high_code = sma::rtd::ohm_to_code(cfg::RTD_HIGH_FAULT_OHM, cfg::RREF_OHM);
     plant = new (plant_storage) sma::plant::Plant(rig, options.channels, options.seed, thresholds);
+    for (uint8_t k = 0; k < options.n_joints; ++k) {
+        const sma::plant::JointParams& j = options.joints[k];
+        sma::plant::JointParams have[sma::plant::MAX_JOINTS];
+        for (size_t i = 0; i < plant->n_joints(); ++i) have[i] = plant->joint(i).params();
+        const char* why = sma::plant::Plant::joint_error(j, options.channels, have, plant->n_joints());
+        if (why != nullptr) {
+            ++ignored;  // run-qemu refuses these in words before it starts QEMU
+            trace.str("joint refused").u32("index", k).str(why).end();
+            continue;
+        }
+        plant->add_joint(j);
+    }
 
     sma::BoardInfo info;
     info.n_channels = options.channels;
-    info.has_encoder = options.has_encoder;
+    info.has_encoder = options.has_encoder || plant->n_joints() > 0;  // the joints' encoder inputs
     info.fw_major = cfg::FW_MAJOR;
     info.fw_minor = cfg::FW_MINOR;
     info.conversion_hz = cfg::CONVERSION_HZ;
@@ -316,6 +329,7 @@ extern "C" void firmware_main() {
         .u32("corrupt_every", options.corrupt_every)
         .u32("open_rtd_ms", options.open_rtd_ms)
         .u32("loadtest_ms", options.loadtest_ms)
+        .u32("joints", static_cast<uint32_t>(plant->n_joints()))
         .u32("ignored_options", ignored)
         .u32("dwt_cyccnt", dwt ? 1 : 0)
         .end();

@@ -49,6 +49,37 @@ bool parse_double(const char* s, double& out) {
     return true;
 }
 
+// A:B:ENC[:COUNTS_PER_DEG[:MOUNT]]: channels 0..7, the rest as parse_double; ranges are the plant's.
+bool parse_joint(const char* s, sma::plant::JointParams& j) {
+    char field[5][16];
+    int n = 0;
+    size_t len = 0;
+    for (;; ++s) {
+        if (*s == ':' || *s == '\0') {
+            if (n >= 5) return false;
+            field[n][len] = '\0';
+            ++n;
+            len = 0;
+            if (*s == '\0') break;
+        } else if (len + 1 < sizeof field[0]) {
+            field[n < 5 ? n : 4][len++] = *s;
+        } else {
+            return false;
+        }
+    }
+    if (n < 3) return false;
+    uint32_t ch[3] = {};
+    for (int i = 0; i < 3; ++i) {
+        if (!parse_u32(field[i], ch[i]) || ch[i] > 7) return false;
+    }
+    j.wire_a = static_cast<uint8_t>(ch[0]);
+    j.wire_b = static_cast<uint8_t>(ch[1]);
+    j.encoder_channel = static_cast<uint8_t>(ch[2]);
+    if (n > 3 && !parse_double(field[3], j.counts_per_deg)) return false;
+    if (n > 4 && !parse_double(field[4], j.mount)) return false;
+    return true;
+}
+
 bool apply(Options& o, const char* key, const char* value) {
     uint32_t u = 0;
     double d = 0.0;
@@ -68,6 +99,10 @@ bool apply(Options& o, const char* key, const char* value) {
         o.open_rtd_ms = u;
     } else if (std::strcmp(key, "loadtest_ms") == 0 && parse_u32(value, u)) {
         o.loadtest_ms = u;
+    } else if (std::strcmp(key, "joint") == 0 && o.n_joints < 4) {
+        sma::plant::JointParams j;
+        if (!parse_joint(value, j)) return false;
+        o.joints[o.n_joints++] = j;
     } else {
         return false;
     }
