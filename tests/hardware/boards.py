@@ -3,7 +3,12 @@ pseudo-terminal: the Python emulator (`python -m smalab.hardware.emulator`)
 and the firmware itself, cross-compiled for QEMU's mps2-an500 (a Cortex-M7)
 with the rig in the loop (`hardware/firmware/run-qemu`). Also a bare host
 link that speaks protocol v1 directly, for the tests that need the host to
-misbehave (go silent, send corrupted frames)."""
+misbehave (go silent, send corrupted frames).
+
+A rig file (`--rig FILE`, driver serial) is what the emulator simulates; run-qemu
+takes it as options instead (`qemu_rig_args`: its channels, room, noise, seed and
+each [[joint]] as `--joint A,B,ENC,COUNTS_PER_DEG,MOUNT`), so the firmware stays
+free of a file parser."""
 
 from __future__ import annotations
 
@@ -20,7 +25,9 @@ from pathlib import Path
 
 import serial
 
+from smalab.backend.rigfile import load_rig_file
 from smalab.hardware import protocol as p
+from smalab.sim.params import EncoderParams, RigParams, ThermalParams, WireParams
 
 ROOT = Path(__file__).resolve().parents[2]
 RUN_QEMU = ROOT / "hardware" / "firmware" / "run-qemu"
@@ -41,6 +48,39 @@ def build_firmware() -> Path:
     elf = Path(r.stdout.strip().splitlines()[-1])
     assert elf.is_file(), r.stdout
     return elf
+
+
+def qemu_rig_args(path: Path) -> list[str]:
+    """run-qemu's options for a serial rig file, as the emulator's --rig reads it (its wires on
+    their channels, each joint's wires and encoder channel). The firmware's plant has the
+    simulated rig's default parameters (plant/rig_params.hpp): a rig file that changes them
+    is refused, in words, rather than run as something else."""
+    spec = load_rig_file(path)
+    if spec.serial is None:
+        raise ValueError(f"{path}: not a serial rig file")
+    rig = spec.rig
+    default = RigParams()
+    same = (
+        rig.true_wire == WireParams()
+        and rig.thermal == ThermalParams()
+        and rig.encoder == EncoderParams()
+        and (rig.tick_s, rig.current_A) == (default.tick_s, default.current_A)
+        and (rig.rtd.lag_s, rig.rtd.conversion_hz) == (default.rtd.lag_s, default.rtd.conversion_hz)
+    )
+    if not same:
+        raise ValueError(f"{path}: the firmware's plant has the default rig (plant/rig_params.hpp); not this")
+    wire_ch = spec.serial.channels
+    used = [*wire_ch, *(c for c in spec.serial.joint_channels if c is not None)]
+    args = ["--channels", str(max(used) + 1), "--ambient", str(rig.ambient_C)]
+    args += ["--noise", str(rig.rtd.noise_C), "--seed", str(spec.seed)]
+    if not spec.file.has_encoder:
+        args.append("--no-encoder")
+    for j, enc in zip(rig.joints, spec.serial.joint_channels, strict=True):
+        if enc is None:
+            raise ValueError(f"{path}: a joint with no encoder channel (the firmware reads encoders)")
+        a, b = (wire_ch[w] for w in j.wires)
+        args += ["--joint", f"{a},{b},{enc},{j.counts_per_deg},{j.mount}"]
+    return args
 
 
 @dataclass(frozen=True)
@@ -71,10 +111,15 @@ class Board:
             for m in pattern.finditer(self.trace_text())
         ]
 
-    def last_stats(self) -> dict[str, int]:
+    def stats(self) -> list[dict[str, int]]:
+        """Every `stats` line of the trace (one a second of emulated time), in order."""
         lines = [ln for ln in self.trace_text().splitlines() if ln.startswith("stats ")]
-        assert lines, self.trace_text()
-        return {k: int(v) for k, v in (w.split("=") for w in lines[-1].split()[1:])}
+        return [{k: int(v) for k, v in (w.split("=") for w in ln.split()[1:])} for ln in lines]
+
+    def last_stats(self) -> dict[str, int]:
+        stats = self.stats()
+        assert stats, self.trace_text()
+        return stats[-1]
 
 
 @contextmanager
@@ -86,6 +131,9 @@ def board(backend: str, tmp: Path, *args: str) -> Iterator[Board]:
         cmd = [sys.executable, "-m", "smalab.hardware.emulator", *args]
     elif backend == "qemu":
         trace = tmp / "firmware-trace.log"
+        if "--rig" in args:  # run-qemu takes a rig file as options
+            i = args.index("--rig")
+            args = (*args[:i], *qemu_rig_args(Path(args[i + 1])), *args[i + 2 :])
         cmd = ["bash", str(RUN_QEMU), "--trace", str(trace), *args]  # run-qemu execs QEMU: same pid
     else:
         raise ValueError(backend)
