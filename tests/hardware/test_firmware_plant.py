@@ -145,3 +145,28 @@ def test_the_joint_plant_agrees_with_the_sim_drivers_joint(plant_joints: Path) -
     deg = np.degrees(py[:, 3])
     assert deg.max() > 8.0 and deg.min() < -8.0, (deg.max(), deg.min())
     assert py[:, 1].max() > 50.0 and py[:, 2].max() > 50.0  # both wires well past A_s (39.5 °C)
+
+
+@pytest.mark.parametrize(
+    ("joints", "words"),
+    [
+        (["0,0,0"], "its two wires must be on different channels"),
+        (["0,1,4"], "channel 4 is not on a board of --channels 4"),
+        (["0,1,0", "1,2,1"], "a wire channel is in two joints"),
+        (["0,1,0", "2,3,0"], "two joints on encoder channel 0"),
+        (["0,1,0,0"], "COUNTS_PER_DEG must be > 0"),
+        (["0,1,0,11.4,1.0"], "MOUNT must be in (0, 1)"),
+        (["0;1;0"], "expected A,B,ENC[,COUNTS_PER_DEG[,MOUNT]]"),
+    ],
+)
+def test_run_qemu_refuses_a_bad_joint_in_words_before_it_starts(joints: list[str], words: str) -> None:
+    args = [a for j in joints for a in ("--joint", j)]
+    r = subprocess.run(
+        ["bash", str(FIRMWARE / "run-qemu"), "--channels", "4", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert r.returncode == 2 and words in r.stderr, (r.returncode, r.stderr)
+    assert r.stdout == ""  # no device announced: nothing started
