@@ -29,6 +29,8 @@ ROOT = Path(__file__).resolve().parents[2]
 CANNULA = ROOT / "rigs" / "serial-cannula.toml"
 pytestmark = pytest.mark.timeout(480)
 COMMS_SLACK_MS = 500  # a board, a server and a 23 s run on a loaded machine
+EDGE_MATCH_MS = 60.0  # the two clocks drift apart by less than this between two edges (200 ms)
+CLOCK_DRIFT = 0.2  # and by less than this share of a longer gap (QEMU starved a fifth of the time)
 READING_AGE_TICKS = 40  # 80 ms: a conversion (20 ms), the link and the host's tick, with slack
 # The trace dates each mask change at its pass, not at each plant tick: a pass that catches up
 # ticks QEMU could not deliver steps them all with its mask, so the replayed heating can be off
@@ -96,14 +98,26 @@ def firmware_switches(b: Board) -> np.ndarray:
 
 def host_to_emulated_ms(t_host_ms: np.ndarray, sw0_host: np.ndarray, sw0_fw: np.ndarray) -> np.ndarray:
     """The run's host times on the firmware's clock: wire 0's rising edges are the same OUTPUTS
-    seen by both (the host's CSV and the firmware's ticks); between them, linear."""
+    seen by both (the host's CSV and the firmware's ticks); between them, linear. The edges are
+    paired in order, each host edge with the firmware's nearest to where the last pair puts it
+    (a pulse whose on and off reached a starved QEMU in one pass never showed there)."""
     before = np.concatenate([[False], sw0_host[:-1]])  # off before the run's first row
     host = t_host_ms[~before & sw0_host]
     fw = 2.0 * (np.flatnonzero(~sw0_fw[:-1] & sw0_fw[1:]) + 2)  # the end of the tick that turned on
-    assert len(host) == len(fw) > 20, (len(host), len(fw))  # every edge reached the board
-    mapped: np.ndarray = np.interp(t_host_ms, host, fw)
-    mapped[t_host_ms < host[0]] = t_host_ms[t_host_ms < host[0]] + fw[0] - host[0]
-    mapped[t_host_ms > host[-1]] = t_host_ms[t_host_ms > host[-1]] + fw[-1] - host[-1]
+    assert len(host) > 20 and len(fw) > 20, (len(host), len(fw))
+    offset, last = fw[0] - host[0], host[0]  # the first: the plan's long preheat
+    pairs = []
+    for h in host:
+        k = int(np.argmin(np.abs(fw - (h + offset))))
+        # The firmware's clock loses at most CLOCK_DRIFT of the host's in a gap with no edges.
+        if abs(fw[k] - (h + offset)) < EDGE_MATCH_MS + CLOCK_DRIFT * (h - last):
+            pairs.append((h, fw[k]))
+            offset, last = fw[k] - h, h
+    assert len(pairs) > 0.9 * len(host), (len(pairs), len(host), len(fw))  # nearly every edge reached it
+    hp, fp = np.array(pairs).T
+    mapped: np.ndarray = np.interp(t_host_ms, hp, fp)
+    mapped[t_host_ms < hp[0]] = t_host_ms[t_host_ms < hp[0]] + fp[0] - hp[0]
+    mapped[t_host_ms > hp[-1]] = t_host_ms[t_host_ms > hp[-1]] + fp[-1] - hp[-1]
     return mapped
 
 
