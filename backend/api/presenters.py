@@ -141,7 +141,18 @@ def run_public(run: RunRow, n_wires: int) -> s.RunPublic:
             nc=f"/api/runs/{run.id}/data.nc",
         ),
         joint_run=(run.job or {}).get("joint_run"),
+        plan=plan_public(run),
     )
+
+
+def plan_public(run: RunRow) -> s.HeatingPlanPublic | None:
+    plan = (run.job or {}).get("plan")
+    if plan is None:
+        return None
+    out = s.HeatingPlanPublic(**plan)
+    if out.phase == "planning" and out.started_s is not None and run.state == "planning":
+        out.elapsed_s = round(max(0.0, time.time() - out.started_s), 1)
+    return out
 
 
 # -- gains -----------------------------------------------------------------------------

@@ -218,12 +218,24 @@ class HeldOff:
         return {"width_ms": 0.0, "rule": "held_off"}
 
 
+def needs_plan(name: str, ref: Sampled) -> bool:
+    """This controller on this reference makes a heating plan (a step sequence is left to
+    `model`, an open-loop trajectory or a joint planner's program has no controller's plan)."""
+    return name == "planned" and ref.open_loop_width_ms is None and ref.kind != "steps"
+
+
 def make_controller(
-    name: ControllerName, ref: Sampled, plant: PlantKnowledge, *, preheat: bool = False
+    name: ControllerName,
+    ref: Sampled,
+    plant: PlantKnowledge,
+    *,
+    preheat: bool = False,
+    plan: HeatingPlan | None = None,
 ) -> Controller:
     """The controller for a run; open-loop trajectories need none. preheat: the run
     holds the first value before its clock starts (the `planned` controller's plan
-    starts there; without, from rest in the room)."""
+    starts there; without, from rest in the room). plan: the `planned` controller's
+    plan made beforehand (None: made here, now)."""
     if ref.open_loop_width_ms is not None:
         return OpenLoop(ref.open_loop_width_ms, ref.open_loop_schedule)
     if name == "paper":
@@ -231,5 +243,5 @@ def make_controller(
     if name == "model":
         return ModelController(ref, plant)
     if name == "planned":
-        return PlannedController(ref, plant, preheat=preheat)
+        return PlannedController(ref, plant, preheat=preheat, plan=plan)
     raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")

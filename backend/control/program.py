@@ -26,6 +26,7 @@ from smalab.backend.control.controllers import (
     PlantKnowledge,
     make_controller,
 )
+from smalab.backend.control.heating_plan import HeatingPlan
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.segmented import SegmentedController
@@ -67,10 +68,12 @@ class RunProgram:
         model_gains: ModelGains | None = None,
         controllers: Sequence[ControllerName] = (),
         wire_gains: Sequence[WireGains | None] = (),
+        plans: Sequence[HeatingPlan | None] = (),
     ) -> None:
         """refs: one per wire (None: held off); controllers: one per wire (empty:
         options.controller for every wire); wire_gains: one per wire (empty or
-        None: paper_gains / model_gains)."""
+        None: paper_gains / model_gains); plans: one per wire, a `planned` wire's
+        heating plan made beforehand (empty or None: made here)."""
         self.refs = list(refs)
         if not any(r is not None for r in self.refs):
             raise ValueError("every wire is held off: a run needs at least one trajectory")
@@ -81,15 +84,16 @@ class RunProgram:
         self.options = options
         self.period_s = plant.period_ms / 1000.0
         self.duration_s = max(r.duration_s for r in self.refs if r is not None)
+        given = list(plans) or [None] * len(self.refs)
         self.controllers: list[Controller] = [
             (
                 SegmentedController(name, r, plant)
                 if r.kind == PLANNED
-                else make_controller(name, r, plant, preheat=options.preheat)
+                else make_controller(name, r, plant, preheat=options.preheat, plan=plan)
             )
             if r is not None
             else HeldOff()
-            for name, r in zip(names, self.refs, strict=True)
+            for name, r, plan in zip(names, self.refs, given, strict=True)
         ]
         self.set_gains(paper_gains, model_gains)
         for w, g in enumerate(wire_gains):

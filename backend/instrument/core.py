@@ -35,6 +35,7 @@ from smalab.backend.instrument.calibration import CalibrationService
 from smalab.backend.instrument.dispatch import EventDispatch
 from smalab.backend.instrument.gains import GainRequest, GainsBook
 from smalab.backend.instrument.health import LoopView, health_report
+from smalab.backend.instrument.heating_plans import Planner
 from smalab.backend.instrument.joint_runs import check_pairs
 from smalab.backend.instrument.joint_service import JointService
 from smalab.backend.instrument.link import LoopLink
@@ -90,9 +91,10 @@ class Instrument:
             lambda p: self.tables.derived_columns(p, self.sensing_wire, self.sensing_param_sd),
             n_joints=len(self.rig.joints),
         )  # fmt: skip
+        self.planner = Planner(self._plan_done)  # the `planned` controller's plans, off the loop
         self.queue = RunQueue(
             self.index, self.storage, self.rig.n_wires, self.limits, self.max_width_ms, settings.sim_seed,
-            self.sampled, self.send, self._file_attrs, self._plant,
+            self.sampled, self.send, self._file_attrs, self._plant, self.planner,
         )  # fmt: skip
         self.notes = Notes(self.recorder, self.index, self._lock, self.rig.tick_s, self._note_added)
         self._ready = threading.Event()
@@ -125,9 +127,11 @@ class Instrument:
 
     @property
     def run_id(self) -> int | None:
-        """The run the loop is running (or has been sent)."""
+        """The run the loop is running (or has been sent, or whose heating plan is being made)."""
         if self.recorder.rec is not None:
             return self.recorder.rec.run_id
+        if self.queue.planning is not None:
+            return self.queue.planning.run_id
         return self.queue.claimed.run_id if self.queue.claimed is not None else None
 
     # -- life ----------------------------------------------------------------------
@@ -152,6 +156,7 @@ class Instrument:
             raise RuntimeError(f"the rig's driver could not start: {self.driver_error}")
 
     def close(self) -> None:
+        self.planner.cancel()  # its run stays `planning` in the index: recovered at the next start
         self.link.stop()
         time.sleep(PUMP_S * 3)
         self.pump.stop(5.0)
@@ -240,7 +245,19 @@ class Instrument:
             self.queue.start_next(busy=self.recorder.rec is not None or self.view.tripped is not None)
 
     def stop_run(self, rid: int) -> RunRow:
-        return self.queue.stop(rid)
+        with self._lock:  # not while a plan's result is being sent
+            out = self.queue.stop(rid)
+            self._start_next()  # a run stopped while planning: the next one's turn
+        return out
+
+    def _plan_done(self, rid: int, plans: list[Any] | None, error: str | None, secs: float) -> None:
+        """The planner's thread: the run's plans made (sent to the loop) or failed (the next run's turn)."""
+        with self._lock:
+            if self.view.tripped is not None:
+                self.queue.cancel_queued(f"the rig tripped ({self.view.tripped})")
+                return
+            if not self.queue.plan_done(rid, plans, error, secs):
+                self._start_next()
 
     def queued_runs(self) -> tuple[list[RunRow], int | None]:
         """(the queued runs in start order, the run they wait behind): one consistent view, not

@@ -3,6 +3,7 @@ and at start-up mark what a killed server left unfinished."""
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -12,10 +13,12 @@ from typing import Any
 
 from smalab.backend import __version__
 from smalab.backend.control.controllers import PlantKnowledge
+from smalab.backend.control.heating_plan import HeatingPlan
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import PLANNED, ProgramOptions
 from smalab.backend.errors import Conflict, Invalid, NotFound
+from smalab.backend.instrument import heating_plans as hp
 from smalab.backend.instrument import programs as pg
 from smalab.backend.instrument.joint_runs import references as joint_references
 from smalab.backend.instrument.programs import WireProgram
@@ -38,6 +41,19 @@ class Claimed:
     duration_s: float
 
 
+@dataclass(frozen=True)
+class Planning:
+    """A run at the head of the queue whose heating plans are being made (heating_plans.py)."""
+
+    run_id: int
+    stored: list[dict[str, Any]]
+    refs: list[Sampled | None]
+    plant: PlantKnowledge
+    version: int | None
+    wires: list[int]  # the wires planned, in the order of the planner's jobs
+    preheat: bool
+
+
 class RunQueue:
     def __init__(
         self,
@@ -51,6 +67,7 @@ class RunQueue:
         send: Callable[[m.Command], None],
         file_attrs: Callable[[], dict[str, Any]],
         plant: Callable[[], tuple[PlantKnowledge, int | None]],
+        planner: hp.Planner | None = None,
     ) -> None:
         self.index = index
         self.storage = storage
@@ -63,6 +80,8 @@ class RunQueue:
         self._file_attrs = file_attrs
         self._plant = plant
         self.claimed: Claimed | None = None  # sent to the loop, not yet started or refused
+        self.planner = planner
+        self.planning: Planning | None = None  # its plans being made, then sent to the loop
 
     def path_for(self, rid: int) -> Path:
         return self.storage / "runs" / f"run-{rid:06d}.h5"
@@ -81,6 +100,7 @@ class RunQueue:
         """Check and queue a run (raises NotFound / Invalid, changing nothing); its metadata
         (checked) is in the index with it, so no reader ever sees the run without it."""
         stored, refs = pg.resolve(programs, self.n_wires, self.index.trajectory, self._sampled, self.limits)
+        hp.check(pg.controllers(stored), refs)  # a plan that cannot be made: 422, nothing queued
         first = next(p for p in stored if p["trajectory"] is not None)
         duration = max(r.duration_s for r in refs if r is not None)
         gains = {"paper": asdict(paper), "model": asdict(model)}
@@ -108,8 +128,9 @@ class RunQueue:
         )  # fmt: skip
 
     def start_next(self, busy: bool) -> None:
-        """Start the oldest queued run unless the rig is busy, tripped or has a run claimed."""
-        if busy or self.claimed is not None:
+        """Start the oldest queued run unless the rig is busy, tripped or has a run claimed or
+        planning; a run with `planned` wires is planned first (plan_done sends it)."""
+        if busy or self.claimed is not None or self.planning is not None:
             return
         queued = self.queued()
         if not queued:
@@ -121,6 +142,75 @@ class RunQueue:
             self.index.update_run(run.id, state="stopped", reason=f"it cannot run: {exc}")
             return self.start_next(busy)
         plant, version = self._plant()
+        names = pg.controllers(stored)
+        planned = hp.planned_wires(names, refs)
+        if planned and self.planner is not None:
+            try:
+                hp.check(names, refs)
+            except Invalid as exc:
+                self.index.update_run(run.id, state="stopped", reason=f"it cannot run: {exc}")
+                return self.start_next(busy)
+            self._plan(run, stored, refs, plant, version, planned)
+            return
+        self._send_start(run, stored, refs, plant, version, ())
+
+    def _plan(
+        self, run: RunRow, stored: list[dict[str, Any]], refs: list[Sampled | None], plant: PlantKnowledge,
+        version: int | None, planned: list[int],
+    ) -> None:  # fmt: skip
+        """Make the run's plans (one per distinct trajectory) in the planner; the run is `planning`."""
+        keys: dict[str, int] = {}
+        jobs: list[tuple[Sampled, PlantKnowledge, bool]] = []
+        order: list[int] = []
+        for w in planned:
+            key = json.dumps(stored[w]["trajectory"], sort_keys=True)
+            if key not in keys:
+                keys[key] = len(jobs)
+                ref = refs[w]
+                assert ref is not None
+                jobs.append((ref, plant, run.preheat))
+            order.append(keys[key])
+        assert self.planner is not None
+        self.planning = Planning(run.id, stored, refs, plant, version, order, run.preheat)
+        job = self.planner.start(run.id, jobs)
+        phase = {"phase": "planning", "started_s": job.started_s, "estimate_s": round(job.estimate_s, 1)}
+        self.index.update_run(
+            run.id, state="planning", calibration_version=version, job={**(run.job or {}), "plan": phase}
+        )
+
+    def plan_done(
+        self, run_id: int, plans: list[HeatingPlan | None] | None, error: str | None, secs: float
+    ) -> bool:
+        """The planner's result for the planning run: send it to the loop (True), or end it
+        stopped with the reason (False: the caller starts the next)."""
+        p = self.planning
+        if p is None or p.run_id != run_id:
+            return False  # stopped or cancelled meanwhile
+        self.planning = None
+        run = self.index.run(run_id)
+        if run is None or run.state != "planning":
+            return False
+        if plans is None:
+            why = f"its heating plan could not be made: {error}"
+            self.index.update_run(run_id, state="stopped", reason=why, ended_s=time.time())
+            return False
+        per_wire: list[HeatingPlan | None] = [None] * len(p.refs)
+        record: list[dict[str, Any] | None] = [None] * len(p.refs)
+        for w, k in zip(hp.planned_wires(pg.controllers(p.stored), p.refs), p.wires, strict=True):
+            per_wire[w] = plans[k]
+            record[w] = hp.provenance(plans[k], p.plant, p.version, round(secs, 2), p.preheat)
+        made = {"phase": "made", "planning_s": round(secs, 2), "wires": record}
+        self.index.update_run(run_id, job={**(run.job or {}), "plan": made})
+        run = self.index.run(run_id)
+        assert run is not None
+        self._send_start(run, p.stored, p.refs, p.plant, p.version, tuple(per_wire))
+        return True
+
+    def _send_start(
+        self, run: RunRow, stored: list[dict[str, Any]], refs: list[Sampled | None], plant: PlantKnowledge,
+        version: int | None, plans: tuple[HeatingPlan | None, ...],
+    ) -> None:  # fmt: skip
+        """Claim the run and send it to the loop (its file is made at the loop's run_started)."""
         options = ProgramOptions(preheat=run.preheat, max_width_ms=self.max_width_ms)
         seed = run.seed if run.seed is not None else self.default_seed
         self.index.update_run(run.id, state="running", started_s=time.time(), calibration_version=version)
@@ -143,6 +233,9 @@ class RunQueue:
         joint = (run.job or {}).get("joint_run")
         if joint is not None:
             attrs["joint_run"] = joint
+        plan = (run.job or {}).get("plan")
+        if plan is not None:
+            attrs["plan"] = plan  # the planned wires' plans: what they were made from, what they predict
         self.claimed = Claimed(run.id, self.path_for(run.id), attrs, run.duration_s)
         self._send(
             m.StartRun(
@@ -161,6 +254,7 @@ class RunQueue:
                 )
                 if joint is not None
                 else (),
+                plans=plans,
             )
         )
 
@@ -197,10 +291,20 @@ class RunQueue:
             self.claimed = None
 
     def cancel_queued(self, why: str) -> None:
-        """A trip cancels the queue: nothing starts by itself after one."""
+        """A trip cancels the queue (and a plan being made): nothing starts by itself after one."""
+        if self.planning is not None:
+            self._cancel_planning(f"cancelled while its heating plan was being made: {why}")
         for run in self.index.runs():
             if run.state == "queued":
                 self.index.update_run(run.id, state="stopped", reason=f"cancelled: {why}")
+
+    def _cancel_planning(self, reason: str) -> None:
+        p, self.planning = self.planning, None
+        if p is None:
+            return
+        if self.planner is not None:
+            self.planner.cancel(p.run_id)
+        self.index.update_run(p.run_id, state="stopped", reason=reason, ended_s=time.time())
 
     def queued(self) -> list[RunRow]:
         """The queued runs, in the order they will start (the oldest first: start_next's order)."""
@@ -227,6 +331,12 @@ class RunQueue:
             self.index.update_run(
                 rid, state="stopped", reason="stopped before it started", ended_s=time.time()
             )
+        elif run.state == "planning":
+            why = "stopped while its heating plan was being made"
+            if self.planning is not None and self.planning.run_id == rid:
+                self._cancel_planning(why)
+            else:  # its plan already given up (the planner's result on its way)
+                self.index.update_run(rid, state="stopped", reason=why, ended_s=time.time())
         elif run.state == "running":
             self._send(m.StopRun(rid))
         else:

@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
-from smalab.backend.control.controllers import ControllerName, PlantKnowledge
+from smalab.backend.control.controllers import ControllerName, PlantKnowledge, needs_plan
+from smalab.backend.control.heating_plan import HeatingPlan
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import ProgramOptions, WireGains
@@ -40,6 +41,19 @@ class StartRun:
     # A rig's antagonistic pairs and their hand-over thresholds (backend/loop/joint_guard.py);
     # empty on a joint rig: the loop's own (each pair at its wire's M_f).
     pairs: tuple[PairGuard, ...] = ()
+    # plans[w]: a `planned` wire's heating plan, made in the server before the start (the
+    # loop never plans: a planned wire that needs one and has none is refused). Empty: none.
+    plans: tuple[HeatingPlan | None, ...] = ()
+
+    def unplanned(self) -> list[int]:
+        """The `planned` wires that need a plan and came without one."""
+        names = self.controllers or (self.options.controller,) * len(self.refs)
+        plans = self.plans or (None,) * len(self.refs)
+        return [
+            w
+            for w, (c, r, p) in enumerate(zip(names, self.refs, plans, strict=False))
+            if r is not None and r.kind != "joint_plan" and needs_plan(c, r) and p is None
+        ]
 
 
 @dataclass(frozen=True)

@@ -200,6 +200,8 @@ class Loop:
             refused = f"{len(cmd.refs)} trajectories for {self.n} wires"
         elif all(r is None for r in cmd.refs):
             refused = "every wire is held off"
+        elif missing := cmd.unplanned():
+            refused = f"wire {missing[0]}'s heating plan is missing (the server makes it before the start)"
         if refused is not None:
             self.emit(m.Refused(*self.stamp(), run_id=cmd.run_id, reason=refused))
             return
@@ -222,6 +224,7 @@ class Loop:
             cmd.model_gains,
             controllers=cmd.controllers,
             wire_gains=cmd.wire_gains,
+            plans=cmd.plans,
         )
         self.run_id = cmd.run_id
         self._run_tick0 = self.tick

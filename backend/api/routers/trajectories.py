@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import threading
 from typing import Any
 
 from fastapi import APIRouter, Depends, Request, Response
@@ -16,6 +15,7 @@ from smalab.backend.api.routers.params import TrajId
 from smalab.backend.api.state import Lab
 from smalab.backend.api.uploads import UPLOAD_BODY, UploadLimits, spec_from
 from smalab.backend.errors import NotFound
+from smalab.backend.instrument.heating_plans import PLANNING
 from smalab.backend.instrument.joint_runs import is_angle_spec
 from smalab.backend.planning.angle_trajectory import SampledAngle
 from smalab.backend.storage.index import TrajectoryRow
@@ -80,7 +80,8 @@ async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPrevi
     return s.TrajectoryPreview(**pub.model_dump(exclude={"id", "created_s"}))
 
 
-PLANNING = threading.Lock()  # POST /api/plans: one at a time
+# POST /api/plans: one at a time, and not while a planned run's heating plan is being made
+# (the one lock server-wide, backend/instrument/heating_plans.py).
 
 
 @router.post("/api/plans", response_model=s.PlanPublic)

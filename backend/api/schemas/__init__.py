@@ -50,6 +50,7 @@ from smalab.backend.api.schemas.joints import (
     RigJoint,
 )
 from smalab.backend.api.schemas.runs import (
+    HeatingPlanPublic,
     NoteCreate,
     NotePublic,
     QueuePublic,
@@ -117,6 +118,7 @@ __all__ = [
     "RunCreate",
     "RunStressPublic",
     "RunEventsPublic",
+    "HeatingPlanPublic",
     "RunLinks",
     "RunMetadata",
     "RunPublic",

@@ -18,7 +18,7 @@ class WireProgramCreate(_In):
     trajectory_id: int | None = Field(
         None, ge=1, le=MAX_ID, strict=True, description="null: the wire is held off"
     )
-    controller: Literal["paper", "model"] = "paper"
+    controller: Literal["paper", "model", "planned"] = "paper"
     gains: GainsUpdate | None = Field(None, description="this wire's, over the run's")
 
 
@@ -61,7 +61,11 @@ class RunCreate(_In):
     joints: JointRunCreate | None = Field(
         None, description="a joint run: a joint-angle trajectory the planner turns into the wires' programs"
     )
-    controller: Literal["paper", "model"] = "paper"
+    controller: Literal["paper", "model", "planned"] = Field(
+        "paper",
+        description="planned: a heating plan for the whole trajectory is made first (the run is "
+        "`planning` meanwhile, seconds of CPU), then followed with feedback (docs/tuning.md)",
+    )
     gains: GainsUpdate | None = Field(None, description="for this run only; the rest as in force")
     seed: int | None = Field(
         None, ge=0, le=2**32 - 1, strict=True, description="sim: start from a rig at rest with it"
@@ -76,6 +80,10 @@ class RunCreate(_In):
             raise ValueError(
                 "give one of trajectory_id (every wire), wires (one program per wire) or joints (a joint run)"
             )
+        if self.joints is not None and self.controller == "planned":
+            raise ValueError(
+                "a joint run's programs are followed by the paper or model controller, not planned"
+            )
         if self.joints is not None and self.preheat:
             raise ValueError("a joint run's plan preheats its wires itself: preheat is for the other forms")
         return self
@@ -84,11 +92,28 @@ class RunCreate(_In):
 class WirePublic(BaseModel):
     wire: int
     trajectory_id: int | None = Field(description="null: held off, or the run's own plan")
-    controller: str = Field(description="paper, model, or off (held off)")
+    controller: str = Field(description="paper, model, planned, or off (held off)")
     kind: str | None = Field(description="the trajectory's kind; off when held off")
     duration_s: float
     trajectory: dict[str, Any] | None = Field(description="the run's own copy of its trajectory")
     gains: dict[str, Any] | None = Field(description="this wire's own start gains (null: the run's)")
+
+
+class HeatingPlanPublic(BaseModel):
+    """A run's heating plans: while `planning`, since when and about how long (s); once made,
+    per wire (null: not planned) what each was made from and what it predicts."""
+
+    phase: Literal["planning", "made"]
+    started_s: float | None = Field(None, description="planning: when it began, s since the epoch")
+    estimate_s: float | None = Field(None, description="planning: about how long it takes in all, s")
+    elapsed_s: float | None = Field(None, description="planning: how long it has taken so far, s")
+    planning_s: float | None = Field(None, description="made: how long it took, s")
+    wires: list[dict[str, Any] | None] | None = Field(
+        None,
+        description="made: per wire, the plan's period_ms, calibration_version (null: the rig file's "
+        "model), thermal model, predicted_rms_C (the plan's own figure) and planning_s; a step "
+        "sequence's `plan` says it is left to the model controller",
+    )
 
 
 class RunLinks(BaseModel):
@@ -102,7 +127,9 @@ class RunPublic(BaseModel):
     created_s: float
     trajectory_id: int | None = Field(description="the first programmed wire's (null: a plan)")
     controller: str
-    state: Literal["queued", "running", "complete", "stopped", "tripped", "incomplete"]
+    state: Literal["queued", "planning", "running", "complete", "stopped", "tripped", "incomplete"] = Field(
+        description="planning: its `planned` wires' heating plans are being made (see `plan`), then it runs"
+    )
     reason: str | None
     seed: int | None
     preheat: bool
@@ -126,6 +153,9 @@ class RunPublic(BaseModel):
     links: RunLinks
     joint_run: dict[str, Any] | None = Field(
         None, description="a joint run's trajectory, switch rule, pairs, thresholds and plan (null: not one)"
+    )
+    plan: HeatingPlanPublic | None = Field(
+        None, description="the `planned` controller's heating plans (null: none)"
     )
 
 
