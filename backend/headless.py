@@ -43,6 +43,9 @@ class RunSetup:
     settle_s: float = 10.0  # after the preheat reaches the first value, s
     preheat_max_s: float = 600.0  # give up a preheat that takes longer, s
     plant: PlantKnowledge | None = None  # what the controller knows (None: the rig's own truth)
+    # The widest pulse the controllers may ask for, ms (the instrument's: a tick under its duty
+    # limit, Instrument.max_width_ms). None: the period.
+    max_width_ms: float | None = None
 
     def limits(self) -> RigLimits:
         return RigLimits.for_rig(self.rig, self.model_wire, self.max_temperature_C, self.period_ms)
@@ -93,7 +96,9 @@ def run(
     rig = SimRig(rig_params, setup.seed)
     dt = rig_params.tick_s
     per = period_ticks(setup.period_ms, dt)
-    options = ProgramOptions(setup.controller, setup.preheat, setup.settle_s, setup.preheat_max_s)
+    options = ProgramOptions(
+        setup.controller, setup.preheat, setup.settle_s, setup.preheat_max_s, setup.max_width_ms
+    )
     program = RunProgram(
         refs,
         setup.plant_knowledge(),

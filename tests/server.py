@@ -152,7 +152,7 @@ class Server:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             run = self.http.get(f"/api/runs/{run_id}").json()
-            if run["state"] not in ("queued", "running"):
+            if run["state"] not in ("queued", "planning", "running"):
                 return dict(run)
             time.sleep(0.1)
         raise TimeoutError(f"run {run_id} did not finish")

@@ -32,8 +32,8 @@ from fastapi import WebSocket
 
 from smalab.backend.api.telemetry_batch import Sensing, StressSensor, telemetry_message
 from smalab.backend.api.telemetry_joints import JOINT_FIELDS, JointRunOf, JointTelemetry
-from smalab.backend.api.ws_messages import StatusMessage, event_message, note_message
-from smalab.backend.instrument.listeners import NoteAdded, Notification, Telemetry
+from smalab.backend.api.ws_messages import StatusMessage, event_message, note_message, planning_message
+from smalab.backend.instrument.listeners import NoteAdded, Notification, PlanningNote, Telemetry
 from smalab.sim.params import RigParams, WireParams
 
 CLIENT_QUEUE = 64  # batches: about 1.3 s of telemetry
@@ -134,6 +134,8 @@ class TelemetryHub:
             text = batch.model_dump_json(exclude=None if joint_fields else JOINT_FIELDS)
         elif isinstance(note, NoteAdded):
             text = note_message(note.run_id, note.record).model_dump_json()
+        elif isinstance(note, PlanningNote):
+            text = planning_message(note).model_dump_json()
         else:
             msg = event_message(note)
             if msg is None:

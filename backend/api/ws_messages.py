@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal, assert_never
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
+from smalab.backend.instrument.listeners import PlanningNote
 from smalab.backend.loop import messages as m
 
 
@@ -144,13 +145,41 @@ def note_message(run_id: int, record: dict[str, Any]) -> NoteMessage:
     return NoteMessage(**at, run_id=run_id, data=NoteData(text=record["text"], run_t_s=record["run_t_s"]))
 
 
+class PlanningData(BaseModel):
+    phase: Literal["planning", "stopped"] = Field(
+        description="planning: its heating plans are being made; stopped: given up (reason). Once made, "
+        "run_started follows"
+    )
+    estimate_s: float | None = Field(description="planning: about how long it takes in all, s")
+    reason: str | None
+
+
+class PlanningMessage(_Message):
+    """A run's `planned` wires' heating plans being made before it starts (no loop tick: the
+    loop is not running it yet), or given up."""
+
+    type: Literal["run_event"] = "run_event"
+    kind: Literal["planning"] = "planning"
+    run_id: int
+    wall_s: float = Field(description="wall clock, s since the epoch")
+    data: PlanningData
+
+
+def planning_message(note: PlanningNote) -> PlanningMessage:
+    data = PlanningData.model_validate(
+        {"phase": note.phase, "estimate_s": note.estimate_s, "reason": note.reason}
+    )
+    return PlanningMessage(run_id=note.run_id, wall_s=note.wall_s, data=data)
+
+
 RunEventMessage = Annotated[
     RunStartedMessage
     | PreheatDoneMessage
     | RunEndedMessage
     | GainsAppliedMessage
     | RefusedMessage
-    | NoteMessage,
+    | NoteMessage
+    | PlanningMessage,
     Field(discriminator="kind"),
 ]
 

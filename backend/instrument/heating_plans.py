@@ -31,10 +31,12 @@ log = logging.getLogger("smalab")
 
 PLANNING = threading.Lock()  # one plan at a time server-wide: run plans and POST /api/plans
 MAX_PLANNED_S = 300.0  # the longest trajectory a run's plan is made for, s
-# The plan's CPU per second of trajectory (its ticks, 2 ms, set the cost more than the
-# period), s/s, and the worker's start (a fresh interpreter importing numpy and scipy), s:
-# measured on this 2-core machine (docs/tuning.md); the estimate the panel shows.
-PLAN_S_PER_TRAJ_S = 0.1
+# The plan's CPU, measured on this 2-core machine (docs/tuning.md): 11-13 s for a 120 s
+# polynomial at 20 or 200 ms, 62 s for 300 s at 20 ms (its optimiser's iterations cost more
+# with more periods). The estimate the panel shows: the larger of 0.1 s per trajectory second
+# and that line's 0.28 s/s - 22 s, plus the worker's start (a fresh interpreter importing
+# numpy and scipy), s. A busy machine takes longer.
+PLAN_S_PER_TRAJ_S = (0.1, 0.28, 22.0)
 WORKER_START_S = 2.0
 
 
@@ -64,7 +66,8 @@ def check(controllers: Sequence[str], refs: Sequence[Sampled | None]) -> None:
 
 def estimate_s(refs: Sequence[Sampled]) -> float:
     """About how long the plans for these references take, s (one worker, one after another)."""
-    return WORKER_START_S + PLAN_S_PER_TRAJ_S * sum(r.duration_s for r in refs)
+    a, b, c = PLAN_S_PER_TRAJ_S
+    return WORKER_START_S + sum(max(a * r.duration_s, b * r.duration_s - c) for r in refs)
 
 
 def _plan_all(jobs: list[tuple[Sampled, PlantKnowledge, bool]]) -> list[HeatingPlan | None]:

@@ -28,7 +28,19 @@ class NoteAdded:
     record: dict[str, Any]
 
 
-Notification = Telemetry | m.Event | NoteAdded
+@dataclass(frozen=True)
+class PlanningNote:
+    """Run `run_id`'s heating plans (the `planned` controller): being made (about estimate_s in
+    all), or given up (stopped, failed: `reason`); once made, the loop's run_started follows."""
+
+    run_id: int
+    phase: str  # planning, stopped
+    wall_s: float
+    estimate_s: float | None = None
+    reason: str | None = None
+
+
+Notification = Telemetry | m.Event | NoteAdded | PlanningNote
 
 
 class Listener(Protocol):

@@ -21,6 +21,7 @@ from smalab.backend.errors import Conflict, Invalid, NotFound
 from smalab.backend.instrument import heating_plans as hp
 from smalab.backend.instrument import programs as pg
 from smalab.backend.instrument.joint_runs import references as joint_references
+from smalab.backend.instrument.listeners import PlanningNote
 from smalab.backend.instrument.programs import WireProgram
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.joint_guard import PairGuard
@@ -68,6 +69,7 @@ class RunQueue:
         file_attrs: Callable[[], dict[str, Any]],
         plant: Callable[[], tuple[PlantKnowledge, int | None]],
         planner: hp.Planner | None = None,
+        notify: Callable[[PlanningNote], None] = lambda _: None,
     ) -> None:
         self.index = index
         self.storage = storage
@@ -81,6 +83,7 @@ class RunQueue:
         self._plant = plant
         self.claimed: Claimed | None = None  # sent to the loop, not yet started or refused
         self.planner = planner
+        self._notify = notify  # the listeners (the WebSocket): a run's planning phase
         self.planning: Planning | None = None  # its plans being made, then sent to the loop
 
     def path_for(self, rid: int) -> Path:
@@ -177,6 +180,7 @@ class RunQueue:
         self.index.update_run(
             run.id, state="planning", calibration_version=version, job={**(run.job or {}), "plan": phase}
         )
+        self._notify(PlanningNote(run.id, "planning", job.started_s, estimate_s=round(job.estimate_s, 1)))
 
     def plan_done(
         self, run_id: int, plans: list[HeatingPlan | None] | None, error: str | None, secs: float
@@ -193,6 +197,7 @@ class RunQueue:
         if plans is None:
             why = f"its heating plan could not be made: {error}"
             self.index.update_run(run_id, state="stopped", reason=why, ended_s=time.time())
+            self._notify(PlanningNote(run_id, "stopped", time.time(), reason=why))
             return False
         per_wire: list[HeatingPlan | None] = [None] * len(p.refs)
         record: list[dict[str, Any] | None] = [None] * len(p.refs)
@@ -305,6 +310,7 @@ class RunQueue:
         if self.planner is not None:
             self.planner.cancel(p.run_id)
         self.index.update_run(p.run_id, state="stopped", reason=reason, ended_s=time.time())
+        self._notify(PlanningNote(p.run_id, "stopped", time.time(), reason=reason))
 
     def queued(self) -> list[RunRow]:
         """The queued runs, in the order they will start (the oldest first: start_next's order)."""

@@ -15,7 +15,7 @@ from smalab.backend.api.errors import ApiError
 from smalab.backend.api.presenters import health_public
 from smalab.backend.errors import Conflict
 from smalab.backend.instrument import Instrument
-from smalab.backend.instrument.listeners import NoteAdded, Notification, Telemetry
+from smalab.backend.instrument.listeners import NoteAdded, Notification, PlanningNote, Telemetry
 from smalab.backend.loop import messages as m
 
 router = APIRouter()
@@ -31,7 +31,7 @@ def send_and_wait(
     got: queue.SimpleQueue[m.Event] = queue.SimpleQueue()
 
     def listener(note: Notification) -> None:
-        if not isinstance(note, Telemetry | NoteAdded) and answers(note):
+        if not isinstance(note, Telemetry | NoteAdded | PlanningNote) and answers(note):
             got.put(note)
 
     unsubscribe = inst.subscribe(listener)
