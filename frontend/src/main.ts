@@ -65,7 +65,8 @@ function onMessage(m: WsMessage): void {
         onGainsApplied(m.data);
         onRunGainsApplied(m.run_id);
       }
-      if (m.kind === "run_started" || m.kind === "run_ended" || m.kind === "refused") void loadRuns();
+      if (m.kind === "run_started" || m.kind === "run_ended" || m.kind === "refused" || m.kind === "planning")
+        void loadRuns();
       void loadHealth();
       break;
     default: {

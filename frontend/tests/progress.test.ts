@@ -4,6 +4,7 @@ import {
   clockSpeed,
   formatDuration,
   phaseOf,
+  planningText,
   runProgressText,
   segmentAt,
 } from "../src/logic/progress";
@@ -76,5 +77,17 @@ describe("a calibration job's progress", () => {
       "Calibration run 7: segment 2 of 2, 60 ms (x = 1.2 A²) on, t = 230 of 430 s; about 20 s left at 10x.",
     );
     expect(calibrationProgressText({ ...job, progress: 0 }, 1)).toContain("segment 1 of 2, 10 ms (x = 0.20 A²) waiting");
+  });
+});
+
+describe("planningText", () => {
+  it("says the planning in words, about how long and how long so far", () => {
+    expect(planningText(5, { phase: "planning", started_s: 1000, estimate_s: 12.4 }, 1004.2)).toBe(
+      "Run 5: Planning the heating: about 12 s (4 s so far); it starts when the plan is made.",
+    );
+    expect(planningText(6, { phase: "planning", estimate_s: 75 }, 0)).toBe(
+      "Run 6: Planning the heating: about 1 min 15 s; it starts when the plan is made.",
+    );
+    expect(planningText(7, null, 0)).toBe("Run 7: Planning the heating: a moment; it starts when the plan is made.");
   });
 });

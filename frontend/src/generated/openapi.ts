@@ -1130,6 +1130,45 @@ export interface components {
              */
             viser_url?: string | null;
         };
+        /**
+         * HeatingPlanPublic
+         * @description A run's heating plans: while `planning`, since when and about how long (s); once made,
+         *     per wire (null: not planned) what each was made from and what it predicts.
+         */
+        HeatingPlanPublic: {
+            /**
+             * Elapsed S
+             * @description planning: how long it has taken so far, s
+             */
+            elapsed_s?: number | null;
+            /**
+             * Estimate S
+             * @description planning: about how long it takes in all, s
+             */
+            estimate_s?: number | null;
+            /**
+             * Phase
+             * @enum {string}
+             */
+            phase: "planning" | "made";
+            /**
+             * Planning S
+             * @description made: how long it took, s
+             */
+            planning_s?: number | null;
+            /**
+             * Started S
+             * @description planning: when it began, s since the epoch
+             */
+            started_s?: number | null;
+            /**
+             * Wires
+             * @description made: per wire, the plan's period_ms, calibration_version (null: the rig file's model), thermal model, predicted_rms_C (the plan's own figure) and planning_s; a step sequence's `plan` says it is left to the model controller
+             */
+            wires?: ({
+                [key: string]: unknown;
+            } | null)[] | null;
+        };
         /** JointDrawn */
         JointDrawn: {
             /**
@@ -1815,10 +1854,11 @@ export interface components {
         RunCreate: {
             /**
              * Controller
+             * @description planned: a heating plan for the whole trajectory is made first (the run is `planning` meanwhile, seconds of CPU), then followed with feedback (docs/tuning.md)
              * @default paper
              * @enum {string}
              */
-            controller?: "paper" | "model";
+            controller?: "paper" | "model" | "planned";
             /** @description for this run only; the rest as in force */
             gains?: components["schemas"]["GainsUpdate"] | null;
             /** @description a joint run: a joint-angle trajectory the planner turns into the wires' programs */
@@ -1957,6 +1997,8 @@ export interface components {
             metrics: {
                 [key: string]: unknown;
             }[] | null;
+            /** @description the `planned` controller's heating plans (null: none) */
+            plan?: components["schemas"]["HeatingPlanPublic"] | null;
             /** Preheat */
             preheat: boolean;
             /**
@@ -1983,9 +2025,10 @@ export interface components {
             started_s: number | null;
             /**
              * State
+             * @description planning: its `planned` wires' heating plans are being made (see `plan`), then it runs
              * @enum {string}
              */
-            state: "queued" | "running" | "complete" | "stopped" | "tripped" | "incomplete";
+            state: "queued" | "planning" | "running" | "complete" | "stopped" | "tripped" | "incomplete";
             /**
              * Trajectory Id
              * @description the first programmed wire's (null: a plan)
@@ -2612,7 +2655,7 @@ export interface components {
              * @default paper
              * @enum {string}
              */
-            controller?: "paper" | "model";
+            controller?: "paper" | "model" | "planned";
             /** @description this wire's, over the run's */
             gains?: components["schemas"]["GainsUpdate"] | null;
             /**
@@ -2627,7 +2670,7 @@ export interface components {
         WirePublic: {
             /**
              * Controller
-             * @description paper, model, or off (held off)
+             * @description paper, model, planned, or off (held off)
              */
             controller: string;
             /** Duration S */

@@ -2,7 +2,15 @@
 
 export type WsMessage =
   | TelemetryMessage
-  | (RunStartedMessage | PreheatDoneMessage | RunEndedMessage | GainsAppliedMessage | RefusedMessage | NoteMessage)
+  | (
+      | RunStartedMessage
+      | PreheatDoneMessage
+      | RunEndedMessage
+      | GainsAppliedMessage
+      | RefusedMessage
+      | NoteMessage
+      | PlanningMessage
+    )
   | (TrippedMessage | ResetMessage)
   | StatusMessage;
 
@@ -200,6 +208,31 @@ export interface NoteData {
    */
   run_t_s: number;
   text: string;
+}
+/**
+ * A run's `planned` wires' heating plans being made before it starts (no loop tick: the
+ * loop is not running it yet), or given up.
+ */
+export interface PlanningMessage {
+  data: PlanningData;
+  kind: "planning";
+  run_id: number;
+  type: "run_event";
+  /**
+   * wall clock, s since the epoch
+   */
+  wall_s: number;
+}
+export interface PlanningData {
+  /**
+   * planning: about how long it takes in all, s
+   */
+  estimate_s: number | null;
+  /**
+   * planning: its heating plans are being made; stopped: given up (reason). Once made, run_started follows
+   */
+  phase: "planning" | "stopped";
+  reason: string | null;
 }
 export interface TrippedMessage {
   /**

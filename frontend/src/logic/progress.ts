@@ -56,6 +56,25 @@ export function clockSpeed(health: {
 
 const speedText = (x: number): string => (Math.abs(x - 1) < 0.05 ? "" : ` at ${x.toPrecision(2).replace(/\.0$/, "")}x`);
 
+/** A run's heating plans being made (the `planned` controller), as GET /api/runs/{id} gives them. */
+export interface PlanningPhase {
+  phase: string;
+  started_s?: number | null;
+  estimate_s?: number | null;
+  elapsed_s?: number | null;
+}
+
+/** "Run 5: Planning the heating: about 12 s (4 s so far); it starts when the plan is made."
+ * now_s: the wall clock, s since the epoch (the time so far counts from the plan's start). */
+export function planningText(runId: number, plan: PlanningPhase | null | undefined, now_s: number): string {
+  const est = plan?.estimate_s ?? null;
+  const started = plan?.started_s ?? null;
+  const so = started !== null ? Math.max(0, now_s - started) : (plan?.elapsed_s ?? null);
+  const about = est !== null ? `about ${formatDuration(Math.max(est, 1))}` : "a moment";
+  const sofar = so !== null ? ` (${formatDuration(so)} so far)` : "";
+  return `Run ${runId}: Planning the heating: ${about}${sofar}; it starts when the plan is made.`;
+}
+
 /** "Run 5 is running: tracking, t = 12.3 of 120.0 s; about 22 s left at 5x." */
 export function runProgressText(
   run: { id: number; progress: number; duration_s: number; purpose?: string },

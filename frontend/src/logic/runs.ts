@@ -1,6 +1,7 @@
 /** The runs table's rows in words, and its search and filters (text, state, controller). Pure. */
 import type { components } from "../generated/openapi";
 import { metadataText } from "./metadata";
+import { planningText } from "./progress";
 import { wireProgramText } from "./wires";
 
 type Run = components["schemas"]["RunPublic"];
@@ -46,6 +47,8 @@ export function runStateText(run: Run): string {
       return `Run ${run.id} was stopped${run.reason ? `: ${run.reason}` : ""}.`;
     case "incomplete":
       return `Run ${run.id} is incomplete${run.reason ? `: ${run.reason}` : ""}.`;
+    case "planning":
+      return planningText(run.id, run.plan, Date.now() / 1000);
     default:
       return `Run ${run.id}: ${run.state}.`;
   }

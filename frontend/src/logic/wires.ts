@@ -3,7 +3,7 @@ import type { components } from "../generated/openapi";
 
 type S = components["schemas"];
 
-export type Controller = "paper" | "model";
+export type Controller = "paper" | "model" | "planned";
 /** What the form holds for one wire after the first: wire 0's trajectory, held off, or another. */
 export type WireChoice = {
   trajectory: "same" | "off" | number;

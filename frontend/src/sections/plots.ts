@@ -161,6 +161,7 @@ export function onPlotEvent(m: WsMessage): void {
     }
     return;
   }
+  if (m.type === "run_event" && m.kind === "planning") return; // before the run: nothing on its time axis
   if (m.type === "run_event" && m.kind === "run_ended" && m.run_id === clock.run) void keepEndedRun(m.run_id);
   const t = clock.tick0 === null ? 0 : clock.time(m.tick, tickS);
   const record: Record<string, unknown> = { ...m, ...("data" in m ? m.data : {}) };

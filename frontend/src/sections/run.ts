@@ -5,7 +5,7 @@
 import { api, lease, setLease, type Health, type Run } from "../api";
 import { $, act, button, buttonEl, input, listItems, select, showError } from "../dom";
 import { type MetaFields, metadataOf } from "../logic/metadata";
-import { clockSpeed, runProgressText } from "../logic/progress";
+import { clockSpeed, planningText, runProgressText } from "../logic/progress";
 import { gainChanges } from "../logic/record";
 import { figuresMeaningful, runStateText } from "../logic/runs";
 import { type Controller, type WireChoice, runBody, runRecordLines, wireProgramText } from "../logic/wires";
@@ -30,7 +30,7 @@ function holderName(): string | null {
   return v === "" ? null : v.slice(0, 80);
 }
 
-const controllerOf = (v: string): Controller => (v === "model" ? "model" : "paper");
+const controllerOf = (v: string): Controller => (v === "model" || v === "planned" ? v : "paper");
 
 function wireChoices(): WireChoice[] {
   const out: WireChoice[] = [];
@@ -59,7 +59,7 @@ function showWirePrograms(): void {
       const ctl = document.createElement("select");
       ctl.id = `wire-ctl-${w}`;
       ctl.setAttribute("aria-label", `wire ${w} controller`);
-      ctl.append(new Option("paper", "paper"), new Option("model", "model"));
+      ctl.append(new Option("paper", "paper"), new Option("model", "model"), new Option("planned", "planned"));
       const was = kept[k];
       traj.value = was === undefined ? "same" : String(was.trajectory);
       ctl.value = was?.controller ?? select("controller").value;
@@ -108,7 +108,8 @@ async function start(): Promise<void> {
   if (!run) return;
   store.set("viewing", null);
   await loadRuns();
-  say(run.state === "queued" ? queuedBehind(run) : `Run ${run.id} started.`, run.id, run.state === "queued");
+  const started = run.state === "planning" ? planningText(run.id, run.plan, Date.now() / 1000) : `Run ${run.id} started.`;
+  say(run.state === "queued" ? queuedBehind(run) : started, run.id, run.state === "queued");
   void loadHealth();
 }
 
@@ -265,7 +266,9 @@ function showHealth(): void {
   const run = h.run_id ? store.get("runs").find((r) => r.id === h.run_id) : undefined;
   $("progress").textContent = h.run_id
     ? run
-      ? runProgressText(run, h.latest, clockSpeed(h))
+      ? run.state === "planning"
+        ? planningText(run.id, run.plan, Date.now() / 1000)
+        : runProgressText(run, h.latest, clockSpeed(h))
       : `Run ${h.run_id} is running.`
     : "No run.";
 }
