@@ -66,7 +66,7 @@ class Notes:
         run = self.index.run(rid)
         if run is None:
             raise NotFound(f"no run {rid}")
-        if run.state == "queued":
+        if run.state in ("queued", "planning"):
             raise Conflict(f"run {rid} has not started: a note needs a time within it")
         with self.lock:  # the pump flushes the writer under this lock: its buffer is ours now
             rec = self.recorder.rec

@@ -162,3 +162,11 @@ def test_an_estop_or_stop_while_planning_leaves_nothing_running(server: Server, 
     server.wait_for(lambda h: not h["safety"]["tripped"], timeout_s=30)
     runs = server.http.get("/api/runs").json()["data"]
     assert all(r["state"] not in ("planning", "running") for r in runs)
+
+
+def test_the_planned_controllers_own_gains_are_refused_live_in_words(server: Server) -> None:
+    before = server.http.get("/api/gains").json()
+    r = server.http.patch("/api/gains", json={"planned": {"feedback_gain": 0.5}})
+    assert r.status_code == 422
+    assert "fixed for a run" in r.text and "model gains" in r.text
+    assert server.http.get("/api/gains").json() == before  # nothing changed

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from smalab.backend.api.schemas.base import _In
 
@@ -81,6 +83,21 @@ class GainsUpdate(_In):
     )
     paper: PaperGainsUpdate | None = None
     model: ModelGainsUpdate | None = None
+    planned: dict[str, Any] | None = Field(
+        None,
+        description="refused (422): the planned controller's own gains are fixed for a run, its heating "
+        "plan made with them before it starts; the model gains are what it does off the plan",
+    )
+
+    @model_validator(mode="after")
+    def _no_planned(self) -> GainsUpdate:
+        if self.planned is not None:
+            raise ValueError(
+                "the planned controller's own gains (feedback_gain, ki_per_s, observer_gain, capture_band_C, "
+                "...) are fixed for a run: its heating plan is made with them before it starts. Change the "
+                "model gains instead: the planned controller uses them off its plan"
+            )
+        return self
 
 
 class GainsPatch(GainsUpdate):

@@ -1056,6 +1056,13 @@ export interface components {
             model?: components["schemas"]["ModelGainsUpdate"] | null;
             paper?: components["schemas"]["PaperGainsUpdate"] | null;
             /**
+             * Planned
+             * @description refused (422): the planned controller's own gains are fixed for a run, its heating plan made with them before it starts; the model gains are what it does off the plan
+             */
+            planned?: {
+                [key: string]: unknown;
+            } | null;
+            /**
              * Wire
              * @description only this wire's program in the running run; null: every wire
              */
@@ -1087,6 +1094,13 @@ export interface components {
         GainsUpdate: {
             model?: components["schemas"]["ModelGainsUpdate"] | null;
             paper?: components["schemas"]["PaperGainsUpdate"] | null;
+            /**
+             * Planned
+             * @description refused (422): the planned controller's own gains are fixed for a run, its heating plan made with them before it starts; the model gains are what it does off the plan
+             */
+            planned?: {
+                [key: string]: unknown;
+            } | null;
         };
         /** HealthPublic */
         HealthPublic: {
