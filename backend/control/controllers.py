@@ -141,6 +141,7 @@ class PlannedController:
         preheat: bool,
         gains: PlannedGains | None = None,
         plan: HeatingPlan | None = None,
+        max_width_ms: float | None = None,
     ) -> None:
         self.ref = ref
         self.plant = plant
@@ -157,6 +158,7 @@ class PlannedController:
                 th=plant.thermal,
                 start_C=float(ref.T_C[0]) if preheat else None,
                 lag_weight=self.gains.plan_lag_weight,
+                max_width_ms=max_width_ms,  # planned within the run's clamp, not cut by it
             )
         self.state: PlannedState | None = None
         self._terms: PlannedTerms | None = None
@@ -231,11 +233,12 @@ def make_controller(
     *,
     preheat: bool = False,
     plan: HeatingPlan | None = None,
+    max_width_ms: float | None = None,
 ) -> Controller:
     """The controller for a run; open-loop trajectories need none. preheat: the run
     holds the first value before its clock starts (the `planned` controller's plan
     starts there; without, from rest in the room). plan: the `planned` controller's
-    plan made beforehand (None: made here, now)."""
+    plan made beforehand (None: made here, now, within max_width_ms: the run's clamp)."""
     if ref.open_loop_width_ms is not None:
         return OpenLoop(ref.open_loop_width_ms, ref.open_loop_schedule)
     if name == "paper":
@@ -243,5 +246,5 @@ def make_controller(
     if name == "model":
         return ModelController(ref, plant)
     if name == "planned":
-        return PlannedController(ref, plant, preheat=preheat, plan=plan)
+        return PlannedController(ref, plant, preheat=preheat, plan=plan, max_width_ms=max_width_ms)
     raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")

@@ -162,9 +162,11 @@ def plan_heating(
     start_C: float | None,
     iterations: int = 600,
     lag_weight: float = 0.0,
+    max_width_ms: float | None = None,
 ) -> HeatingPlan:
     """The widths for every period of ref (see the module's docstring). start_C: the
-    wire at rest there when the clock starts (a preheat), None: at rest in the room."""
+    wire at rest there when the clock starts (a preheat), None: at rest in the room.
+    max_width_ms: the widest pulse the run allows (the instrument's clamp; None: the period)."""
     model = PlanModel(
         ref,
         ambient_C=ambient_C,
@@ -176,12 +178,13 @@ def plan_heating(
         lag_weight=lag_weight,
     )
     w0 = np.full(model.n_per, model.hist[0] * model.tpp if len(model.hist) else 0.0)
+    widest = math.inf if max_width_ms is None else max_width_ms
     result = minimize(
         model.loss,
         w0,
         jac=True,
         method="L-BFGS-B",
-        bounds=[(0.0, float(model.tpp))] * model.n_per,
+        bounds=[(0.0, min(float(model.tpp), widest / 1000.0 / TICK_S))] * model.n_per,
         options={"maxiter": iterations, "maxfun": 4 * iterations, "ftol": 1e-15, "gtol": 1e-12},
     )
     w = np.asarray(result.x, dtype=np.float64)

@@ -89,7 +89,9 @@ class RunProgram:
             (
                 SegmentedController(name, r, plant)
                 if r.kind == PLANNED
-                else make_controller(name, r, plant, preheat=options.preheat, plan=plan)
+                else make_controller(
+                    name, r, plant, preheat=options.preheat, plan=plan, max_width_ms=options.max_width_ms
+                )
             )
             if r is not None
             else HeldOff()

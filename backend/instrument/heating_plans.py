@@ -70,16 +70,17 @@ def estimate_s(refs: Sequence[Sampled]) -> float:
     return WORKER_START_S + sum(max(a * r.duration_s, b * r.duration_s - c) for r in refs)
 
 
-def _plan_all(jobs: list[tuple[Sampled, PlantKnowledge, bool]]) -> list[HeatingPlan | None]:
+def _plan_all(jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]]) -> list[HeatingPlan | None]:
     # The headless path's own construction (PlannedController plans in its constructor),
-    # so a run's plan is the headless run's for the same rig model, trajectory and preheat.
+    # so a run's plan is the headless run's for the same rig model, trajectory, preheat and
+    # width clamp (the plan is made within the run's widest pulse, not cut by it).
     return [
-        PlannedController(ref, plant, preheat=preheat, gains=PlannedGains()).plan
-        for ref, plant, preheat in jobs
+        PlannedController(ref, plant, preheat=preheat, gains=PlannedGains(), max_width_ms=widest).plan
+        for ref, plant, preheat, widest in jobs
     ]
 
 
-def _worker(conn: Any, jobs: list[tuple[Sampled, PlantKnowledge, bool]]) -> None:
+def _worker(conn: Any, jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]]) -> None:
     try:
         conn.send(("ok", _plan_all(jobs)))
     except Exception as exc:  # said to the run, in words
@@ -99,7 +100,12 @@ class PlanningJob:
 
 
 def provenance(
-    plan: HeatingPlan | None, plant: PlantKnowledge, version: int | None, planning_s: float, preheat: bool
+    plan: HeatingPlan | None,
+    plant: PlantKnowledge,
+    version: int | None,
+    planning_s: float,
+    preheat: bool,
+    max_width_ms: float | None,
 ) -> dict[str, Any]:
     """What a wire's plan was made from and what it predicts (stored with the run)."""
     base: dict[str, Any] = {
@@ -110,6 +116,7 @@ def provenance(
         "current_A": plant.current_A,
         "sensor_lag_s": plant.sensor_lag_s,
         "preheat": preheat,
+        "max_width_ms": max_width_ms,
         "gains": asdict(PlannedGains()),
         "planning_s": planning_s,
     }
@@ -130,8 +137,10 @@ class Planner:
         self.job: PlanningJob | None = None
         self._guard = threading.Lock()
 
-    def start(self, run_id: int, jobs: list[tuple[Sampled, PlantKnowledge, bool]]) -> PlanningJob:
-        job = PlanningJob(run_id, time.time(), estimate_s([r for r, _, _ in jobs]))
+    def start(
+        self, run_id: int, jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]]
+    ) -> PlanningJob:
+        job = PlanningJob(run_id, time.time(), estimate_s([r for r, _, _, _ in jobs]))
         self.job = job
         threading.Thread(
             target=self._run, args=(job, jobs), name=f"smalab-plan-{run_id}", daemon=True
@@ -150,7 +159,7 @@ class Planner:
                 job.proc.terminate()
         return True
 
-    def _run(self, job: PlanningJob, jobs: list[tuple[Sampled, PlantKnowledge, bool]]) -> None:
+    def _run(self, job: PlanningJob, jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]]) -> None:
         while not PLANNING.acquire(timeout=0.2):  # another plan is being made: wait for it
             if job.cancelled:
                 return

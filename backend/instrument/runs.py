@@ -163,7 +163,7 @@ class RunQueue:
     ) -> None:  # fmt: skip
         """Make the run's plans (one per distinct trajectory) in the planner; the run is `planning`."""
         keys: dict[str, int] = {}
-        jobs: list[tuple[Sampled, PlantKnowledge, bool]] = []
+        jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]] = []
         order: list[int] = []
         for w in planned:
             key = json.dumps(stored[w]["trajectory"], sort_keys=True)
@@ -171,7 +171,7 @@ class RunQueue:
                 keys[key] = len(jobs)
                 ref = refs[w]
                 assert ref is not None
-                jobs.append((ref, plant, run.preheat))
+                jobs.append((ref, plant, run.preheat, self.max_width_ms))
             order.append(keys[key])
         assert self.planner is not None
         self.planning = Planning(run.id, stored, refs, plant, version, order, run.preheat)
@@ -203,7 +203,9 @@ class RunQueue:
         record: list[dict[str, Any] | None] = [None] * len(p.refs)
         for w, k in zip(hp.planned_wires(pg.controllers(p.stored), p.refs), p.wires, strict=True):
             per_wire[w] = plans[k]
-            record[w] = hp.provenance(plans[k], p.plant, p.version, round(secs, 2), p.preheat)
+            record[w] = hp.provenance(
+                plans[k], p.plant, p.version, round(secs, 2), p.preheat, self.max_width_ms
+            )
         made = {"phase": "made", "planning_s": round(secs, 2), "wires": record}
         self.index.update_run(run_id, job={**(run.job or {}), "plan": made})
         run = self.index.run(run_id)

@@ -91,9 +91,9 @@ def test_a_planned_run_plans_then_runs_as_the_headless_run(server: Server) -> No
     # The same run headless (smalab simulate's path, its plan made in-process): the server's plan
     # is made by the same code from the same rig model, trajectory and period, and the loop's run
     # equals the headless run tick by tick for the same seed (as test_api pins for `paper`), with
-    # the instrument's width clamp (a tick under its 0.9 duty limit: 178 ms of 200): the figure
-    # agrees to float rounding, 1e-9 relative. Without the clamp (smalab simulate's default) the
-    # plan's full-period pulses of the rise from the room are cut: 0.205 against 0.284 °C here.
+    # the instrument's width clamp (a tick under its 0.9 duty limit: 178 ms of 200, the plan made
+    # within it): the figure agrees to float rounding, 1e-9 relative. Without the clamp (smalab
+    # simulate's default) the rise from the room is faster: 0.205 against 0.212 °C here.
     setup = RunSetup(seed=7, controller="planned", max_width_ms=MAX_WIDTH_MS)
     headless = run([sample(parse_json(SHORT), setup.limits())], setup).metrics[0]
     served = done["metrics"][0]
