@@ -136,11 +136,14 @@ class Planner:
         self._ctx = mp.get_context("spawn")
         self.job: PlanningJob | None = None
         self._guard = threading.Lock()
+        # The last plan's time against its estimate: this machine's speed now (a busy machine
+        # takes several times the measured CPU), so the next estimate says what it will take.
+        self.pace = 1.0
 
     def start(
         self, run_id: int, jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]]
     ) -> PlanningJob:
-        job = PlanningJob(run_id, time.time(), estimate_s([r for r, _, _, _ in jobs]))
+        job = PlanningJob(run_id, time.time(), self.pace * estimate_s([r for r, _, _, _ in jobs]))
         self.job = job
         threading.Thread(
             target=self._run, args=(job, jobs), name=f"smalab-plan-{run_id}", daemon=True
@@ -197,6 +200,9 @@ class Planner:
         with self._guard:
             if self.job is job:
                 self.job = None
+        took = time.monotonic() - t0
         if error is not None:
             log.error("run %s: its heating plan failed: %s", job.run_id, error)
-        self._done(job.run_id, plans, error, time.monotonic() - t0)
+        else:
+            self.pace = min(max(self.pace * took / max(job.estimate_s, 1e-3), 0.5), 20.0)
+        self._done(job.run_id, plans, error, took)
