@@ -141,6 +141,7 @@ class PlannedController:
         preheat: bool,
         gains: PlannedGains | None = None,
         plan: HeatingPlan | None = None,
+        max_width_ms: float | None = None,
     ) -> None:
         self.ref = ref
         self.plant = plant
@@ -157,6 +158,7 @@ class PlannedController:
                 th=plant.thermal,
                 start_C=float(ref.T_C[0]) if preheat else None,
                 lag_weight=self.gains.plan_lag_weight,
+                max_width_ms=max_width_ms,  # planned within the run's clamp, not cut by it
             )
         self.state: PlannedState | None = None
         self._terms: PlannedTerms | None = None
@@ -218,12 +220,25 @@ class HeldOff:
         return {"width_ms": 0.0, "rule": "held_off"}
 
 
+def needs_plan(name: str, ref: Sampled) -> bool:
+    """This controller on this reference makes a heating plan (a step sequence is left to
+    `model`, an open-loop trajectory or a joint planner's program has no controller's plan)."""
+    return name == "planned" and ref.open_loop_width_ms is None and ref.kind != "steps"
+
+
 def make_controller(
-    name: ControllerName, ref: Sampled, plant: PlantKnowledge, *, preheat: bool = False
+    name: ControllerName,
+    ref: Sampled,
+    plant: PlantKnowledge,
+    *,
+    preheat: bool = False,
+    plan: HeatingPlan | None = None,
+    max_width_ms: float | None = None,
 ) -> Controller:
     """The controller for a run; open-loop trajectories need none. preheat: the run
     holds the first value before its clock starts (the `planned` controller's plan
-    starts there; without, from rest in the room)."""
+    starts there; without, from rest in the room). plan: the `planned` controller's
+    plan made beforehand (None: made here, now, within max_width_ms: the run's clamp)."""
     if ref.open_loop_width_ms is not None:
         return OpenLoop(ref.open_loop_width_ms, ref.open_loop_schedule)
     if name == "paper":
@@ -231,5 +246,5 @@ def make_controller(
     if name == "model":
         return ModelController(ref, plant)
     if name == "planned":
-        return PlannedController(ref, plant, preheat=preheat)
+        return PlannedController(ref, plant, preheat=preheat, plan=plan, max_width_ms=max_width_ms)
     raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}")
