@@ -47,6 +47,16 @@ their largest rise, the running sums between 0 and their totals). What it gives
 away: each run may count its power from zero (the on-ticks just before it
 are not charged), and within a step the heat is taken at a constant rate, as
 in the first two bounds.
+
+`charge_before=True` tightens it: each run shorter than the window is charged
+with the power of the window's steps before it (the least concave majorant of
+that convex charge: its chord), and each step's heat is bounded from below by
+its on-share at a1 of the power its window can hold (so the on-share is no
+longer free to be 1 everywhere, which the plain relaxation allows). What it
+still gives away is the chord: a run after a second at a third of full power
+is charged as if the fast part of Eq. 12 (c1 e^(-k1 x), most of a1 below
+x = 0.4 A^2) were spread evenly over the window's power, when it is spent in
+its first tenth; only a disjunction (a binary per run) would charge it.
 """
 
 from __future__ import annotations
@@ -147,10 +157,17 @@ def _A1(x: Array | float, rig: RigParams) -> Array:
 
 
 def window_problem(
-    stairs_rise: Array, rig: RigParams, runs: tuple[int, ...] = WINDOW_RUNS, tangents: int = 8
+    stairs_rise: Array,
+    rig: RigParams,
+    runs: tuple[int, ...] = WINDOW_RUNS,
+    tangents: int = 8,
+    *,
+    charge_before: bool = False,
 ) -> tuple[sparse.csc_matrix, Array, int, dict[str, int]]:
     """The relaxation's constraints A x + s = b (s: n_eq zeros, then >= 0) over
-    x = [h, S, T, m, CS, CH] (per step; T, m, CS, CH one longer: states and running sums)."""
+    x = [h, S, T, m, CS, CH] (per step; T, m, CS, CH one longer: states and running sums).
+    charge_before: also charge each run shorter than the window with the on-share of the
+    window's steps before it (`_charged_cuts`)."""
     th, I2 = rig.thermal, rig.current_A**2
     dt = 1.0 / rig.rtd.conversion_hz
     n = len(stairs_rise)
@@ -211,20 +228,107 @@ def window_problem(
                 ],
                 np.full(len(e), cut),
             )
+        if charge_before and L < per_window:
+            for terms, b in _charged_cuts(L, n, rig, off, tangents):
+                add(terms, b)
+    if charge_before:
+        for terms, b in _heat_floor_cuts(n, rig, off):
+            add(terms, b)
     A = sparse.csc_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(count, off["nv"])
     )
     return A, np.concatenate(rhs), n_eq, off
 
 
+def _charged_cuts(
+    L: int, n: int, rig: RigParams, off: dict[str, int], tangents: int
+) -> list[tuple[list[tuple[Array, float | Array]], Array]]:
+    """Cuts for the runs of L steps that also charge the on-ticks before the run.
+
+    A tick of a run of L steps (L < the window's N steps) still has in its window
+    every on-tick of the N - L steps before the run; with Q their power (I^2 times
+    their on-share over N) and X the run's, its m-th on-tick heats at most
+    R I^2 dt a1(I^2 m / N + Q), so the run's heat is at most R (A1(X + Q) - A1(Q)).
+    That is convex in Q; its least concave majorant over Q in [0, B], B = I^2 (N - L) / N,
+    replaces -A1(Q) by the chord -A1(B) Q / B (A1 concave and A1(0) = 0: A1(Q) >= that
+    chord). A1(X + Q), the window's power, by tangent cuts as in window_problem. Near the
+    start the steps before the first count as off (a smaller Q only loosens the cut).
+    """
+    th, I2 = rig.thermal, rig.current_A**2
+    dt = 1.0 / rig.rtd.conversion_hz
+    N = max(1, round(th.power_window_s / dt))
+    B = I2 * (N - L) / N
+    chord = th.R_ohm * float(_A1(B, rig)) / B * I2 / N  # per unit of on-share before the run
+    e = np.arange(L + 1, n + 1)  # runs with at least one step before them
+    q0 = np.maximum(e - N, 0)
+    cuts: list[tuple[list[tuple[Array, float | Array]], Array]] = []
+    for i in range(tangents):
+        xi = I2 * (i / (tangents - 1)) ** 2
+        a1_xi = float(th.a1_c1 * math.exp(-th.a1_k1_per_A2 * xi) + th.a1_c2 * math.exp(-th.a1_k2_per_A2 * xi))
+        slope = th.R_ohm * a1_xi * I2 / N
+        cut = th.R_ohm * (float(_A1(xi, rig)) - a1_xi * xi)
+        terms: list[tuple[Array, float | Array]] = [
+            (off["CH"] + e, 1.0),
+            (off["CH"] + e - L, -1.0),
+            (off["CS"] + e, -slope),
+            (off["CS"] + q0, slope - chord),
+            (off["CS"] + e - L, chord),
+        ]
+        cuts.append((terms, np.full(len(e), cut)))
+    return cuts
+
+
+def _heat_floor_cuts(
+    n: int,
+    rig: RigParams,
+    off: dict[str, int],
+    points: tuple[float, ...] = (0.1, 0.3, 0.6, 1.0, 1.5, 2.0, 3.0, 4.0),
+) -> list[tuple[list[tuple[Array, float | Array]], Array]]:
+    """Cuts from below: step j's on-ticks heat at least R I^2 a1(W_j) each, W_j = I^2 times
+    the on-share of the 51 steps that hold their windows over N (>= their power, a1 falling):
+    h_j >= R I^2 S_j a1(W_j). With a1's tangent at W0 below it (a1 convex) and
+    S W <= min(I^2 S, W) (S <= 1, W <= I^2 times the window): h_j >= R I^2 (S_j (a1(W0) -
+    a1'(W0) W0) + a1'(W0) min(I^2 S_j, W_j)), two linear cuts per point (a1' < 0).
+    Without these, the on-share S is free to be 1 everywhere (it only loosens the cuts above)."""
+    th, I2 = rig.thermal, rig.current_A**2
+    dt = 1.0 / rig.rtd.conversion_hz
+    N = max(1, round(th.power_window_s / dt))
+    j = np.arange(n)
+    lo = np.maximum(j - N, 0)
+    k = R_I2 = th.R_ohm * I2  # °C/s at full power per unit a1
+    cuts: list[tuple[list[tuple[Array, float | Array]], Array]] = []
+    for w0 in points:
+        a = float(th.a1_c1 * math.exp(-th.a1_k1_per_A2 * w0) + th.a1_c2 * math.exp(-th.a1_k2_per_A2 * w0))
+        da = float(
+            -th.a1_k1_per_A2 * th.a1_c1 * math.exp(-th.a1_k1_per_A2 * w0)
+            - th.a1_k2_per_A2 * th.a1_c2 * math.exp(-th.a1_k2_per_A2 * w0)
+        )
+        base = k * (a - da * w0)  # per unit of S_j
+        # with min = I^2 S_j:  R I^2 S_j (a - da w0 + da I^2) - h_j <= 0
+        cuts.append(([(off["S"] + j, base + R_I2 * da * I2), (off["h"] + j, -1.0)], np.zeros(n)))
+        # with min = W_j = I^2 (CS[j+1] - CS[lo]) / N
+        cuts.append(
+            (
+                [
+                    (off["S"] + j, base),
+                    (off["CS"] + j + 1, R_I2 * da * I2 / N),
+                    (off["CS"] + lo, -R_I2 * da * I2 / N),
+                    (off["h"] + j, -1.0),
+                ],
+                np.zeros(n),
+            )
+        )
+    return cuts
+
+
 def window_floor(
-    stairs_rise: Array, rig: RigParams, runs: tuple[int, ...] = WINDOW_RUNS
+    stairs_rise: Array, rig: RigParams, runs: tuple[int, ...] = WINDOW_RUNS, *, charge_before: bool = False
 ) -> tuple[float, float]:
     """(the relaxation's optimum by Clarabel, its certified lower bound by weak duality), both
     as sums of squares of the lagged rise against stairs_rise (one per 20 ms step)."""
     import clarabel
 
-    A, b, n_eq, off = window_problem(stairs_rise, rig, runs)
+    A, b, n_eq, off = window_problem(stairs_rise, rig, runs, charge_before=charge_before)
     n, nv = len(stairs_rise), A.shape[1]
     m_idx = off["m"] + np.arange(n)
     P = sparse.csc_matrix((np.full(n, 2.0), (m_idx, m_idx)), shape=(nv, nv))
@@ -260,12 +364,13 @@ def _box(stairs_rise: Array, rig: RigParams, off: dict[str, int]) -> tuple[Array
     hi[off["h"] : off["S"]] = h_max
     hi[off["S"] : off["T"]] = 1.0
     hi[off["T"] : off["CS"]] = T_max  # T and m: from 0 (heating is never negative) to T_max
-    hi[off["CS"] : off["CH"]] = n
-    hi[off["CH"] :] = n * dt * h_max
+    steps = np.arange(n + 1, dtype=np.float64)  # a running sum holds at most its steps' worth
+    hi[off["CS"] : off["CH"]] = steps
+    hi[off["CH"] :] = steps * dt * h_max
     return lo, hi
 
 
-def window_floor_C(name: str, rig: RigParams) -> tuple[float, float]:
+def window_floor_C(name: str, rig: RigParams, *, charge_before: bool = False) -> tuple[float, float]:
     """(the certified bound of the lagged reading vs the staircase with Eq. 12's window,
     that bound with the RTD's noise and quantisation), °C, per 20 ms step."""
     traj = parse_json(json.loads((EXAMPLES / name).read_text()))
@@ -273,7 +378,7 @@ def window_floor_C(name: str, rig: RigParams) -> tuple[float, float]:
     dt = 1.0 / rig.rtd.conversion_hz
     n = round(ref.duration_s / dt)
     stairs = ref.reference_at(np.arange(n, dtype=np.float64) * dt + 1e-9)
-    _, lower = window_floor(stairs - rig.ambient_C, rig)
+    _, lower = window_floor(stairs - rig.ambient_C, rig, charge_before=charge_before)
     noise2 = rig.rtd.noise_C**2 + rig.rtd.quant_C**2 / 12.0
     return math.sqrt(lower / n), math.sqrt(lower / n + noise2)
 
@@ -300,6 +405,11 @@ def main() -> None:
         print(
             f"{name}: Eq. 12's 1 s window (each run of <= 1 s heats at most R A1(its power)): "
             f"certified >= {lower:.4f} °C; with the noise >= {total:.4f} °C"
+        )
+        lower, total = window_floor_C(name, rig, charge_before=True)
+        print(
+            f"{name}: the same, each run charged with the window's power before it and each "
+            f"step's heat bounded below: certified >= {lower:.4f} °C; with the noise >= {total:.4f} °C"
         )
 
 

@@ -77,3 +77,67 @@ def test_the_window_bound_is_below_its_optimum_above_the_burst_bound_and_no_run_
     m = headless.run([sample(parse_json(RAMP), setup.limits())], setup).metrics[0]
     assert m.rms_temperature_error_C is not None
     assert m.rms_temperature_error_C >= math.sqrt(lower / n)
+
+
+def _real_point(w_ticks: np.ndarray, stairs: np.ndarray, rig: RigParams, off: dict[str, int]) -> np.ndarray:
+    """window_problem's x for a real switching sequence (whole-tick widths per 20 ms step,
+    from an empty window): its heat and on-share per step, the states by the relaxation's
+    own recursions."""
+    from smalab.backend.control.heating_plan import PlanModel, a1
+
+    ref = sample(parse_json(RAMP), RunSetup(rig=rig, period_ms=20.0).limits())
+    pm = PlanModel(
+        ref,
+        ambient_C=rig.ambient_C,
+        current_A=rig.current_A,
+        period_ms=20.0,
+        sensor_lag_s=rig.rtd.lag_s,
+        th=rig.thermal,
+        start_C=None,
+    )
+    s, xbar, _, _ = pm.simulate(w_ticks)
+    u = rig.thermal.R_ohm * rig.current_A**2 * s * a1(xbar, rig.thermal)
+    n = len(stairs)
+    h = u.reshape(n, pm.tpp).mean(axis=1)  # °C/s over each 20 ms step
+    S = s.reshape(n, pm.tpp).mean(axis=1)
+    th, dt = rig.thermal, 0.02
+    alpha = math.exp(-th.a2_per_s * dt)
+    g = math.exp(-dt / rig.rtd.lag_s)
+    T, m = np.empty(n + 1), np.empty(n + 1)
+    T[0] = m[0] = stairs[0]
+    for j in range(n):
+        T[j + 1] = alpha * T[j] + (1 - alpha) / th.a2_per_s * h[j]
+        m[j + 1] = g * m[j] + (1 - g) * T[j + 1]
+    x = np.zeros(off["nv"])
+    x[off["h"] : off["S"]] = h
+    x[off["S"] : off["T"]] = S
+    x[off["T"] : off["m"]] = T
+    x[off["m"] : off["CS"]] = m
+    x[off["CS"] : off["CH"]] = np.r_[0.0, np.cumsum(S)]
+    x[off["CH"] :] = np.r_[0.0, np.cumsum(h * dt)]
+    return x
+
+
+def test_the_charged_relaxation_holds_every_real_sequence_and_is_tighter() -> None:
+    """charge_before's cuts (each run charged with the window's power before it, and each
+    step's heat bounded from below) hold for real switching sequences: bursts after
+    silence, full power held, random widths; so its optimum is still a lower bound, and it
+    is at least the plain relaxation's."""
+    from benchmarks.tracking_floor import window_problem
+
+    rig = RigParams()
+    ref = sample(parse_json(RAMP), RunSetup(rig=rig).limits())
+    n = round(ref.duration_s / 0.02)
+    stairs = ref.reference_at(np.arange(n, dtype=np.float64) * 0.02 + 1e-9) - rig.ambient_C
+    A, b, n_eq, off = window_problem(stairs, rig, charge_before=True)
+    rng = np.random.default_rng(5)
+    bursts = np.where((np.arange(n) % 100) < 20, 10.0, 0.0)  # 0.4 s on, 1.6 s off
+    for w in (bursts, np.full(n, 10.0), rng.integers(0, 11, n).astype(np.float64), np.roll(bursts, 37)):
+        x = _real_point(w, stairs, rig, off)
+        r = A @ x - b
+        assert np.max(np.abs(r[:n_eq])) < 1e-9
+        assert np.max(r[n_eq:]) < 1e-9, int(np.argmax(r[n_eq:]))
+    plain, _ = window_floor(stairs, rig)
+    charged, lower = window_floor(stairs, rig, charge_before=True)
+    assert charged >= plain * (1 - 1e-6)
+    assert 0.0 < lower <= charged * (1 + 1e-6)
