@@ -157,6 +157,7 @@ class PlannedController:
                 th=plant.thermal,
                 start_C=float(ref.T_C[0]) if preheat else None,
                 lag_weight=self.gains.plan_lag_weight,
+                strain_weight=self.gains.plan_strain_weight,
             )
         self.state: PlannedState | None = None
         self._terms: PlannedTerms | None = None

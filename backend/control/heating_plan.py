@@ -13,9 +13,14 @@ The internal model, per loop tick k (tick_s, 2 ms):
     T_k+1  = alpha T_k + beta u_k     (Eq. 8 integrated exactly, T above the room)
     m_k+1  = g m_k + (1 - g) T_k+1    (the RTD's first-order lag)
 and the loss is sum over RTD conversions of (m - reference)^2: the paper's figure
-with the RTD's noise left out. The widths are found by L-BFGS-B (scipy) in
-[0, P] with the gradient by the adjoint of the two recursions and of the
-window's sum. Pure: no clock, no I/O; the CPU it takes is the caller's (about
+with the RTD's noise left out, plus, weighted, the wire running ahead of its RTD
+(T - m)^2: the strain figure's error (the model's strain at the reading against the
+encoder's at the true wire). `lag_weight` weighs it alike everywhere; `strain_weight`
+weighs the strain error it makes, (d eps/dT (T - m) / 1e-3)^2, with the model
+wire's slope at the reference (Eq. 3 with Eq. 7): 60 times larger at 40 °C than at
+62 °C, so the plan gives up tracking only where the strain is sensitive. The
+widths are found by L-BFGS-B (scipy) in [0, P] with the gradient by the adjoint
+of the two recursions and of the window's sum. Pure: no clock, no I/O; the CPU it takes is the caller's (about
 11 s for a 120 s trajectory at a 20 ms period, 600 iterations: docs/tuning.md).
 """
 
@@ -30,11 +35,21 @@ from scipy.optimize import brentq, minimize
 from scipy.signal import lfilter
 
 from smalab.backend.trajectories import Sampled
-from smalab.sim.params import RigParams, RTDParams, ThermalParams
+from smalab.sim import constitutive
+from smalab.sim.params import RigParams, RTDParams, ThermalParams, WireParams
 
 Array = NDArray[np.float64]
 TICK_S = RigParams().tick_s  # the loop's tick the plan is laid on, s
 CONVERSION_S = 1.0 / RTDParams().conversion_hz  # the RTD's conversion interval the loss samples, s
+STRAIN_UNIT = 1e-3  # the strain error the weight counts in (1e-3 of strain ~ 1 °C at 1e-3/°C)
+
+
+def strain_slope(T_C: Array, wire: WireParams, sigma_MPa: float) -> Array:
+    """d eps / dT of the wire's strain still to recover (Eq. 3), per °C, by central difference."""
+    h = 0.01
+    up = constitutive.strain(T_C + h, sigma_MPa, wire)
+    down = constitutive.strain(T_C - h, sigma_MPa, wire)
+    return np.asarray((up - down) / (2 * h), dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -94,8 +109,10 @@ class PlanModel:
         th: ThermalParams,
         start_C: float | None,
         lag_weight: float = 0.0,
+        strain_weight: float = 0.0,
+        wire: WireParams | None = None,
+        sigma_MPa: float = 0.0,
     ) -> None:
-        self.lag_weight = lag_weight
         self.th, self.I2 = th, current_A**2
         self.tpp = max(1, round(period_ms / 1000.0 / TICK_S))  # ticks per period
         self.n_per = math.ceil(ref.duration_s / (self.tpp * TICK_S) - 1e-9)
@@ -117,6 +134,11 @@ class PlanModel:
         self.sampled = np.arange(self.conv - 1, self.nt - 1, self.conv)
         t_read = (self.sampled + 1).astype(np.float64) * TICK_S
         self.ref_rise = ref.reference_at(t_read + 1e-9) - ambient_C
+        # Per sample: the weight on the wire's lead over its RTD (a constant, or the strain's).
+        self.lag_weight = np.full(len(self.sampled), float(lag_weight))
+        if strain_weight > 0:
+            slope = strain_slope(self.ref_rise + ambient_C, wire or WireParams(), sigma_MPa)
+            self.lag_weight += strain_weight * np.square(slope / STRAIN_UNIT)
 
     def simulate(self, w_ticks: Array) -> tuple[Array, Array, Array, Array]:
         """(s, xbar, T rise, lagged rise) per tick for widths in ticks per period."""
@@ -148,7 +170,7 @@ class PlanModel:
         full = (w_ticks[self.period_of] >= self.tpp) & (self.tick_in == self.tpp - 1)
         inside = ((into >= 0) & (into < 1)) | full
         gw = np.bincount(self.period_of, weights=gs * inside, minlength=self.n_per)
-        return float(np.sum(res**2) + self.lag_weight * np.sum(ahead**2)), gw.astype(np.float64)
+        return float(np.sum(res**2) + np.sum(self.lag_weight * ahead**2)), gw.astype(np.float64)
 
 
 def plan_heating(
@@ -162,9 +184,14 @@ def plan_heating(
     start_C: float | None,
     iterations: int = 600,
     lag_weight: float = 0.0,
+    strain_weight: float = 0.0,
+    wire: WireParams | None = None,
+    sigma_MPa: float = 0.0,
 ) -> HeatingPlan:
     """The widths for every period of ref (see the module's docstring). start_C: the
-    wire at rest there when the clock starts (a preheat), None: at rest in the room."""
+    wire at rest there when the clock starts (a preheat), None: at rest in the room.
+    wire, sigma_MPa: the model wire and its load for strain_weight (default the paper's,
+    unloaded)."""
     model = PlanModel(
         ref,
         ambient_C=ambient_C,
@@ -174,6 +201,9 @@ def plan_heating(
         th=th,
         start_C=start_C,
         lag_weight=lag_weight,
+        strain_weight=strain_weight,
+        wire=wire,
+        sigma_MPa=sigma_MPa,
     )
     w0 = np.full(model.n_per, model.hist[0] * model.tpp if len(model.hist) else 0.0)
     result = minimize(

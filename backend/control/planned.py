@@ -37,6 +37,9 @@ class PlannedGains:
     # The plan's weight on the wire running ahead of its RTD (the strain figure's error),
     # against the reading's tracking error; used when the plan is made.
     plan_lag_weight: float = 0.0
+    # The same, weighed by the model wire's strain slope at the reference: the strain error
+    # in units of 1e-3 (control.heating_plan); used when the plan is made.
+    plan_strain_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():

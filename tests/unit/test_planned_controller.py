@@ -19,7 +19,7 @@ def _ref(period_ms: float = 20.0) -> Sampled:
     return sample(parse_json(RAMP), RunSetup(period_ms=period_ms).limits())
 
 
-def _model(lag_weight: float) -> PlanModel:
+def _model(lag_weight: float, strain_weight: float = 0.0) -> PlanModel:
     return PlanModel(
         _ref(),
         ambient_C=22.0,
@@ -29,12 +29,13 @@ def _model(lag_weight: float) -> PlanModel:
         th=ThermalParams(),
         start_C=38.0,
         lag_weight=lag_weight,
+        strain_weight=strain_weight,
     )
 
 
-@pytest.mark.parametrize("lag_weight", [0.0, 0.5])
-def test_the_plans_gradient_is_the_losss_derivative(lag_weight: float) -> None:
-    model = _model(lag_weight)
+@pytest.mark.parametrize(("lag_weight", "strain_weight"), [(0.0, 0.0), (0.5, 0.0), (0.1, 0.3)])
+def test_the_plans_gradient_is_the_losss_derivative(lag_weight: float, strain_weight: float) -> None:
+    model = _model(lag_weight, strain_weight)
     rng = np.random.default_rng(0)
     # Widths inside (0, ticks) and off whole ticks, where the loss is smooth.
     w = np.clip(model.hist[0] * model.tpp + rng.uniform(-1, 1, model.n_per), 0.3, model.tpp - 0.3)
@@ -94,3 +95,33 @@ def test_a_step_sequence_is_left_to_the_model_controller() -> None:
         setup = RunSetup(controller=controller, seed=2, period_ms=20.0)  # type: ignore[arg-type]
         tables[controller] = headless.run([sample(parse_json(steps), setup.limits())], setup).table
     assert np.array_equal(tables["model"].switch, tables["planned"].switch)
+
+
+def test_the_strain_weight_keeps_the_wire_near_its_rtd_where_the_strain_is_sensitive() -> None:
+    """strain_weight weighs the wire's lead over its RTD by the model wire's strain slope
+    (60 times larger at 40 °C than at 62 °C): the plan's strain error falls, and the
+    weight per sample follows the slope."""
+    from smalab.backend.control.heating_plan import strain_slope
+    from smalab.sim.params import WireParams
+
+    weighted = _model(0.0, 0.5)
+    slope = strain_slope(weighted.ref_rise + 22.0, WireParams(), 0.0)
+    assert np.allclose(weighted.lag_weight, 0.5 * (slope / 1e-3) ** 2)
+    at_40, at_62 = strain_slope(np.array([40.0, 62.0]), WireParams(), 0.0)
+    assert at_40 < at_62 < 0 and abs(at_40) > 20 * abs(at_62)
+    kwargs = {
+        "ambient_C": 22.0,
+        "current_A": 2.0,
+        "period_ms": 20.0,
+        "sensor_lag_s": 0.3,
+        "th": ThermalParams(),
+        "start_C": 38.0,
+        "iterations": 150,
+    }
+    strain_err = {}
+    for w in (0.0, 0.5):
+        plan = plan_heating(_ref(), strain_weight=w, **kwargs)  # type: ignore[arg-type]
+        _, _, T, m = weighted.simulate(plan.width_ms / 2.0)
+        i = weighted.sampled
+        strain_err[w] = float(np.sqrt(np.mean(np.square(slope * (T[i] - m[i])))))
+    assert strain_err[0.5] < 0.8 * strain_err[0.0], strain_err
