@@ -38,8 +38,9 @@ class PlannedGains:
     # against the reading's tracking error; used when the plan is made.
     plan_lag_weight: float = 0.0
     # The same, weighed by the model wire's strain slope at the reference: the strain error
-    # in units of 1e-3 (control.heating_plan); used when the plan is made.
-    plan_strain_weight: float = 0.0
+    # in units of 1e-3 (control.heating_plan); used when the plan is made. 0.04: the 7th-order
+    # strain figure 1.42e-4 (target 1.5e-4) at 0.0591 °C; 0: 1.86e-4 at 0.0566 °C (docs/tuning.md).
+    plan_strain_weight: float = 0.04
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
