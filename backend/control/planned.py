@@ -59,6 +59,7 @@ class PlannedState:
     window: list[float]  # the last (window - 1) ticks' on-shares, oldest first
     integral_C: float = 0.0
     last_width_ms: float = 0.0
+    carry_ms: float = 0.0  # what whole ticks left of the widths asked for so far (error diffusion)
 
 
 @dataclass(frozen=True)
@@ -134,6 +135,14 @@ def planned_step(
         width = float(np.clip(plan_w + heat_C / per_ms, 0.0, P_s * 1000.0))
     else:
         width = model_width_ms
+    # The rig lays whole 2 ms ticks (control.schedule): hand it whole ticks, carrying what each
+    # rounding leaves to the next period (a rounding per period would be a bias the plant
+    # integrates), and let the observer predict with the width the rig applies.
+    tick_ms = TICK_S * 1000.0
+    asked = width + state.carry_ms if following else width
+    applied = float(np.clip(round(asked / tick_ms) * tick_ms, 0.0, P_s * 1000.0))
+    state.carry_ms = asked - applied if following else 0.0
+    width = applied
     state.last_width_ms = width
     return state, PlannedTerms(
         width, plan_w, state.T_hat_C, float(plan.T_true_C[p]), state.integral_C, float(following)

@@ -125,3 +125,48 @@ def test_the_strain_weight_keeps_the_wire_near_its_rtd_where_the_strain_is_sensi
         i = weighted.sampled
         strain_err[w] = float(np.sqrt(np.mean(np.square(slope * (T[i] - m[i])))))
     assert strain_err[0.5] < 0.8 * strain_err[0.0], strain_err
+
+
+def test_it_hands_the_rig_whole_ticks_and_carries_what_rounding_leaves() -> None:
+    """The rig lays whole 2 ms ticks; rounded each period on its own, the plan's widths
+    would be a bias the plant integrates (0.145 °C on the 7th-order, docs/tuning.md), so
+    the controller carries each rounding's remainder: the applied widths' running sum stays
+    within one tick of the plan's."""
+    from smalab.backend.control.planned import PlannedGains, planned_step
+
+    th = ThermalParams()
+    plan = plan_heating(
+        _ref(),
+        ambient_C=22.0,
+        current_A=2.0,
+        period_ms=20.0,
+        sensor_lag_s=0.3,
+        th=th,
+        start_C=38.0,
+        iterations=100,
+    )
+    gains = PlannedGains(feedback_gain=0.0, ki_per_s=0.0)
+    state = None
+    applied, planned = [], []
+    for p in range(len(plan.width_ms)):
+        state, terms = planned_step(
+            state,
+            gains,
+            plan,
+            t_s=p * plan.period_s,
+            T_meas_C=float(plan.T_lagged_C[p]),
+            model_width_ms=0.0,
+            ambient_C=22.0,
+            current_A=2.0,
+            sensor_lag_s=0.3,
+            th=th,
+        )
+        applied.append(terms.width_ms)
+        planned.append(terms.plan_width_ms)
+    a = np.asarray(applied)
+    assert np.allclose(a / 2.0, np.round(a / 2.0))  # whole 2 ms ticks
+    drift = np.cumsum(a) - np.cumsum(planned)
+    assert np.max(np.abs(drift)) <= 1.0 + 1e-9  # within half a tick either way
+    assert np.any(
+        np.abs(np.asarray(planned) / 2.0 - np.round(np.asarray(planned) / 2.0)) > 0.1
+    )  # not trivial
