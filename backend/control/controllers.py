@@ -159,6 +159,7 @@ class PlannedController:
                 start_C=float(ref.T_C[0]) if preheat else None,
                 lag_weight=self.gains.plan_lag_weight,
                 max_width_ms=max_width_ms,  # planned within the run's clamp, not cut by it
+                strain_weight=self.gains.plan_strain_weight,
             )
         self.state: PlannedState | None = None
         self._terms: PlannedTerms | None = None

@@ -37,6 +37,10 @@ class PlannedGains:
     # The plan's weight on the wire running ahead of its RTD (the strain figure's error),
     # against the reading's tracking error; used when the plan is made.
     plan_lag_weight: float = 0.0
+    # The same, weighed by the model wire's strain slope at the reference: the strain error
+    # in units of 1e-3 (control.heating_plan); used when the plan is made. 0.04: the 7th-order
+    # strain figure 1.42e-4 (target 1.5e-4) at 0.0591 °C; 0: 1.86e-4 at 0.0566 °C (docs/tuning.md).
+    plan_strain_weight: float = 0.04
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -55,6 +59,7 @@ class PlannedState:
     window: list[float]  # the last (window - 1) ticks' on-shares, oldest first
     integral_C: float = 0.0
     last_width_ms: float = 0.0
+    carry_ms: float = 0.0  # what whole ticks left of the widths asked for so far (error diffusion)
 
 
 @dataclass(frozen=True)
@@ -130,6 +135,14 @@ def planned_step(
         width = float(np.clip(plan_w + heat_C / per_ms, 0.0, P_s * 1000.0))
     else:
         width = model_width_ms
+    # The rig lays whole 2 ms ticks (control.schedule): hand it whole ticks, carrying what each
+    # rounding leaves to the next period (a rounding per period would be a bias the plant
+    # integrates), and let the observer predict with the width the rig applies.
+    tick_ms = TICK_S * 1000.0
+    asked = width + state.carry_ms if following else width
+    applied = float(np.clip(round(asked / tick_ms) * tick_ms, 0.0, P_s * 1000.0))
+    state.carry_ms = asked - applied if following else 0.0
+    width = applied
     state.last_width_ms = width
     return state, PlannedTerms(
         width, plan_w, state.T_hat_C, float(plan.T_true_C[p]), state.integral_C, float(following)
