@@ -46,7 +46,16 @@ from smalab.backend.trajectories import Sampled
 from smalab.sim import batch as sb
 from smalab.sim import thermal
 from smalab.sim.params import RigParams, WireParams
-from smalab.sim.rig import PlantState, check_load, encoder_counts, initial_state, window_ticks
+from smalab.sim.rig import (
+    PlantState,
+    check_load,
+    counts_from_strain,
+    encoder_counts,
+    equilibrium_strain,
+    initial_state,
+    window_ticks,
+    wire_strains,
+)
 
 Array = NDArray[np.float64]
 
@@ -106,6 +115,7 @@ class _RigArrays:
     enc: Array
     start: PlantState
     counts0: float  # the encoder's count at the start, as the headless run's row 0 reads it
+    eps0: float  # the true wire's strain at the start
 
 
 @lru_cache(maxsize=64)
@@ -119,6 +129,7 @@ def _rig_arrays(rig: RigParams) -> _RigArrays:
         enc=sb.encoder_vector(rig.encoder),
         start=start,
         counts0=float(encoder_counts(start.T_C, rig)[0]),
+        eps0=float(equilibrium_strain(start.T_C, rig.load, rig.true_wire)[0]),
     )
 
 
@@ -227,6 +238,9 @@ class _Batch:
             wf[slots.WF_LAGGED] = start.lagged_C[w]
             wf[slots.WF_READING] = start.reading_C[w]
             wf[slots.WF_MAX_T] = -math.inf
+            wf[slots.WF_XI], wf[slots.WF_XI_S] = start.xi[w], start.xi_S[w]
+            wf[slots.WF_XI_A0], wf[slots.WF_XI_M0] = start.xi_A0[w], start.xi_M0[w]
+            wf[slots.WF_EPS] = wf[slots.WF_HELD_EPS] = packed.eps0
             # Row 0 reads the rig's initial values.
             wf[slots.WF_HELD_MEAS] = start.reading_C[w]
             wf[slots.WF_HELD_TRUE] = start.T_C[w]
@@ -367,7 +381,9 @@ class _Batch:
             T_meas_C=as_the_loop_reads(reading, start.reading_C, rig),
             T_true_C=as_the_loop_reads(T_true, start.T_C, rig),
             encoder_counts=as_the_loop_reads(
-                encoder_counts(T_true, rig), encoder_counts(start.T_C, rig), rig
+                counts_from_strain(wire_strains(T_true, start, rig)[0], rig),
+                encoder_counts(start.T_C, rig),
+                rig,
             ),
             period_ticks=int(self.mi[b, slots.I_PERIOD_TICKS]),
             rig=rig,

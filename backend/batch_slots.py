@@ -25,7 +25,10 @@ WF_TARGET, WF_START_VALUE, WF_PREV_MEAS, WF_UP = range(8, 12)
 WF_SUM_MEAS, WF_SUM_TRUE, WF_SUM_STRAIN, WF_COUNT, WF_MAX_T = range(12, 17)
 # The inputs the held strains were last evaluated at (a reading, °C; an encoder count).
 WF_STRAIN_MODEL_OF, WF_STRAIN_MEAS_OF = 17, 18
-WF_SLOTS = 19
+# The true wire's transformation history (sim.hysteresis_jit), its strain after the latest tick
+# and the strain of the held row (the tick before the latest conversion).
+WF_XI, WF_XI_S, WF_XI_A0, WF_XI_M0, WF_EPS, WF_HELD_EPS = range(19, 25)
+WF_SLOTS = 25
 
 CTRL_OFF, CTRL_PAPER, CTRL_MODEL = -1, 0, 1
 KIND_OFF, KIND_STEPS, KIND_OTHER = 0, 1, 2

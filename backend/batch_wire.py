@@ -35,6 +35,8 @@ from smalab.backend.batch_slots import (
     TOL_S,
     WF_COUNT,
     WF_DURATION_S,
+    WF_EPS,
+    WF_HELD_EPS,
     WF_HELD_MEAS,
     WF_HELD_STRAIN_MEAS,
     WF_HELD_STRAIN_MODEL,
@@ -52,6 +54,10 @@ from smalab.backend.batch_slots import (
     WF_T,
     WF_TARGET,
     WF_UP,
+    WF_XI,
+    WF_XI_A0,
+    WF_XI_M0,
+    WF_XI_S,
     WI_HIT,
     WI_KIND,
     WI_ON_IN_WINDOW,
@@ -64,6 +70,7 @@ from smalab.backend.batch_slots import (
     WI_STRAIN_STALE,
 )
 from smalab.sim import batch as sb
+from smalab.sim import hysteresis_jit as hj
 from smalab.sim.kernel_jit import kernel_jit
 
 Array = NDArray[np.float64]
@@ -155,6 +162,11 @@ def wire_period(
     strain_meas = wf[b, w, WF_HELD_STRAIN_MEAS]
     strain_meas_of = wf[b, w, WF_STRAIN_MEAS_OF]
     sigma = load[b, sb.LOAD_SIGMA]
+    # The true wire's history (sim.hysteresis_jit.tick, as sim.rig.advance runs it).
+    xi, xi_S, xi_A0, xi_M0 = wf[b, w, WF_XI], wf[b, w, WF_XI_S], wf[b, w, WF_XI_A0], wf[b, w, WF_XI_M0]
+    eps = wf[b, w, WF_EPS]
+    held_eps = wf[b, w, WF_HELD_EPS]
+    heat_mark, cool_mark = -math.inf, math.inf
     model_w, true_w, load_b, enc_b = model_wire[b], true_wire[b], load[b], enc[b]
     # The reference's walk: sample i, and the time at which it moves on to i + 1.
     i = wi[b, w, WI_REF_IDX]
@@ -173,6 +185,7 @@ def wire_period(
         if phase == 0 and k > 0:
             held_meas = reading
             held_true = T
+            held_eps = eps
             stale = True
         # Its contribution to the figures (backend.metrics.compute).
         if kind == KIND_OFF:
@@ -217,7 +230,7 @@ def wire_period(
                         if held_meas != strain_model_of:
                             strain_model_of = held_meas
                             strain_model = sb.strain(held_meas, sigma, model_w)
-                        counts = sb.encoder_counts(held_true, load_b, true_w, enc_b)
+                        counts = sb.encoder_counts(held_eps, true_w, enc_b)
                         if counts != strain_meas_of:
                             strain_meas_of = counts
                             strain_meas = sb.measured_strain(counts, enc_b, model_w)
@@ -232,6 +245,9 @@ def wire_period(
         y = beta * u + alpha * y  # Eq. 8 over a tick
         T = y + amb
         lagged = one_minus_gamma * T + gamma * lagged if lagging else T
+        eps, xi, xi_S, xi_A0, xi_M0, heat_mark, cool_mark = hj.tick(
+            xi, xi_S, xi_A0, xi_M0, T, load_b, true_w, heat_mark, cool_mark
+        )
         if phase == conv - 1:
             raw = lagged + noise_C * noise[g, noise_pos, w]
             if quant > 0.0:
@@ -247,6 +263,9 @@ def wire_period(
         phase = 0 if phase == conv - 1 else phase + 1
         pos = 0 if pos == win - 1 else pos + 1
     wf[b, w, WF_T] = T
+    wf[b, w, WF_XI], wf[b, w, WF_XI_S], wf[b, w, WF_XI_A0], wf[b, w, WF_XI_M0] = xi, xi_S, xi_A0, xi_M0
+    wf[b, w, WF_EPS] = eps
+    wf[b, w, WF_HELD_EPS] = held_eps
     wf[b, w, WF_LAGGED] = lagged
     wf[b, w, WF_READING] = reading
     wf[b, w, WF_HELD_MEAS] = held_meas

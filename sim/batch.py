@@ -10,6 +10,9 @@ Parameters travel as flat float arrays; the `PLANT_*`, `WIRE_*`, `ENC_*`
 and `LOAD_*` constants name their slots. `plant_vector`, `wire_vector`,
 `encoder_vector` and `load_vector` fill them from the dataclasses, with the
 derived constants (alpha, beta, gamma) computed exactly as `sim.rig` does.
+The wire's hysteresis per tick (its true strain) is `sim.hysteresis_jit.tick`,
+the same function `sim.rig.advance` runs; `strain` here is the heating law
+alone (the model's strain at a reading, `backend.derived.model_strain`).
 """
 
 from __future__ import annotations
@@ -21,8 +24,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smalab.sim import thermal
+from smalab.sim.hysteresis_jit import LOAD_SIGMA as LOAD_SIGMA  # the load's and the wire's slots
+from smalab.sim.hysteresis_jit import LOAD_SLOTS as LOAD_SLOTS
+from smalab.sim.hysteresis_jit import (
+    WIRE_A_F,
+    WIRE_A_S,
+    WIRE_C_A,
+    WIRE_D,
+    WIRE_E_A,
+    WIRE_E_M,
+    WIRE_EPS_L,
+    WIRE_LAW,
+    WIRE_R0,
+    WIRE_SIGMA0,
+)
+from smalab.sim.hysteresis_jit import WIRE_SLOTS as WIRE_SLOTS
+from smalab.sim.hysteresis_jit import load_vector as load_vector
+from smalab.sim.hysteresis_jit import wire_vector as wire_vector
 from smalab.sim.kernel_jit import kernel_jit
-from smalab.sim.params import EncoderParams, LoadParams, RigParams, WireParams
+from smalab.sim.params import EncoderParams, RigParams
 from smalab.sim.rig import conversion_ticks, window_ticks
 
 Array = NDArray[np.float64]
@@ -50,29 +70,11 @@ PLANT_WINDOW = 15  # power window in ticks (as a float)
 PLANT_CONVERSION = 16  # ticks per RTD conversion (as a float)
 PLANT_SLOTS = 17
 
-# Wire slots (sim.params.WireParams).
-WIRE_LAW = 0  # 0 tanaka (Eq. 7), 1 liang_rogers (Eq. 6)
-WIRE_E_A = 1
-WIRE_E_M = 2
-WIRE_C_A = 3
-WIRE_A_S = 4
-WIRE_A_F = 5
-WIRE_EPS_L = 6
-WIRE_SIGMA0 = 7
-WIRE_D = 8
-WIRE_R0 = 9
-WIRE_SLOTS = 10
-
 ENC_L = 0
 ENC_X = 1
 ENC_Y = 2
 ENC_CPR = 3
 ENC_SLOTS = 4
-
-LOAD_SPRING = 0  # 1.0 for a spring, 0.0 for a constant load
-LOAD_SIGMA = 1
-LOAD_STIFFNESS = 2
-LOAD_SLOTS = 3
 
 
 def plant_vector(rig: RigParams) -> Array:
@@ -99,29 +101,8 @@ def plant_vector(rig: RigParams) -> Array:
     return out
 
 
-def wire_vector(wire: WireParams) -> Array:
-    return np.array(
-        [
-            0.0 if wire.law == "tanaka" else 1.0,
-            wire.E_A_MPa,
-            wire.E_M_MPa,
-            wire.C_A_MPa_per_C,
-            wire.A_s_C,
-            wire.A_f_C,
-            wire.eps_L,
-            wire.sigma0_MPa,
-            wire.d_cm,
-            wire.r0_cm,
-        ]
-    )
-
-
 def encoder_vector(enc: EncoderParams) -> Array:
     return np.array([enc.L_cm, enc.x_cm, enc.y_cm, float(enc.counts_per_rev)])
-
-
-def load_vector(load: LoadParams) -> Array:
-    return np.array([1.0 if load.kind == "spring" else 0.0, load.sigma_MPa, load.stiffness_MPa])
 
 
 def heating_table(rig: RigParams) -> Array:
@@ -161,20 +142,9 @@ def strain(T: float, sigma: float, w: Array) -> float:
 
 
 @_jit
-def equilibrium_strain(T: float, load: Array, w: Array) -> float:
-    """sim.rig.equilibrium_strain: the strain at T under the load (a spring by 12 contractions)."""
-    eps = strain(T, load[LOAD_SIGMA], w)
-    if load[LOAD_SPRING] != 0.0:
-        for _ in range(12):
-            sigma = load[LOAD_SIGMA] + load[LOAD_STIFFNESS] * (w[WIRE_EPS_L] - eps)
-            eps = strain(T, sigma, w)
-    return float(eps)
-
-
-@_jit
-def encoder_counts(T: float, load: Array, w: Array, enc: Array) -> float:
-    """sim.rig.encoder_counts: Eq. 1 then Eq. 2 solved for the angle, quantised (a whole number)."""
-    eps = equilibrium_strain(T, load, w)
+def encoder_counts(eps: float, w: Array, enc: Array) -> float:
+    """sim.rig.counts_from_strain: the true strain (sim.hysteresis_jit.tick) to the encoder's
+    count: Eq. 1 then Eq. 2 solved for the angle, quantised (a whole number)."""
     k = 1.0 / w[WIRE_R0] - 2.0 * eps / w[WIRE_D]
     L, x, y = enc[ENC_L], enc[ENC_X], enc[ENC_Y]
     A = 2.0 * L * k * x

@@ -4,10 +4,11 @@ numba stamps a function's cached machine code with its own file only, yet
 the kernel's outer functions (backend/batch_loop.py) have the functions
 they call from other files compiled into them (a wire's ticks in
 backend/batch_wire.py, the controllers in backend/control/batch.py, the
-plant in sim/batch.py, the slot numbers in backend/batch_slots.py): an edit
-to one of those left the callers' cached code running the old version until
-the cache was deleted (seen: a deliberately broken batch_wire.py still
-passed tests/unit/test_batch.py from the cache). Here every kernel
+plant in sim/batch.py, the wire's hysteresis in sim/hysteresis_jit.py, the
+slot numbers in backend/batch_slots.py): an edit to one of those left the
+callers' cached code running the old version until the cache was deleted
+(seen: a deliberately broken batch_wire.py still passed
+tests/unit/test_batch.py from the cache). Here every kernel
 function's cache entry is stamped with the content of all of the kernel's
 files, so an edit to any of them recompiles the lot (about 10 s, once).
 
@@ -27,6 +28,7 @@ import numba
 KERNEL_FILES = (
     "sim/kernel_jit.py",
     "sim/batch.py",
+    "sim/hysteresis_jit.py",
     "backend/control/batch.py",
     "backend/batch_slots.py",
     "backend/batch_loop.py",

@@ -9,7 +9,12 @@ with s the switch state and xbar the power I^2 s averaged over the last
 y[k+1] = alpha y[k] + beta u[k], y = T - T_amb, alpha = exp(-a2 dt),
 beta = (1 - alpha) / a2. The RTD lags the wire by a first-order filter, adds
 white noise and quantises, converting at `conversion_hz` and holding between.
-The true wire's strain (under the load) is what the encoder sees (Eq. 1, 2).
+The true wire is the one-way wire with hysteresis (sim/hysteresis.py): each
+wire carries its transformation history (xi, xi_S, xi_A0, xi_M0) from the
+straightened start `hysteresis.STRAIGHT`, and each tick's strain under the
+load (a constant stress, or the spring's equilibrium with it) is what the
+encoder sees (Eq. 1, 2). The per-tick update is compiled
+(`sim.hysteresis_jit.wire_ticks`, the batch simulator's too).
 
 `advance` takes the noise as an input so that it stays pure; `SimRig` is the
 thin owner of the state and the seeded generator, which draws one normal per
@@ -25,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import lfilter
 
-from smalab.sim import constitutive, geometry, thermal
+from smalab.sim import constitutive, geometry, hysteresis, hysteresis_jit, thermal
 from smalab.sim.params import LoadParams, RigParams, WireParams
 
 Array = NDArray[np.float64]
@@ -40,6 +45,16 @@ class PlantState:
     reading_C: Array  # last RTD reading, held between conversions, °C
     power_hist_A2: Array  # I^2 s for the last (window - 1) ticks, shape (window-1, W)
     tick: int  # ticks since the start
+    # Each wire's transformation history (sim.hysteresis.WireState), fractions in [0, 1].
+    xi: Array  # martensite fraction
+    xi_S: Array  # of which detwinned
+    xi_A0: Array  # martensite where the current heating branch began
+    xi_M0: Array  # martensite where the current cooling branch began
+
+    def wire_state(self, w: int) -> hysteresis.WireState:
+        return hysteresis.WireState(
+            float(self.xi[w]), float(self.xi_S[w]), float(self.xi_A0[w]), float(self.xi_M0[w])
+        )
 
 
 @dataclass(frozen=True)
@@ -62,11 +77,19 @@ def conversion_ticks(rig: RigParams) -> int:
 
 
 def check_load(load: LoadParams, wire: WireParams) -> None:
-    """Refuse a spring so stiff that the equilibrium iteration would not contract."""
+    """Refuse a spring so stiff that the per-tick equilibrium iteration would not contract.
+
+    The map eps -> strain(respond(state, T, sigma(eps))) has slope k d(eps)/d(sigma), and
+    d(eps)/d(sigma) is at most eps_L a_A/C_A on heating (Eq. 7's xi_A0 f_A, scaled by
+    xi_S/xi <= 1), eps_L pi/(2 (sigma_f^cr - sigma_s^cr)) where the load detwins (Brinson's
+    S; only if the spring's stress, at most sigma_pre + k eps_L, reaches sigma_s^cr), 0 on
+    cooling (g_M has no stress), plus the elastic 1/E_M. A gain below 0.5 contracts."""
     if load.kind != "spring":
         return
-    a_A = constitutive.tanaka_a_A(wire)
-    gain = load.stiffness_MPa * (wire.eps_L * a_A / wire.C_A_MPa_per_C + 1.0 / wire.E_M_MPa)
+    slope = wire.eps_L * constitutive.tanaka_a_A(wire) / wire.C_A_MPa_per_C
+    if load.sigma_MPa + load.stiffness_MPa * wire.eps_L > wire.sigma_s_cr_MPa:
+        slope = max(slope, wire.eps_L * math.pi / (2.0 * (wire.sigma_f_cr_MPa - wire.sigma_s_cr_MPa)))
+    gain = load.stiffness_MPa * (slope + 1.0 / wire.E_M_MPa)
     if gain >= 0.5:
         raise ValueError(
             f"spring stiffness {load.stiffness_MPa} MPa is too stiff for this wire "
@@ -75,22 +98,42 @@ def check_load(load: LoadParams, wire: WireParams) -> None:
 
 
 def equilibrium_strain(T_C: Array, load: LoadParams, wire: WireParams) -> Array:
-    """The strain of the wire at temperature T under the load (outer fibre)."""
+    """The strain of the wire on its heating curve at temperature T under the load (outer fibre):
+    the straightened wire heated to T, each T on its own (no history; the hysteretic wire
+    heated monotonically from STRAIGHT shows exactly this)."""
     if load.kind == "constant":
         return constitutive.strain(T_C, load.sigma_MPa, wire)
     # Spring: eps = strain(T, sigma_pre + k (eps_L - eps)); a contraction (check_load).
     eps = constitutive.strain(T_C, load.sigma_MPa, wire)
-    for _ in range(12):
+    for _ in range(hysteresis_jit.SPRING_ITERATIONS):
         sigma = load.sigma_MPa + load.stiffness_MPa * (wire.eps_L - eps)
         eps = constitutive.strain(T_C, sigma, wire)
     return eps
 
 
-def encoder_counts(T_C: Array, rig: RigParams) -> NDArray[np.int64]:
-    """What the encoder reads with the true wire at temperature T (at equilibrium)."""
-    eps = equilibrium_strain(T_C, rig.load, rig.true_wire)
+def counts_from_strain(eps: Array, rig: RigParams) -> NDArray[np.int64]:
+    """What the encoder reads with the true wire at strain eps (Eqs. 1, 2, quantised)."""
     kappa = geometry.curvature_from_strain(eps, rig.true_wire)
     return geometry.quantise_angle(geometry.angle_from_curvature(kappa, rig.encoder), rig.encoder)
+
+
+def encoder_counts(T_C: Array, rig: RigParams) -> NDArray[np.int64]:
+    """What the encoder reads with the straightened true wire brought to T (its heating curve:
+    the rig's start, and the firmware plant's model); a run's own counts are in its Blocks."""
+    return counts_from_strain(equilibrium_strain(T_C, rig.load, rig.true_wire), rig)
+
+
+def wire_strains(T_C: Array, state: PlantState, rig: RigParams) -> tuple[Array, Array]:
+    """The true strain per tick (n, W) of the hysteretic wires taken through T_C from `state`'s
+    wire states, and those states after the last tick (W, 4: xi, xi_S, xi_A0, xi_M0)."""
+    wires = np.ascontiguousarray(np.stack([state.xi, state.xi_S, state.xi_A0, state.xi_M0], axis=1))
+    eps = hysteresis_jit.wire_ticks(
+        np.ascontiguousarray(T_C, dtype=np.float64),
+        wires,
+        hysteresis_jit.load_vector(rig.load),
+        hysteresis_jit.wire_vector(rig.true_wire),
+    )
+    return np.asarray(eps, dtype=np.float64), wires
 
 
 def initial_state(rig: RigParams) -> PlantState:
@@ -104,6 +147,10 @@ def initial_state(rig: RigParams) -> PlantState:
         reading_C=np.asarray(reading, dtype=np.float64),
         power_hist_A2=np.zeros((window_ticks(rig) - 1, w)),
         tick=0,
+        xi=np.full(w, hysteresis.STRAIGHT.xi),
+        xi_S=np.full(w, hysteresis.STRAIGHT.xi_S),
+        xi_A0=np.full(w, hysteresis.STRAIGHT.xi_A0),
+        xi_M0=np.full(w, hysteresis.STRAIGHT.xi_M0),
     )
 
 
@@ -152,9 +199,8 @@ def advance(
     last = np.maximum.accumulate(idx)
     reading = np.where((last >= 0)[:, None], raw[np.maximum(last, 0)], state.reading_C[None, :])
 
-    eps_true = equilibrium_strain(T_true, rig.load, rig.true_wire)
-    kappa = geometry.curvature_from_strain(eps_true, rig.true_wire)
-    counts = geometry.quantise_angle(geometry.angle_from_curvature(kappa, rig.encoder), rig.encoder)
+    eps_true, wires = wire_strains(T_true, state, rig)
+    counts = counts_from_strain(eps_true, rig)
 
     new_state = PlantState(
         T_C=T_true[-1].copy(),
@@ -162,6 +208,10 @@ def advance(
         reading_C=reading[-1].copy(),
         power_hist_A2=ext[len(ext) - (win - 1) :].copy() if win > 1 else ext[:0].copy(),
         tick=state.tick + n,
+        xi=wires[:, hysteresis_jit.XI].copy(),
+        xi_S=wires[:, hysteresis_jit.XI_S].copy(),
+        xi_A0=wires[:, hysteresis_jit.XI_A0].copy(),
+        xi_M0=wires[:, hysteresis_jit.XI_M0].copy(),
     )
     block = Block(
         T_true_C=T_true,
@@ -182,6 +232,8 @@ class SimRig:
         self.seed = seed
         self._rng = np.random.default_rng(seed)
         self.state = initial_state(rig)
+        # Compile (or load from the cache) the wire's per-tick update now, not in the first step.
+        wire_strains(self.state.T_C[None, :], self.state, rig)
 
     def step(self, switch: NDArray[np.bool_]) -> Block:
         """Advance by len(switch) ticks with the given switch states (n, W)."""

@@ -20,6 +20,7 @@ from smalab.backend.rigfile import load_rig_file
 from smalab.backend.runtable import RunTable
 from smalab.backend.trajectories import Sampled, parse_json, sample
 from smalab.sim.params import LoadParams
+from smalab.sim.rig import encoder_counts
 
 ROOT = Path(__file__).resolve().parents[2]
 COLUMNS = (
@@ -215,3 +216,41 @@ def test_many_members_of_different_lengths_on_threads_equal_their_single_runs() 
         for r, s in zip(run_batch(members, threads=threads, chunk_periods=37), singles, strict=True):
             assert r.metrics == s.metrics and r.energy_J == s.energy_J and r.ticks == s.ticks
     assert len({s.ticks for s in singles}) > 1
+
+
+@pytest.mark.parametrize(
+    "load",
+    [LoadParams(sigma_MPa=140.0), LoadParams(kind="spring", sigma_MPa=90.0, stiffness_MPa=800.0)],
+    ids=["constant-140MPa", "spring"],
+)
+def test_a_heat_cool_cycle_under_load_is_the_headless_run(load: LoadParams) -> None:
+    # The true wire's hysteresis (sim.hysteresis_jit) exercised: heated through its
+    # transformation, then cooled below M_f under a load that detwins it, so that the
+    # encoder's strain on cooling is far from the heating curve at the same temperature.
+    base = RunSetup()
+    rig = replace(base.rig, load=load)
+    down = np.arange(0.0, 121.0, 10.0)
+    cycle = {  # up to 75 °C, then down a little slower than passive cooling (a2 0.047/s)
+        "kind": "table",
+        "t_s": [0.0, 60.0, *(80.0 + down).tolist()],
+        "values": [30.0, 75.0, *(23.5 + 51.5 * np.exp(-0.04 * down)).tolist()],
+    }
+    for controller in ("paper", "model"):
+        setup = replace(base, rig=rig, controller=controller, preheat=True, seed=5)  # type: ignore[arg-type]
+        ref = sample(parse_json(cycle), setup.limits())
+        h = headless.run([ref], setup)
+        [r] = run_batch([Member((ref,), setup)], tables=True)
+        [no_table] = run_batch([Member((ref,), setup)])
+        assert r.table is not None
+        _assert_tables_equal(h.table, r.table)
+        _assert_metrics_equal(h, r)
+        _assert_metrics_equal(h, no_table)
+        heating_curve = encoder_counts(h.table.T_true_C, rig)[:, 0]
+        after_hot = np.arange(len(h.table.t_s)) > np.argmax(h.table.T_true_C[:, 0])
+        cold = (h.table.T_true_C[:, 0] < rig.true_wire.M_f_C + 1.0) & after_hot
+        assert cold.sum() > 1000  # the run did cool below M_f
+        eps = h.table.strain_measured[:, 0]
+        # Cooled under the load the wire straightens part-way again (detwinned, not the whole
+        # way back up its heating curve to the straightened start's strain).
+        assert eps[-1] > np.min(eps) + 5e-4
+        assert np.min(np.abs(h.table.encoder_counts[cold, 0] - heating_curve[cold])) > 10
