@@ -70,8 +70,12 @@ def test_encoder_measures_the_true_wire() -> None:
     blocks = _hold(sim, 30, 400)  # x = 1.2 A^2: about 49 °C
     b = blocks[-1]
     eps_meas = geometry.measured_strain(b.encoder_counts[:, 0], sim.params.encoder, WireParams())
-    eps_true = constitutive.strain(b.T_true_C[:, 0], 0.0, true_wire)
+    eps_true = b.strain_true[:, 0]
     np.testing.assert_allclose(eps_meas, eps_true, atol=5e-5)
+    # The true wire is one-way: heated from straight it shows the heating law at the hottest
+    # temperature so far (the PWM ripple's peaks), not at the temperature now.
+    hottest = np.maximum.accumulate(np.concatenate([x.T_true_C[:, 0] for x in blocks]))[-len(eps_true) :]
+    np.testing.assert_allclose(eps_true, constitutive.strain(hottest, 0.0, true_wire), rtol=0, atol=1e-12)
     # and the model (nominal wire) would predict more recovery than the shifted wire shows
     eps_model = constitutive.strain(b.T_true_C[:, 0], 0.0, WireParams())
     assert float(np.mean(eps_true - eps_model)) > 5e-4
