@@ -1,13 +1,17 @@
-"""Recovery of M_s, M_f, C_M by the cooling-branch fit, over seeds (docs/calibration.md §2a).
+"""Recovery of M_s, M_f, C_M by the cooling-branch fit from simulated runs, over seeds
+(docs/calibration.md §2a).
 
     python -m benchmarks.cooling_fit_recovery [--seeds 5]
 
-The strain is made by the hysteretic wire itself (sim/hysteresis.py; the simulated
-single-wire rig has no hysteresis yet, docs/joints.md) with truth M_s 35, M_f 24 °C,
-C_M 9 MPa/°C against the prior 37 / 28 / 8: heat 22 -> 80 °C at 0.5 °C/s, hold 10 s,
-cool passively (a2 0.047/s) for 90 s, RTD noise 0.02 °C at 50 Hz in 0.01 °C steps,
-strain noise 5e-6 quantised to 3.2e-5. For each load and parameter: the max |error|,
-the mean stated sd, and the share of seeds with |error| < 2 sd.
+Each run is a headless run of the single-wire simulated rig (its wire one-way with
+hysteresis, sim/hysteresis.py) with truth M_s 35, M_f 24 °C, C_M 9 MPa/°C against the
+prior 37 / 28 / 8, under a constant load, the `model` controller: a 0.11 °C/s ramp
+30 -> 75 °C, a 20 s hold, then a table 23.5 + 51.5 e^(-0.04 t) °C for 150 s (a little
+slower than passive cooling), the rig's RTD (lag 0.3 s, noise 0.02 °C at 50 Hz in 0.01 °C
+steps) and encoder (4096 counts per turn). It is fitted as the instrument fits a run
+(Instrument.calibrate_constitutive): the heating fit (experiment.fit_constitutive_run), then
+cooling_fit.cooling_record on the same run with the heating fit's wire. For each load and
+parameter: the max |error|, the mean stated sd, and the share of seeds with |error| < 2 sd.
 """
 
 from __future__ import annotations
@@ -19,27 +23,35 @@ from dataclasses import replace
 import numpy as np
 
 from benchmarks.machine import describe
-from smalab.backend.calibration.cooling_fit import fit_cooling_run, model_strain
+from smalab.backend import headless
+from smalab.backend.calibration.cooling_fit import cooling_record
+from smalab.backend.calibration.experiment import fit_constitutive_run
+from smalab.backend.headless import RunSetup
+from smalab.backend.trajectories import parse_json, sample
 from smalab.sim.params import LoadParams, WireParams
 
 PRIOR = WireParams()
 TRUE = replace(PRIOR, M_s_C=35.0, M_f_C=24.0, C_M_MPa_per_C=9.0)
-DT, QUANTUM = 0.02, 3.2e-5
+DOWN = np.arange(0.0, 151.0, 5.0)
+HEAT_COOL = {
+    "kind": "table",
+    "t_s": [0.0, 20.0, 420.0, 440.0, *(450.0 + DOWN).tolist()],
+    "values": [30.0, 30.0, 75.0, 75.0, *(23.5 + 51.5 * np.exp(-0.04 * DOWN)).tolist()],
+}
 
 
-def synthetic(sigma: float, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    T = np.concatenate(
-        [
-            22 + 0.5 * np.arange(0, 116, DT),
-            np.full(500, 80.0),
-            22 + 58 * np.exp(-0.047 * np.arange(0, 90, DT)),
-        ]
-    )
-    rng = np.random.default_rng(seed)
-    eps = model_strain(T, np.full(T.shape, sigma), TRUE)
-    eps_m = np.round((eps + rng.normal(0, 5e-6, eps.shape)) / QUANTUM) * QUANTUM
-    T_m = np.round((T + rng.normal(0, 0.02, T.shape)) / 0.01) * 0.01
-    return np.arange(T.size) * DT, T_m, eps_m
+def fit_simulated(sigma: float, seed: int) -> dict[str, object] | None:
+    """One simulated run's cooling record (None: no cooling branch)."""
+    base = RunSetup()
+    rig = replace(base.rig, true_wire=TRUE, load=LoadParams(sigma_MPa=sigma))
+    setup = replace(base, rig=rig, controller="model", seed=seed)
+    table = headless.run([sample(parse_json(HEAT_COOL), setup.limits())], setup).table
+    t, T, eps = table.t_s, table.T_meas_C[:, 0], table.strain_measured[:, 0]
+    lag = setup.plant_knowledge().sensor_lag_s
+    cmp = fit_constitutive_run(t, T, eps, rig.load, lag, PRIOR)
+    best = cmp.tanaka if cmp.better == "tanaka" else cmp.liang_rogers
+    record, _, _ = cooling_record(t, T, eps, rig.load, lag, best.wire, best.residual_rms)
+    return record
 
 
 def main() -> None:
@@ -53,10 +65,12 @@ def main() -> None:
     for sigma in (120.0, 140.0, 50.0):
         rows: dict[str, list[tuple[float, float, bool]]] = {}
         for seed in range(args.seeds):
-            fit = fit_cooling_run(*synthetic(sigma, seed), LoadParams(sigma_MPa=sigma), 0.0, PRIOR)
-            assert fit is not None
-            for name, p in fit.params.items():
-                rows.setdefault(name, []).append((p.value - getattr(TRUE, name), p.sd, p.fitted))
+            record = fit_simulated(sigma, seed)
+            assert record is not None and record["fitted"], record
+            params = record["params"]
+            assert isinstance(params, dict)
+            for name, p in params.items():
+                rows.setdefault(name, []).append((p["value"] - getattr(TRUE, name), p["sd"], p["fitted"]))
         for name, r in rows.items():
             err = np.array([e for e, _, _ in r])
             sd = np.array([s for _, s, _ in r])

@@ -172,7 +172,8 @@ def fit_constitutive_run(
 ) -> LawComparison:
     """Fit both martensite-fraction laws (Fig. 7) to one wire's heating run with an
     encoder. The RTD lag is taken out of the reading first (T + tau dT/dt); only
-    heating (the reading rising over 1 s) counts: the model is of the heating branch."""
+    heating (the reading rising over 1 s, up to the hottest reading) counts: the model is of
+    the heating branch (a cooling branch is cooling_fit's)."""
     ok = np.isfinite(T_meas_C) & np.isfinite(strain_measured)
     fresh = fresh_readings(t_s, T_meas_C) & ok
     t, T, eps = t_s[fresh], T_meas_C[fresh], strain_measured[fresh]
@@ -180,7 +181,9 @@ def fit_constitutive_run(
         raise ValueError("the run has too few readings with an encoder strain (is an encoder fitted?)")
     T_true = correct_lag(t, T, lag_s)
     rate = np.gradient(T_true, t)
-    heating = rate > -0.02  # °C/s: holds and rises, not the cool-down
+    # °C/s: holds and rises, not the cool-down; and only up to the hottest reading: after it the
+    # one-way wire has cooled through its own (hysteretic) branch, not the heating law's.
+    heating = (rate > -0.02) & (np.arange(len(t)) <= int(np.argmax(T_true)))
     if heating.sum() < 50 or np.ptp(T_true[heating]) < 10.0:
         raise ValueError("the run does not heat the wire through its transformation (span < 10 °C)")
     recovered = float(np.ptp(eps[heating]))
