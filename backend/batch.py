@@ -241,6 +241,7 @@ class _Batch:
             wf[slots.WF_XI], wf[slots.WF_XI_S] = start.xi[w], start.xi_S[w]
             wf[slots.WF_XI_A0], wf[slots.WF_XI_M0] = start.xi_A0[w], start.xi_M0[w]
             wf[slots.WF_EPS] = wf[slots.WF_HELD_EPS] = packed.eps0
+            wf[slots.WF_HEAT_MARK], wf[slots.WF_COOL_MARK] = -math.inf, math.inf
             # Row 0 reads the rig's initial values.
             wf[slots.WF_HELD_MEAS] = start.reading_C[w]
             wf[slots.WF_HELD_TRUE] = start.T_C[w]

@@ -28,7 +28,9 @@ WF_STRAIN_MODEL_OF, WF_STRAIN_MEAS_OF = 17, 18
 # The true wire's transformation history (sim.hysteresis_jit), its strain after the latest tick
 # and the strain of the held row (the tick before the latest conversion).
 WF_XI, WF_XI_S, WF_XI_A0, WF_XI_M0, WF_EPS, WF_HELD_EPS = range(19, 25)
-WF_SLOTS = 25
+# sim.hysteresis_jit.respond's exact shortcuts, kept from period to period (-inf / +inf: none).
+WF_HEAT_MARK, WF_COOL_MARK = 25, 26
+WF_SLOTS = 27
 
 CTRL_OFF, CTRL_PAPER, CTRL_MODEL = -1, 0, 1
 KIND_OFF, KIND_STEPS, KIND_OTHER = 0, 1, 2

@@ -33,9 +33,11 @@ from smalab.backend.batch_slots import (
     KIND_OFF,
     KIND_STEPS,
     TOL_S,
+    WF_COOL_MARK,
     WF_COUNT,
     WF_DURATION_S,
     WF_EPS,
+    WF_HEAT_MARK,
     WF_HELD_EPS,
     WF_HELD_MEAS,
     WF_HELD_STRAIN_MEAS,
@@ -166,7 +168,8 @@ def wire_period(
     xi, xi_S, xi_A0, xi_M0 = wf[b, w, WF_XI], wf[b, w, WF_XI_S], wf[b, w, WF_XI_A0], wf[b, w, WF_XI_M0]
     eps = wf[b, w, WF_EPS]
     held_eps = wf[b, w, WF_HELD_EPS]
-    heat_mark, cool_mark = -math.inf, math.inf
+    heat_mark, cool_mark = wf[b, w, WF_HEAT_MARK], wf[b, w, WF_COOL_MARK]
+    spring = load[b, hj.LOAD_SPRING] != 0.0
     model_w, true_w, load_b, enc_b = model_wire[b], true_wire[b], load[b], enc[b]
     # The reference's walk: sample i, and the time at which it moves on to i + 1.
     i = wi[b, w, WI_REF_IDX]
@@ -245,9 +248,17 @@ def wire_period(
         y = beta * u + alpha * y  # Eq. 8 over a tick
         T = y + amb
         lagged = one_minus_gamma * T + gamma * lagged if lagging else T
-        eps, xi, xi_S, xi_A0, xi_M0, heat_mark, cool_mark = hj.tick(
-            xi, xi_S, xi_A0, xi_M0, T, load_b, true_w, heat_mark, cool_mark
-        )
+        # The true wire over the tick; its strain is read only at a conversion's tick.
+        if spring:
+            eps, xi, xi_S, xi_A0, xi_M0, heat_mark, cool_mark = hj.tick(
+                xi, xi_S, xi_A0, xi_M0, T, load_b, true_w, heat_mark, cool_mark
+            )
+        else:
+            xi, xi_S, xi_A0, xi_M0, heat_mark, cool_mark = hj.respond(
+                xi, xi_S, xi_A0, xi_M0, T, sigma, true_w, heat_mark, cool_mark
+            )
+            if phase == conv - 1:
+                eps = hj.strain(xi, xi_S, sigma, true_w)
         if phase == conv - 1:
             raw = lagged + noise_C * noise[g, noise_pos, w]
             if quant > 0.0:
@@ -266,6 +277,7 @@ def wire_period(
     wf[b, w, WF_XI], wf[b, w, WF_XI_S], wf[b, w, WF_XI_A0], wf[b, w, WF_XI_M0] = xi, xi_S, xi_A0, xi_M0
     wf[b, w, WF_EPS] = eps
     wf[b, w, WF_HELD_EPS] = held_eps
+    wf[b, w, WF_HEAT_MARK], wf[b, w, WF_COOL_MARK] = heat_mark, cool_mark
     wf[b, w, WF_LAGGED] = lagged
     wf[b, w, WF_READING] = reading
     wf[b, w, WF_HELD_MEAS] = held_meas
