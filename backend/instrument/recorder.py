@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from smalab.backend.errors import NotFound
 from smalab.backend.storage import metadata, runfile
-from smalab.backend.storage.errors import StorageError
+from smalab.backend.storage.errors import CorruptRunFile, StorageError
 from smalab.backend.storage.index import Index, RunRow
 from smalab.backend.storage.provenance import iso_time, versions
 from smalab.backend.storage.space import shortage
@@ -194,6 +194,23 @@ class Recorder:
             return
         if always or run_id == rec.run_id:
             rec.writer.event(record)
+
+    def run_events(self, run: RunRow) -> list[dict[str, Any]]:
+        """A run's events. While it is recorded, whole: those in its file and those its writer
+        holds until the next flush (`RunWriter.events`); else its file's (none before it has one).
+        Raises CorruptRunFile for a finished run's unreadable file."""
+        rec = self.rec
+        if rec is not None and rec.run_id == run.id and rec.writer is not None:
+            return rec.writer.events()
+        path = Path(run.path)
+        if not path.exists():
+            return []  # queued, or refused before its file
+        try:
+            return runfile.read_events(path)
+        except CorruptRunFile:
+            if run.state not in ("queued", "running"):
+                raise
+            return []  # the file made a moment ago, its events dataset not yet
 
     def preheat_done(self, run_id: int, start_s: float | None) -> None:
         if self.rec is not None and self.rec.run_id == run_id:

@@ -163,7 +163,9 @@ class RunWriter:
         self.dropped_rows = 0  # rows that came after the fault
         self.n = 0
         self._rows: list[NDArray[np.void]] = []
-        self._events: list[bytes] = []
+        self._events: list[bytes] = []  # not yet in the file (flushed with the rows)
+        self.n_events = 0  # events in the file, whole (the first n of its `events` dataset)
+        self._events_lock = threading.Lock()  # `_events` and `n_events` change together
         self._closed = False
         self._reserve = path.with_name(path.name + ".reserve")
         try:
@@ -226,7 +228,19 @@ class RunWriter:
     def event(self, event: dict[str, Any]) -> None:
         if self.fault is not None or self._closed:
             return
-        self._events.append(json.dumps(event, default=str).encode())
+        text = json.dumps(event, default=str).encode()
+        with self._events_lock:
+            self._events.append(text)
+
+    def events(self) -> list[dict[str, Any]]:
+        """Every event of the run so far, in order: the `n_events` its file holds and those
+        buffered for the next flush. One snapshot of both under the lock a flush commits under:
+        an event being flushed while this reads is counted once, from the buffer (the file's
+        copy past `n_events` is not read) or, once committed, from the file."""
+        with self._events_lock:
+            n, pending = self.n_events, list(self._events)
+        stored = read_events(self.path, n) if n else []
+        return stored + [_event(e) for e in pending]
 
     def flush(self) -> None:
         """Write what is buffered. Raises StorageFull (below the free-space margin, or the disk
@@ -268,20 +282,26 @@ class RunWriter:
                 ds.resize(self.n + k, axis=0)
                 ds[self.n : self.n + k] = data
             self.n += k
-        if self._events:
+        with self._events_lock:
+            texts = list(self._events)  # an event added while these are written waits its turn
+        if texts:
             ds = f["events"]
             n0 = ds.shape[0]
-            ds.resize((n0 + len(self._events),))
-            ds[n0:] = np.array([e.decode() for e in self._events], dtype=EVENT_DTYPE)
-            self._events = []
+            ds.resize((n0 + len(texts),))
+            ds[n0:] = np.array([e.decode() for e in texts], dtype=EVENT_DTYPE)
         f.flush()
+        with self._events_lock:  # in the file, flushed: now counted from it, not the buffer
+            del self._events[: len(texts)]
+            self.n_events += len(texts)
 
     def _fail(self, fault: StorageError) -> None:
         """Stop writing: drop the buffer, close the file (the reserve freed first, so libhdf5
         has room to), mark it incomplete, and raise the fault."""
         self.fault = fault
         self.dropped_rows += sum(len(r) for r in self._rows)
-        self._rows, self._events = [], []
+        self._rows = []
+        with self._events_lock:
+            self._events = []
         self._reserve.unlink(missing_ok=True)
         try:
             self._f.close()
@@ -423,12 +443,14 @@ def read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]], list[dict
     return attrs, cols, events
 
 
-def read_events(path: Path) -> list[dict[str, Any]]:
-    """A run file's events only (the per-tick columns, ~35 kB per run second, are not read).
-    Raises CorruptRunFile as `read` does."""
-    with open_for_read(path) as f:
+def read_events(path: Path, first: int | None = None) -> list[dict[str, Any]]:
+    """A run file's events only (the per-tick columns, ~35 kB per run second, are not read);
+    with `first`, only its first that many. Read while no writer of this process has the
+    closed file open to add to it (`_attr_lock`: a finished run's figures, a note), whose
+    lock would refuse the read. Raises CorruptRunFile as `read` does."""
+    with _attr_lock, open_for_read(path) as f:
         try:
-            return [_event(e) for e in f["events"][:]]
+            return [_event(e) for e in f["events"][:first]]
         except _READ_ERRORS as exc:
             raise CorruptRunFile(path, _why(exc)) from None
 

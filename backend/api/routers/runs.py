@@ -20,7 +20,6 @@ from smalab.backend.control.program import WireGains
 from smalab.backend.errors import NotFound
 from smalab.backend.instrument import WireProgram
 from smalab.backend.storage import metadata, runfile
-from smalab.backend.storage.errors import CorruptRunFile
 
 router = APIRouter(tags=["runs"])
 
@@ -84,17 +83,9 @@ def stop_run(inst: InstrumentDep, rid: int = RunId) -> s.RunPublic:
 @router.get("/api/runs/{rid}/events", response_model=s.RunEventsPublic)
 def run_events(inst: InstrumentDep, rid: int = RunId) -> s.RunEventsPublic:
     """The run's events (gain changes, preheat done, trips, its end), each with its run time
-    `run_t_s` (from the run's start); while it runs, those written so far."""
-    run = run_row(inst, rid)
-    path = Path(run.path)
-    if not path.exists():
-        return s.RunEventsPublic(data=[], count=0)  # queued, or refused before its file
-    try:
-        events = runfile.read_events(path)
-    except CorruptRunFile:
-        if run.state not in ("queued", "running"):
-            raise
-        events = []  # the file made a moment ago, its events dataset not yet
+    `run_t_s` (from the run's start); while it runs, every one so far (its file's and those
+    its recorder has not yet flushed)."""
+    events = inst.recorder.run_events(run_row(inst, rid))
     t0 = next((e["t_s"] for e in events if e.get("kind") == "run_started" and "t_s" in e), None)
     data = [{**e, "run_t_s": e["t_s"] - t0 if t0 is not None and "t_s" in e else None} for e in events]
     return s.RunEventsPublic(data=data, count=len(data))

@@ -105,7 +105,8 @@ export function onTelemetry(m: TelemetryMessage): void {
 /** The live plots took up run `rid` from a telemetry row, not its run_started (the page was
  * opened, or reloaded, during it): the axis moves to the run's time (t = 0 s at its run_started
  * tick, from its events), its earlier events become markers, and its data so far (its CSV, as
- * Open reads it) fills the axis before the first row this page saw. */
+ * Open reads it) fills the axis before the first row this page saw. One read of the events: a
+ * running run's are whole (the server adds those its recorder has not yet flushed). */
 async function joinRun(rid: number): Promise<void> {
   try {
     const events = (await api.runEvents(rid)).data;
@@ -131,9 +132,6 @@ async function joinRun(rid: number): Promise<void> {
     live.clear();
     live.push(before);
     live.push(since);
-    // Read the events once more: the first read can miss one the recorder had not yet flushed
-    // (every 0.5 s); a marker already drawn is not drawn twice.
-    if (clock.run === rid) for (const mk of markersOfEvents((await api.runEvents(rid)).data)) addLiveMarker(mk);
     dirty = true;
   } catch {
     /* no events or data yet: the axis stays where this page first saw the run */
