@@ -61,8 +61,8 @@ class Notes:
 
     def _add(self, rid: int, run_t_s: float, text: str) -> dict[str, Any]:
         """Note `text` at run time `run_t_s` (s from the run's start) of run `rid`; the stored
-        event. NotFound (no run), Conflict (not started), Invalid (no text, too long, a time
-        outside the run), Unavailable (its file not being written): nothing stored then."""
+        event. NotFound (no run, or its file gone), Conflict (not started), Invalid (no text, too
+        long, a time outside the run), Unavailable (its file not being written): nothing stored."""
         run = self.index.run(rid)
         if run is None:
             raise NotFound(f"no run {rid}")
@@ -83,7 +83,10 @@ class Notes:
         if not path.exists():
             if run.state == "running":
                 raise Conflict(f"run {rid} is starting (its file is not made yet): try again in a moment")
-            raise Conflict(f"run {rid} has no file (it never recorded): there is nothing to note")
+            if run.started_s is None:  # removed from the queue, or refused before it started
+                raise Conflict(f"run {rid} has no file (it never started): there is nothing to note")
+            why = f" (run {rid} ended {run.state}: {run.reason})" if run.reason else ""
+            raise NotFound(f"run {rid}'s file {path} is missing: the note was not kept{why}")
         events = runfile.read_events(path)
         tick0 = next((e["tick"] for e in events if e.get("kind") == "run_started" and "tick" in e), None)
         if not isinstance(tick0, int):

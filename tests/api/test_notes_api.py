@@ -145,3 +145,34 @@ def test_bad_notes_are_refused_in_words_and_change_nothing(server: Server) -> No
     r = server.http.post("/api/runs/9999/notes", json={"t_s": 0, "text": "nowhere"})
     assert r.status_code == 404 and "no run 9999" in r.text
     assert file_events(run_file(server, rid)) == before
+
+
+def test_a_note_on_a_finished_run_whose_file_is_gone_says_so_and_changes_nothing(server: Server) -> None:
+    run = start(server, hold_s=2)
+    rid = run["id"]
+    server.wait_run(rid, timeout_s=120)
+    path = run_file(server, rid)
+    moved = path.with_name("moved-away.h5")
+    path.rename(moved)  # as an operator tidying the folder by hand might
+    try:
+        before = server.http.get(f"/api/runs/{rid}").json()
+        r = server.http.post(f"/api/runs/{rid}/notes", json={"t_s": 1.0, "text": "too late"})
+        assert r.status_code == 404, r.text
+        assert r.json()["detail"] == f"run {rid}'s file {path} is missing: the note was not kept", r.text
+        assert "never" not in r.text
+        assert not path.exists() and not path.with_name(path.name + ".note").exists()  # nothing made
+        assert server.http.get(f"/api/runs/{rid}").json() == before
+    finally:
+        moved.rename(path)
+    assert [n["text"] for n in notes_of(server, rid)] == []
+
+
+def test_a_note_on_a_run_that_never_started_is_refused_in_words(server: Server) -> None:
+    run = start(server)  # a long run, so the next one queues behind it
+    traj = server.upload({"kind": "steps", "steps": [{"T_C": 40, "hold_s": 2}]})
+    queued = server.start_run(traj["id"])
+    assert server.http.delete(f"/api/queue/{queued['id']}").status_code == 200
+    r = server.http.post(f"/api/runs/{queued['id']}/notes", json={"t_s": 0, "text": "x"})
+    assert r.status_code == 409 and "never started" in r.text, r.text
+    server.http.post(f"/api/runs/{run['id']}/stop")
+    server.wait_run(run["id"])
