@@ -94,6 +94,7 @@ class Instrument:
             self.index, self.storage, self.rig.n_wires, self.limits, self.max_width_ms, settings.sim_seed,
             self.sampled, self.send, self._file_attrs, self._plant,
         )  # fmt: skip
+        self.queue.replan = self.joints.replan_at_start
         self.notes = Notes(self.recorder, self.index, self._lock, self.rig.tick_s, self._note_added)
         self._ready = threading.Event()
         dispatch = EventDispatch(

@@ -31,6 +31,7 @@ from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_an
 from smalab.backend.planning.kinematics import Unreachable, joint_tables, solve_ik
 from smalab.backend.planning.period_fit import plan_joints
 from smalab.backend.planning.planner import JointPlan, PlannerOptions, PlanRefused
+from smalab.backend.planning.start_state import JointStart
 from smalab.backend.rigfile_joints import CannulaRig
 from smalab.backend.trajectories import Sampled, TrajectoryError
 
@@ -143,13 +144,16 @@ def parse(spec: dict[str, Any], cannula: CannulaRig | None) -> list[Any]:
     return trajs
 
 
-def plan(req: JointRequest, cannula: CannulaRig | None) -> list[JointPlan]:
-    """Each joint's plan (raises PlanRefusal with the nearest version, or Invalid)."""
+def plan(
+    req: JointRequest, cannula: CannulaRig | None, starts: Sequence[JointStart] | None = None
+) -> list[JointPlan]:
+    """Each joint's plan (raises PlanRefusal with the nearest version, or Invalid), from each
+    joint's measured `starts` (else cold at 0°)."""
     c = require_cannula(cannula)
     trajs = parse(req.spec, c)
     options = PlannerOptions(rule=req.switch_rule(), stretch=req.stretch)
     try:
-        return plan_joints(trajs, list(c.joints), c.plant, c.period_ms, options)
+        return plan_joints(trajs, list(c.joints), c.plant, c.period_ms, options, starts)
     except PlanRefused as exc:
         nearest = summary([exc.nearest], c) if exc.nearest is not None else None
         raise PlanRefusal(str(exc), exc.t_s, nearest) from None
@@ -176,6 +180,9 @@ def summary(plans: Sequence[JointPlan], c: CannulaRig) -> dict[str, Any]:
                 "stretched_s": p.stretched_s,
                 "warnings": list(p.warnings),
                 "peak_C": [v if math.isfinite(v) else None for v in p.peak_C],
+                "start": None  # planned for both wires at the room's temperature, the joint at 0°
+                if p.start is None
+                else {"T_C": [round(v, 2) for v in p.start.T_C], "angle_deg": round(p.start.angle_deg, 3)},
                 "t_s": [round(float(t), 3) for t in p.t_s],
                 "clock_s": [round(float(t), 3) for t in p.clock_s],
                 "angle_ref_deg": _finite_or_none(p.angle_ref_deg),
@@ -281,4 +288,61 @@ def job(req: JointRequest, plans: Sequence[JointPlan], c: CannulaRig) -> dict[st
             "counts_per_deg": [s.counts_per_deg or SIM_COUNTS_PER_DEG for s in c.sensors],
             "plan": summary(plans, c),
         }
+    }
+
+
+REPLAN_C = 2.0  # a wire this much warmer than planned for at a run's start: re-planned, °C
+REPLAN_DEG = 0.5  # a joint this far from the angle planned for: re-planned, deg
+
+
+def measured_starts(
+    row: dict[str, Any], joint: dict[str, Any] | None, c: CannulaRig | None
+) -> list[JointStart] | None:
+    """Every joint's state in the latest reading (its wires' T_meas_C, its angle from its
+    sensor's counts); None without a whole reading (no joints, no row yet, a NaN)."""
+    if joint is None or c is None:
+        return None
+    T, counts = row.get("T_meas_C"), row.get("joint_counts")
+    if not isinstance(T, list) or not isinstance(counts, list) or len(counts) != len(c.pairs):
+        return None
+    starts = []
+    for (a, b), n, cpd in zip(c.pairs, counts, joint["counts_per_deg"], strict=True):
+        Ta, Tb = T[a], T[b]
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in (Ta, Tb, n)):
+            return None
+        starts.append(JointStart((float(Ta), float(Tb)), float(n) / float(cpd)))
+    return starts
+
+
+def start_differs(
+    measured: Sequence[JointStart], joint: dict[str, Any], planned: Sequence[int], ambient_C: float
+) -> str | None:
+    """How the measured start of the planned joints differs from the one planned for (a plan's
+    own `start`, else both wires at the room's temperature and 0°), in words; None: it does not."""
+    assumed = {p["joint"]: p.get("start") for p in joint["plan"]["joints"]}
+    said = []
+    for k in planned:
+        s, was = measured[k], assumed.get(k)
+        T0, a0 = (was["T_C"], was["angle_deg"]) if was else ((ambient_C, ambient_C), 0.0)
+        for side, wire in enumerate(joint["pairs"][k]):
+            if s.T_C[side] > T0[side] + REPLAN_C:
+                said.append(f"wire {wire} at {s.T_C[side]:.1f} °C, planned for {T0[side]:.1f} °C")
+        if abs(s.angle_deg - a0) > REPLAN_DEG:
+            said.append(f"joint {joint['names'][k]} at {s.angle_deg:.1f}°, planned for {a0:.1f}°")
+    return "; ".join(said) or None
+
+
+def start_record(measured: Sequence[JointStart], planned: Sequence[int], why: str | None) -> dict[str, Any]:
+    """What a joint run keeps of the state it started in (`joint_run.start`)."""
+    return {
+        "joints": [
+            {
+                "joint": k,
+                "T_C": [round(v, 2) for v in measured[k].T_C],
+                "angle_deg": round(measured[k].angle_deg, 3),
+            }
+            for k in planned
+        ],
+        "replanned": why is not None,
+        "why": why,
     }

@@ -18,6 +18,11 @@ if TYPE_CHECKING:
     from smalab.backend.instrument.core import Instrument
 
 
+# The driver whose rig the loop makes afresh at each run's start (process.py: `reset_rig` with the
+# run's seed, so runs on the sim are reproducible): every run starts cold at 0°, as planned.
+FRESH_AT_EACH_RUN = "sim"
+
+
 class JointService:
     def __init__(self, inst: Instrument) -> None:
         self.inst = inst
@@ -59,6 +64,43 @@ class JointService:
         run = inst.index.run(rid)
         assert run is not None
         return run
+
+    def replan_at_start(self, run: RunRow) -> RunRow:
+        """A queued joint run as it starts: re-planned from the state the rig is in then (each
+        planned joint's wires' temperatures and its angle, the latest reading) when that is not
+        the state it was planned for (a wire 2 °C warmer, the joint 0.5° away), its programs and
+        plan replaced in the index (and so in its file), the state recorded either way
+        (`joint_run.start`). Invalid in words when the plan no longer fits (the run then does
+        not start). A run of single wires, no reading yet, or the simulated rig (made afresh at
+        each run's start): as it is."""
+        joint = (run.job or {}).get("joint_run")
+        c = self.cannula
+        if self.inst.spec.driver == FRESH_AT_EACH_RUN:
+            return run  # its planned-for state: the loop resets the simulated rig at a run's start
+        measured = jr.measured_starts(self.inst.view.last_row, joint, c)
+        if joint is None or c is None or measured is None:
+            return run
+        req = jr.JointRequest(joint["trajectory"], joint["rule"], joint["early_C"], joint["stretch"])
+        planned = [p["joint"] for p in joint["plan"]["joints"]]
+        why = jr.start_differs(measured, joint, planned, c.plant.ambient_C)
+        if why is None:
+            start = jr.start_record(measured, planned, None)
+            job = {**(run.job or {}), "joint_run": {**joint, "start": start}}
+            self.inst.index.update_run(run.id, job=job)
+        else:
+            try:
+                plans = jr.plan(req, c, measured)
+                jr.check_exclusive(plans, c)
+            except Invalid as exc:
+                raise Invalid(f"from the state it starts in ({why}) the plan no longer fits: {exc}") from None
+            stored = jr.stored_programs(plans, c, self.inst.rig.n_wires, run.controller)
+            new = jr.job(req, plans, c)["joint_run"]
+            job = {**(run.job or {}), "joint_run": {**new, "start": jr.start_record(measured, planned, why)}}
+            duration = max(p["duration_s"] for p in stored)
+            self.inst.index.update_run(run.id, job=job, wires=stored, duration_s=duration)
+        out = self.inst.index.run(run.id)
+        assert out is not None
+        return out
 
     def joint_run(self, run_id: int) -> dict[str, Any] | None:
         """A run's joint record (its plan, pairs, thresholds), or None for a run of single wires."""

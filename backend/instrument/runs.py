@@ -63,6 +63,9 @@ class RunQueue:
         self._file_attrs = file_attrs
         self._plant = plant
         self.claimed: Claimed | None = None  # sent to the loop, not yet started or refused
+        # A queued run as it starts (JointService.replan_at_start: a joint run re-planned from the
+        # rig's state then); Invalid: it cannot run.
+        self.replan: Callable[[RunRow], RunRow] = lambda run: run
 
     def path_for(self, rid: int) -> Path:
         return self.storage / "runs" / f"run-{rid:06d}.h5"
@@ -116,6 +119,7 @@ class RunQueue:
             return
         run = queued[0]
         try:
+            run = self.replan(run)  # a joint run: planned for the state it starts in
             stored, refs = self._references(run)
         except (Invalid, NotFound, TrajectoryError) as exc:
             self.index.update_run(run.id, state="stopped", reason=f"it cannot run: {exc}")

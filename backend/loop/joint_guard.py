@@ -50,8 +50,22 @@ def ring_joints(counts: tuple[int, ...] | None, n_joints: int) -> tuple[tuple[in
     return (counts if counts is not None and len(counts) == n_joints else (0,) * n_joints,)
 
 
-def initial(pairs: Sequence[PairGuard]) -> tuple[JointState, ...]:
-    return tuple(JointState() for _ in pairs)
+def initial(pairs: Sequence[PairGuard], T_meas_C: Sequence[float] = ()) -> tuple[JointState, ...]:
+    """Each pair's rule state as a run starts: a wire still above its hand-over threshold (left
+    hot by the run before) is the active one, so its antagonist waits for it to cool, as at a
+    switch mid-run (the hotter, if both are); none hot (or no reading): none active yet."""
+    return tuple(_left_hot(p, T_meas_C) for p in pairs)
+
+
+def _left_hot(pair: PairGuard, T_meas_C: Sequence[float]) -> JointState:
+    if len(T_meas_C) <= max(pair.wires):
+        return JointState()
+    T = [float(T_meas_C[w]) for w in pair.wires]
+    hot = [side for side in (0, 1) if T[side] >= pair.thresholds_C[side]]  # NaN: not hot
+    if not hot:
+        return JointState()
+    side: Side = 0 if hot == [0] or (len(hot) == 2 and T[0] >= T[1]) else 1
+    return JointState(active=side)
 
 
 def guard(

@@ -121,6 +121,7 @@ class Loop:
         self.stalled_until = 0.0
         self._pairs = joint_guard.rig_pairs(cfg.rig)  # never both wires of a pair (joint_guard.py)
         self._rule = joint_guard.initial(self._pairs)
+        self._T_last: tuple[float, ...] = ()  # the last tick's readings (a run's start: its guard)
 
     # -- events --------------------------------------------------------
     def stamp(self) -> tuple[int, float, float]:
@@ -226,7 +227,7 @@ class Loop:
         self.run_id = cmd.run_id
         self._run_tick0 = self.tick
         self._pairs = cmd.pairs or joint_guard.rig_pairs(self.cfg.rig)
-        self._rule = joint_guard.initial(self._pairs)
+        self._rule = joint_guard.initial(self._pairs, self._T_last)  # a wire left hot stays active
         self.emit(m.RunStarted(*self.stamp(), run_id=cmd.run_id, seed=cmd.seed))
 
     def end_run(self, state: str, reason: str | None = None) -> None:
@@ -267,6 +268,7 @@ class Loop:
         for cmd in commands:
             self.handle(cmd)
         reading = self.driver.read()
+        self._T_last = reading.T_C
         reason = self.safety.check(self.tick, reading, self.outputs)
         if reason is not None and self.tripped is None:
             self.trip(reason)

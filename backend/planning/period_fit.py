@@ -17,12 +17,14 @@ I >= sqrt(sum x)).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 from smalab.backend.planning.angle_trajectory import AnglePolynomial, AngleSteps, AngleTable, sample_angle
 from smalab.backend.planning.planner import JointPlan, PlannerOptions, PlanRefused, plan_joint
 from smalab.backend.planning.quasi_static import PlantLimits
+from smalab.backend.planning.start_state import JointStart
 from smalab.sim import thermal
 from smalab.sim.joint_model import JointParams
 
@@ -92,8 +94,10 @@ def plan_joints(
     plant: PlantLimits,
     period_ms: float,
     options: PlannerOptions | None = None,
+    starts: Sequence[JointStart] | None = None,
 ) -> list[JointPlan]:
     """Each joint's plan (its trajectory's `joint` indexes `joints`), then the period fit over them all.
+    `starts`: each joint's measured start (planning/start_state.py), else cold at 0°.
 
     Raises PlanRefused: the first joint that cannot follow its trajectory, or the period.
     """
@@ -101,6 +105,7 @@ def plan_joints(
     for traj in trajectories:
         if not 0 <= traj.joint < len(joints):
             raise PlanRefused(f"joint {traj.joint}: the rig has joints 0 to {len(joints) - 1}", 0.0, None)
-        plans.append(plan_joint(sample_angle(traj), joints[traj.joint], plant, options))
+        start = starts[traj.joint] if starts is not None else None
+        plans.append(plan_joint(sample_angle(traj), joints[traj.joint], plant, options, start))
     check_period(plans, plant, period_ms)
     return plans

@@ -32,10 +32,12 @@ from numpy.typing import NDArray
 from smalab.backend.control.joint import SwitchRule
 from smalab.backend.planning.angle_trajectory import SampledAngle
 from smalab.backend.planning.quasi_static import PlantLimits, march, move_threshold_C, reach_deg, reached
+from smalab.backend.planning.start_state import JointStart, at_rest
 from smalab.sim import joint_model
 from smalab.sim.joint_model import JointParams
 
 Array = NDArray[np.float64]
+SETTLE_ABOVE_ROOM_C = 0.5  # a hot start wire cools to its threshold only if that is this far above the room
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,7 @@ class JointPlan:
     stretched_s: float
     warnings: tuple[str, ...]
     peak_stress_MPa: tuple[float, float] = (0.0, 0.0)  # each wire's highest outer-fibre stress in the plan
+    start: JointStart | None = None  # the measured state it was planned from (None: cold at 0°)
 
     @property
     def execution_s(self) -> float:
@@ -115,9 +118,15 @@ def reversals(mv: list[tuple[float, int]]) -> list[tuple[float, int]]:
 
 
 def plan_joint(
-    ref: SampledAngle, p: JointParams, plant: PlantLimits, o: PlannerOptions | None = None
+    ref: SampledAngle,
+    p: JointParams,
+    plant: PlantLimits,
+    o: PlannerOptions | None = None,
+    start: JointStart | None = None,
 ) -> JointPlan:
-    """The plan for one joint (raises PlanRefused)."""
+    """The plan for one joint (raises PlanRefused), from `start` (planning/start_state.py:
+    the wires above their hand-over threshold cooled first) or, without, both wires at the room's
+    temperature and the joint at rest at 0°."""
     o = o or PlannerOptions()
     T_top = min(o.max_temperature_C, plant.hottest_C - 2.0)
     lo, hi = reach_deg(p, T_top, plant.ambient_C)
@@ -127,7 +136,7 @@ def plan_joint(
         clipped = replace(ref, angle_deg=np.clip(ref.angle_deg, lo, hi))
         nearest = None
         try:
-            nearest = plan_joint(clipped, p, plant, o)
+            nearest = plan_joint(clipped, p, plant, o, start)
         except PlanRefused as exc:
             nearest = exc.nearest
         raise PlanRefused(
@@ -138,7 +147,7 @@ def plan_joint(
             nearest,
         )
     thr = o.rule.thresholds_C((p.wire_a.M_f_C, p.wire_b.M_f_C))
-    rev = reversals(moves(ref, 0.0, o.tol_deg))
+    rev = reversals(moves(ref, start.angle_deg if start else 0.0, o.tol_deg))
     if rev and min(thr) <= plant.ambient_C:
         raise PlanRefused(
             f"at t = {rev[0][0]:.1f} s joint {ref.joint}'s angle reverses, but in a "
@@ -148,9 +157,9 @@ def plan_joint(
             rev[0][0],
             None,
         )
-    plan, first_late = _run(ref, p, plant, o, T_top)
+    plan, first_late = _run(ref, p, plant, o, T_top, start)
     if first_late is not None and not o.stretch:
-        nearest = _run(ref, p, plant, replace(o, stretch=True), T_top)[0]
+        nearest = _run(ref, p, plant, replace(o, stretch=True), T_top, start)[0]
         t_late, why = first_late
         raise PlanRefused(
             f"at t = {t_late:.1f} s joint {ref.joint}'s angle reverses sooner than the cooling allows: "
@@ -164,17 +173,25 @@ def plan_joint(
 
 
 def _run(
-    ref: SampledAngle, p: JointParams, plant: PlantLimits, o: PlannerOptions, T_top: float
+    ref: SampledAngle,
+    p: JointParams,
+    plant: PlantLimits,
+    o: PlannerOptions,
+    T_top: float,
+    start: JointStart | None = None,
 ) -> tuple[JointPlan, tuple[float, str] | None]:
-    mv = moves(ref, 0.0, o.tol_deg)
+    mv = moves(ref, start.angle_deg if start else 0.0, o.tol_deg)
     rev = reversals(mv)
     mv_t = [m[0] for m in mv]
     thr = o.rule.thresholds_C((p.wire_a.M_f_C, p.wire_b.M_f_C))
     dt = o.dt_s
-    state = joint_model.assembled(p)
-    T = [plant.ambient_C, plant.ambient_C]
+    state = joint_model.assembled(p) if start is None else at_rest(p, start.angle_deg)
+    T = [plant.ambient_C, plant.ambient_C] if start is None else list(start.T_C)
     active: int | None = None
-    phase = "follow"
+    # A wire left hot (above its hand-over threshold) first cools, both off (start_state.py);
+    # one whose threshold the room never cools it below is taken as it is.
+    settle_C = [thr[w] if thr[w] > plant.ambient_C + SETTLE_ABOVE_ROOM_C else math.inf for w in (0, 1)]
+    phase = "settle" if any(T[w] > settle_C[w] for w in (0, 1)) else "follow"
     pending = 0
     T_move = math.inf
     c = 0.0  # the trajectory's clock
@@ -199,13 +216,18 @@ def _run(
         return mv[k][1] if k >= 0 else None
 
     start_at = math.inf  # when the first wire's preheat begins (clock time)
-    if mv:  # start-up: preheat the first wire to just below where it moves the joint
+
+    def begin() -> None:  # start-up: preheat the first wire to just below where it moves the joint
+        nonlocal T_move, start_at, active, pending, phase
         first = mv[0][1]
-        T_move = move_threshold_C(state, first, plant.ambient_C, plant.ambient_C, p)
-        t_heat = max(T_move - o.preheat_margin_C - plant.ambient_C, 0.0) / o.max_rate_C_per_s
+        T_move = move_threshold_C(state, first, T[first], T[1 - first], p)
+        t_heat = max(T_move - o.preheat_margin_C - T[first], 0.0) / o.max_rate_C_per_s
         start_at = mv[0][0] - t_heat - o.lookahead_margin_s
         if start_at <= 0.0:  # at once, the clock held until it is done (as today's --preheat)
             active, pending, phase = first, first, "preheat"
+
+    if mv and phase != "settle":
+        begin()
     while c < horizon - 1e-9 and t < limit_s:
         target = ref.at(c)
         seg = side_at(c)
@@ -232,7 +254,16 @@ def _run(
                     )
                     if c + t_cool + t_heat + o.lookahead_margin_s >= nxt[0]:
                         phase, pending, wait_start = "cooling", nxt[1], t
-        if phase == "follow" and active is not None:
+        if phase == "settle":  # both off; the joint taken to hold its measured angle meanwhile
+            T = [plant.cooled(T[0], dt), plant.cooled(T[1], dt)]
+            if all(T[w] <= settle_C[w] for w in (0, 1)):
+                hot = [w for w in (0, 1) if start is not None and start.T_C[w] > settle_C[w]]
+                names = " and ".join(f"wire {w} cooling below {thr[w]:.1f} °C" for w in hot)
+                waits.append(Wait(0.0, t + dt, f"{names}: left hot by the run before"))
+                phase, wait_start = "follow", t + dt
+                if mv:
+                    begin()
+        elif phase == "follow" and active is not None:
             other = 1 - active
             T[other] = plant.cooled(T[other], dt)
             T_hi = min(T[active] + o.max_rate_C_per_s * dt, T_top)
@@ -270,7 +301,7 @@ def _run(
         peak_sigma = [max(peak_sigma[0], state.sigma_a_MPa), max(peak_sigma[1], state.sigma_b_MPa)]
         k_t += 1
         t = k_t * dt
-        starting = not switches and phase in ("preheat", "ready") and not rows_moved(rows)
+        starting = not switches and phase in ("settle", "preheat", "ready") and not rows_moved(rows)
         wants_to_move = side_at((k_c + 1) * dt) == pending and phase in ("cooling", "preheat")
         if starting:
             pass  # the start-up preheat: the clock waits, as today's --preheat does
@@ -301,6 +332,7 @@ def _run(
         stretched_s=stretched,
         warnings=tuple(warnings),
         peak_stress_MPa=(peak_sigma[0], peak_sigma[1]),
+        start=start,
     )
     return plan, first_late
 

@@ -462,6 +462,8 @@ class Index:
             fields["job"] = json.dumps(fields["job"])
         if "versions" in fields and fields["versions"] is not None:
             fields["versions"] = json.dumps(fields["versions"])
+        if "wires" in fields and fields["wires"] is not None:
+            fields["wires"] = json.dumps(fields["wires"])
         if "metadata" in fields:
             fields["metadata"] = json.dumps(fields["metadata"] or {}, ensure_ascii=False)
         cols = ", ".join(f"{k} = ?" for k in fields)

@@ -201,3 +201,20 @@ def test_the_loop_never_heats_both_wires_of_a_pair_and_waits_for_the_cooling() -
         assert not counts[:, 1].any()  # joint 1's wires were never heated
     finally:
         ring.close()
+
+
+def test_a_run_that_starts_with_a_wire_left_hot_waits_for_it_to_cool() -> None:
+    """The guard at a run's start (the loop's last readings): a wire above its threshold is the
+    active one, so its antagonist is held off until it reads below, as at a switch mid-run."""
+    pair = PAIRS[:1]
+    states = initial(pair, [55.0, 22.0])
+    assert states[0].active == 0
+    g = guard(pair, states, [0.0, 70.0], [55.0, 22.0])
+    assert g.widths_ms == [0.0, 0.0] and g.waiting == (True,)
+    g = guard(pair, g.states, [0.0, 70.0], [27.9, 22.0])
+    assert g.widths_ms == [0.0, 70.0] and g.states[0].active == 1
+    assert initial(pair, [22.0, 40.0])[0].active == 1
+    assert initial(pair, [40.0, 50.0])[0].active == 1  # both hot: the hotter
+    assert initial(pair, [22.0, 22.0])[0].active is None  # none hot: whichever is asked first
+    assert initial(pair, [float("nan"), 22.0])[0].active is None
+    assert initial(pair)[0].active is None  # no reading yet

@@ -70,6 +70,13 @@ class PlanWait(BaseModel):
     reason: str
 
 
+class PlanStart(BaseModel):
+    """The measured state a joint run was planned from at its start (docs/joints.md)."""
+
+    T_C: list[float] = Field(description="each wire's (a, b) temperature, °C")
+    angle_deg: float = Field(description="the joint's angle, deg")
+
+
 class JointPlanPublic(BaseModel):
     """One joint's plan: one value per PWM period from t_s[0] = 0."""
 
@@ -88,6 +95,9 @@ class JointPlanPublic(BaseModel):
     angle_ref_deg: list[float | None]
     angle_plan_deg: list[float | None] = Field(description="what the planner's model predicts the joint does")
     T_ref_C: list[list[float | None]] = Field(description="each wire's (a, b) program; null: off")
+    start: PlanStart | None = Field(
+        None, description="the measured state planned from; null: both wires at the room's temperature, 0°"
+    )
 
 
 class PlanPublic(BaseModel):

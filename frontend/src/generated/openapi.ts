@@ -462,7 +462,8 @@ export interface paths {
         /**
          * Run Events
          * @description The run's events (gain changes, preheat done, trips, its end), each with its run time
-         *     `run_t_s` (from the run's start); while it runs, those written so far.
+         *     `run_t_s` (from the run's start); while it runs, every one so far (its file's and those
+         *     its recorder has not yet flushed).
          */
         get: operations["run_events_api_runs__rid__events_get"];
         put?: never;
@@ -1197,6 +1198,8 @@ export interface components {
             name: string;
             /** Peak C */
             peak_C: (number | null)[];
+            /** @description the measured state planned from; null: both wires at the room's temperature, 0° */
+            start?: components["schemas"]["PlanStart"] | null;
             /**
              * Stretched S
              * @description how much longer than the trajectory (held at reversals), s
@@ -1543,6 +1546,22 @@ export interface components {
             joints: components["schemas"]["JointPlanPublic"][];
             /** Period Ms */
             period_ms: number;
+        };
+        /**
+         * PlanStart
+         * @description The measured state a joint run was planned from at its start (docs/joints.md).
+         */
+        PlanStart: {
+            /**
+             * T C
+             * @description each wire's (a, b) temperature, °C
+             */
+            T_C: number[];
+            /**
+             * Angle Deg
+             * @description the joint's angle, deg
+             */
+            angle_deg: number;
         };
         /** PlanSwitch */
         PlanSwitch: {
