@@ -207,6 +207,7 @@ class Loop:
         reset_rig = getattr(self.driver, "reset_rig", None)
         if cmd.seed is not None and callable(reset_rig):
             reset_rig(cmd.seed)
+            self._T_last = ()  # the fresh rig's wires are cold: none left hot for the guard
             # A fresh simulated rig, not a jump of the same wire's temperature.
             self.safety = SafetyMonitor(self.cfg.limits, self.n, self.cfg.tick_s)
         self.paper_gains, self.model_gains = cmd.paper_gains, cmd.model_gains
