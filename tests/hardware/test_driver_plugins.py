@@ -15,6 +15,7 @@ import tomllib
 from collections.abc import Iterator
 from importlib.metadata import entry_points
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -73,10 +74,23 @@ def demo_installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[st
     yield {"PYTHONPATH": os.pathsep.join([str(target), *filter(None, [os.environ.get("PYTHONPATH")])])}
 
 
+# The loop's stall trip (docs/realtime.md): a tick later than the rig's watchdog_ms trips a real
+# driver's rig, 50 ms by default. The demo driver is one (real time, no simulated clock), and on
+# this shared 2-core machine the loop cannot be promised 50 ms: other engineers' real-time loops,
+# emulators and QEMU share the cores, and the kernel throttles SCHED_FIFO tasks to 950 ms of each
+# 1000 ms (sched_rt_runtime_us), a hold of up to 50 ms; without SCHED_FIFO a busy core's scheduler
+# can hold it longer. Measured with one core busy at load 9-11: ticks up to 26.7 ms late in 8 runs
+# that passed; the one seen failing ended "tripped". What this test checks is an outside driver
+# running a trajectory, not the stall trip (tests/unit/test_loop_pacing.py does): 500 ms, as the serial
+# tests give their comms.
+STALL_SLACK_MS = 500
+
+
 def _demo_rig(folder: Path, options: str = "") -> Path:
     rig = folder / "demo.toml"
     rig.write_text(
         'name = "a lab\'s own board"\ndriver = "demo"\nsupply_current_A = 2.0\n'
+        f"[limits]\nwatchdog_ms = {STALL_SLACK_MS}\n"
         f'[driver_options]\ndevice = "demo0"\nambient_C = 22.0\nheat_C_per_s = 5.0\n{options}'
     )
     return rig
@@ -114,7 +128,7 @@ def test_a_rig_on_an_outside_driver_runs_a_trajectory(tmp_path: Path, demo_insta
         traj = server.upload({"kind": "steps", "steps": [{"T_C": 30, "hold_s": 12}]})
         run = server.start_run(traj["id"], controller="model")
         done = server.wait_run(run["id"], timeout_s=120)
-        assert done["state"] == "complete", done
+        assert done["state"] == "complete", _why_not(server, done)
         r = server.http.get(f"/api/runs/{run['id']}/data.csv")
         assert r.status_code == 200, r.text
         table = list(csv.DictReader(io.StringIO(r.text)))
@@ -127,6 +141,20 @@ def test_a_rig_on_an_outside_driver_runs_a_trajectory(tmp_path: Path, demo_insta
         assert mean_err < 1.0, mean_err
     finally:
         server.stop()
+
+
+def _why_not(server: Server, run: dict[str, Any]) -> str:
+    """A run that did not complete: its state and reason, its events (trips, ends) and the loop's
+    lateness, whole (a failure's message must say the trip's cause, not be cut off)."""
+    events = server.http.get(f"/api/runs/{run['id']}/events").json().get("data", [])
+    health = server.http.get("/api/health").json()
+    said = [
+        {k: e.get(k) for k in ("kind", "run_t_s", "reason", "state") if e.get(k) is not None}
+        for e in events
+        if e.get("kind") not in ("gains_applied", "gains_changed")
+    ]
+    loop = {k: health.get("loop", {}).get(k) for k in ("lateness_us", "late_ticks", "realtime")}
+    return f"run {run['id']} {run['state']}: {run.get('reason')!r}; events {said}; loop {loop}"
 
 
 def test_an_outside_drivers_bad_option_is_refused_at_start(
