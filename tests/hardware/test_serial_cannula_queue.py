@@ -65,6 +65,25 @@ def _heat_wire_0(server: Server) -> int:
     return int(r.json()["id"])
 
 
+def test_a_joint_run_that_no_longer_fits_its_start_is_refused_in_words(server: Server) -> None:
+    """From 0° a move up fits; from the hot, bent joint the same trajectory is a move down at once
+    (wire 1, once wire 0 has cooled) and back up 0.4 s later: sooner than wire 1 can cool. (First:
+    the rig at rest at 0°, as the server starts; the test after it starts from what this leaves.)"""
+    a = _heat_wire_0(server)
+    back = {"kind": "steps", "variable": "angle_deg", "joint": 0,
+            "steps": [{"angle_deg": 0, "hold_s": 0.4}, {"angle_deg": 10, "hold_s": 5}]}  # fmt: skip
+    r = server.http.post("/api/runs", json={"joints": {"trajectory": back}, "controller": "model"})
+    assert r.status_code == 201, r.text
+    ended = server.wait_run(a, 180)
+    assert ended["state"] == "complete", ended["reason"]
+    done = server.wait_run(r.json()["id"], 120)
+    assert done["state"] == "stopped", done
+    assert done["reason"].startswith("it cannot run: from the state it starts in (wire 0 at"), done["reason"]
+    assert "the plan no longer fits" in done["reason"] and "cooling" in done["reason"], done["reason"]
+    assert done["started_s"] is None
+    assert not (server.storage / "runs" / f"run-{done['id']:06d}.h5").exists()  # nothing started
+
+
 def test_a_queued_joint_run_is_planned_from_the_hot_bent_joint_it_starts_with(server: Server) -> None:
     a = _heat_wire_0(server)
     r = server.http.post("/api/runs", json={"joints": {"trajectory": DOWN}, "controller": "model"})
@@ -112,21 +131,3 @@ def test_a_queued_joint_run_is_planned_from_the_hot_bent_joint_it_starts_with(se
     assert angle[-1] < angle[0] - 5.0, (angle[0], angle[-1])
     attrs = runfile.read_attrs(server.storage / "runs" / f"run-{b['id']:06d}.h5")
     assert json.loads(attrs["joint_run"])["start"] == start  # its file carries it too
-
-
-def test_a_joint_run_that_no_longer_fits_its_start_is_refused_in_words(server: Server) -> None:
-    """From 0° a move up fits; from the hot, bent joint the same trajectory is a move down at once
-    (wire 1, once wire 0 has cooled) and back up 0.4 s later: sooner than wire 1 can cool."""
-    a = _heat_wire_0(server)
-    back = {"kind": "steps", "variable": "angle_deg", "joint": 0,
-            "steps": [{"angle_deg": 0, "hold_s": 0.4}, {"angle_deg": 10, "hold_s": 5}]}  # fmt: skip
-    r = server.http.post("/api/runs", json={"joints": {"trajectory": back}, "controller": "model"})
-    assert r.status_code == 201, r.text
-    ended = server.wait_run(a, 180)
-    assert ended["state"] == "complete", ended["reason"]
-    done = server.wait_run(r.json()["id"], 120)
-    assert done["state"] == "stopped", done
-    assert done["reason"].startswith("it cannot run: from the state it starts in (wire 0 at"), done["reason"]
-    assert "the plan no longer fits" in done["reason"] and "cooling" in done["reason"], done["reason"]
-    assert done["started_s"] is None
-    assert not (server.storage / "runs" / f"run-{done['id']:06d}.h5").exists()  # nothing started
