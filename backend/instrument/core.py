@@ -97,6 +97,7 @@ class Instrument:
             self.sampled, self.send, self._file_attrs, self._plant, self.planner,
             lambda note: self.pump.notify(note),
         )  # fmt: skip
+        self.queue.replan = self.joints.replan_at_start
         self.notes = Notes(self.recorder, self.index, self._lock, self.rig.tick_s, self._note_added)
         self._ready = threading.Event()
         dispatch = EventDispatch(

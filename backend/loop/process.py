@@ -121,6 +121,7 @@ class Loop:
         self.stalled_until = 0.0
         self._pairs = joint_guard.rig_pairs(cfg.rig)  # never both wires of a pair (joint_guard.py)
         self._rule = joint_guard.initial(self._pairs)
+        self._T_last: tuple[float, ...] = ()  # the last tick's readings (a run's start: its guard)
 
     # -- events --------------------------------------------------------
     def stamp(self) -> tuple[int, float, float]:
@@ -208,6 +209,7 @@ class Loop:
         reset_rig = getattr(self.driver, "reset_rig", None)
         if cmd.seed is not None and callable(reset_rig):
             reset_rig(cmd.seed)
+            self._T_last = ()  # the fresh rig's wires are cold: none left hot for the guard
             # A fresh simulated rig, not a jump of the same wire's temperature.
             self.safety = SafetyMonitor(self.cfg.limits, self.n, self.cfg.tick_s)
         self.paper_gains, self.model_gains = cmd.paper_gains, cmd.model_gains
@@ -229,7 +231,7 @@ class Loop:
         self.run_id = cmd.run_id
         self._run_tick0 = self.tick
         self._pairs = cmd.pairs or joint_guard.rig_pairs(self.cfg.rig)
-        self._rule = joint_guard.initial(self._pairs)
+        self._rule = joint_guard.initial(self._pairs, self._T_last)  # a wire left hot stays active
         self.emit(m.RunStarted(*self.stamp(), run_id=cmd.run_id, seed=cmd.seed))
 
     def end_run(self, state: str, reason: str | None = None) -> None:
@@ -270,6 +272,7 @@ class Loop:
         for cmd in commands:
             self.handle(cmd)
         reading = self.driver.read()
+        self._T_last = reading.T_C
         reason = self.safety.check(self.tick, reading, self.outputs)
         if reason is not None and self.tripped is None:
             self.trip(reason)
