@@ -32,6 +32,12 @@ def may_change(conn: HTTPConnection) -> None:
     access.check_lease(conn)
 
 
+def may_compute(conn: HTTPConnection) -> None:
+    """A request that holds the server's one planner (a joint plan): the bearer token, not the
+    lease (anyone with the token may preview a plan while another client drives the rig)."""
+    lab(conn).access.check_token(conn)
+
+
 LabDep = Annotated[Lab, Depends(lab)]
 InstrumentDep = Annotated[Instrument, Depends(instrument)]
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import os
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -80,7 +81,16 @@ def _plan_all(jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]]) ->
     ]
 
 
-def _worker(conn: Any, jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]]) -> None:
+def _exit_with(parent_pid: int) -> None:
+    """End this worker when the server that started it is gone (a SIGKILL leaves no one to
+    terminate it: it would plan on, orphaned, for minutes of CPU)."""
+    while os.getppid() == parent_pid:
+        time.sleep(0.5)
+    os._exit(1)
+
+
+def _worker(conn: Any, jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]], parent_pid: int) -> None:
+    threading.Thread(target=_exit_with, args=(parent_pid,), name="smalab-plan-parent", daemon=True).start()
     try:
         conn.send(("ok", _plan_all(jobs)))
     except Exception as exc:  # said to the run, in words
@@ -176,13 +186,14 @@ class Planner:
                     return
                 job.waiting = False
                 job.proc = self._ctx.Process(
-                    target=_worker, args=(child, jobs), name="smalab-plan", daemon=True
+                    target=_worker, args=(child, jobs, os.getpid()), name="smalab-plan", daemon=True
                 )
                 job.proc.start()
             child.close()
             try:
                 status, value = parent.recv()
             except EOFError:  # terminated (cancelled), or the worker died
+                job.proc.join(5.0)  # its exit code is known once it is joined
                 status, value = "error", f"the planning worker ended (exit code {job.proc.exitcode})"
             finally:
                 parent.close()

@@ -8,7 +8,7 @@ from typing import Any
 from fastapi import APIRouter, Depends, Request, Response
 
 from smalab.backend.api import schemas as s
-from smalab.backend.api.deps import InstrumentDep, LabDep, may_change, trajectory_row
+from smalab.backend.api.deps import InstrumentDep, LabDep, may_change, may_compute, trajectory_row
 from smalab.backend.api.errors import ApiError
 from smalab.backend.api.presenters import trajectory_public, trajectory_summary
 from smalab.backend.api.routers.params import TrajId
@@ -84,7 +84,7 @@ async def preview_trajectory(request: Request, lab: LabDep) -> s.TrajectoryPrevi
 # (the one lock server-wide, backend/instrument/heating_plans.py).
 
 
-@router.post("/api/plans", response_model=s.PlanPublic)
+@router.post("/api/plans", response_model=s.PlanPublic, dependencies=[Depends(may_compute)])
 async def post_plan(body: s.JointRunCreate, request: Request, lab: LabDep) -> s.PlanPublic:
     """The plan of a joint-angle trajectory on this rig's joints, stored nowhere: each wire's
     program, the switches, the cooling waits, the execution time and the warnings. One the
