@@ -150,7 +150,9 @@ def plan_public(run: RunRow) -> s.HeatingPlanPublic | None:
     if plan is None:
         return None
     out = s.HeatingPlanPublic(**plan)
-    if out.phase == "planning" and out.started_s is not None and run.state == "planning":
+    if out.phase == "planning" and run.state != "planning":
+        out.phase = "given up"  # the run ended (stopped, tripped, the server killed) before its plan was made
+    elif out.phase == "planning" and out.started_s is not None:
         out.elapsed_s = round(max(0.0, time.time() - out.started_s), 1)
     return out
 

@@ -89,7 +89,9 @@ def _exit_with(parent_pid: int) -> None:
     os._exit(1)
 
 
-def _worker(conn: Any, jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]], parent_pid: int) -> None:
+def _worker(
+    conn: Any, jobs: list[tuple[Sampled, PlantKnowledge, bool, float | None]], parent_pid: int
+) -> None:
     threading.Thread(target=_exit_with, args=(parent_pid,), name="smalab-plan-parent", daemon=True).start()
     try:
         conn.send(("ok", _plan_all(jobs)))

@@ -86,7 +86,7 @@ class Notes:
             if run.started_s is None:  # removed from the queue, or refused before it started
                 raise Conflict(f"run {rid} has no file (it never started): there is nothing to note")
             why = f" (run {rid} ended {run.state}: {run.reason})" if run.reason else ""
-            raise NotFound(f"run {rid}'s file {path} is missing: the note was not kept{why}")
+            raise NotFound(f"run {rid}'s file {path.name} is missing: the note was not kept{why}")
         events = runfile.read_events(path)
         tick0 = next((e["tick"] for e in events if e.get("kind") == "run_started" and "tick" in e), None)
         if not isinstance(tick0, int):

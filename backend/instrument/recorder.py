@@ -204,6 +204,8 @@ class Recorder:
             return rec.writer.events()
         path = Path(run.path)
         if not path.exists():
+            if run.started_s is not None and run.state not in ("queued", "planning", "running"):
+                raise NotFound(f"run {run.id}'s file {path.name} is missing: its events are not there")
             return []  # queued, or refused before its file
         try:
             return runfile.read_events(path)

@@ -158,8 +158,11 @@ def test_a_note_on_a_finished_run_whose_file_is_gone_says_so_and_changes_nothing
         before = server.http.get(f"/api/runs/{rid}").json()
         r = server.http.post(f"/api/runs/{rid}/notes", json={"t_s": 1.0, "text": "too late"})
         assert r.status_code == 404, r.text
-        assert r.json()["detail"] == f"run {rid}'s file {path} is missing: the note was not kept", r.text
+        assert r.json()["detail"] == f"run {rid}'s file {path.name} is missing: the note was not kept", r.text
         assert "never" not in r.text
+        assert str(path.parent) not in r.text  # the server's folders are not said to a client
+        r = server.http.get(f"/api/runs/{rid}/events")  # not an empty list: the events are not there
+        assert r.status_code == 404 and f"{path.name} is missing" in r.text, r.text
         assert not path.exists() and not path.with_name(path.name + ".note").exists()  # nothing made
         assert server.http.get(f"/api/runs/{rid}").json() == before
     finally:

@@ -150,6 +150,7 @@ def test_an_estop_or_stop_while_planning_leaves_nothing_running(server: Server, 
         assert server.http.post(f"/api/runs/{created['id']}/stop").status_code == 200
     ended = wait_state(server, created["id"], ("stopped",), timeout_s=30)
     assert "heating plan was being made" in ended["reason"] and ended["started_s"] is None
+    assert ended["plan"]["phase"] == "given up", ended["plan"]  # not still "planning"
     h = server.wait_for(lambda h: h["run_id"] is None, timeout_s=30)
     assert h["run_id"] is None
     end = time.monotonic() + 30
@@ -170,3 +171,22 @@ def test_the_planned_controllers_own_gains_are_refused_live_in_words(server: Ser
     assert r.status_code == 422
     assert "fixed for a run" in r.text and "model gains" in r.text
     assert server.http.get("/api/gains").json() == before  # nothing changed
+
+
+def test_a_killed_server_leaves_no_planning_worker(tmp_path: Path) -> None:
+    """A SIGKILLed server cannot terminate its planner's worker: the worker ends itself when its
+    parent is gone (it planned on, orphaned, for minutes of CPU before)."""
+    with Server(tmp_path / "data", speed=20.0) as srv:
+        traj = srv.upload(LONG)
+        created = srv.start_run(traj["id"], controller="planned")
+        wait_state(srv, created["id"], ("planning",))
+        end = time.monotonic() + 30
+        while not planning_workers(srv) and time.monotonic() < end:
+            time.sleep(0.05)
+        workers = planning_workers(srv)
+        assert workers, "no planning worker"
+        srv.kill()
+        _, alive = psutil.wait_procs(workers, timeout=30)  # it looks for its parent every 0.5 s
+        for p in alive:  # not left running when the test fails
+            p.kill()
+        assert not alive, f"planning worker(s) {[p.pid for p in alive]} outlived the killed server"

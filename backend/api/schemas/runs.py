@@ -103,7 +103,7 @@ class HeatingPlanPublic(BaseModel):
     """A run's heating plans: while `planning`, since when and about how long (s); once made,
     per wire (null: not planned) what each was made from and what it predicts."""
 
-    phase: Literal["planning", "made"]
+    phase: Literal["planning", "made", "given up"]
     started_s: float | None = Field(None, description="planning: when it began, s since the epoch")
     estimate_s: float | None = Field(None, description="planning: about how long it takes in all, s")
     elapsed_s: float | None = Field(None, description="planning: how long it has taken so far, s")

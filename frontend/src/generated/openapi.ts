@@ -1165,7 +1165,7 @@ export interface components {
              * Phase
              * @enum {string}
              */
-            phase: "planning" | "made";
+            phase: "planning" | "made" | "given up";
             /**
              * Planning S
              * @description made: how long it took, s
