@@ -2,8 +2,10 @@
 
 A trajectory is sampled into a zero-order-hold reference: the controller gets
 sample i's temperature from t_s[i] until t_s[i + 1] (the paper samples its
-polynomials every 2 s). Strain trajectories go through the inverse
-constitutive model (sim.constitutive) at the rig's load.
+polynomials every 2 s). Strain trajectories are converted along the
+wire's branch at the rig's load (backend/strain_reference.py: heating law
+falling, detwinning band rising), or by the heating law (sim.constitutive)
+for a wire in a joint.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
-from smalab.backend import one_way
+from smalab.backend import one_way, strain_reference
 from smalab.sim import constitutive
 from smalab.sim.params import RigParams, WireParams
 
@@ -286,15 +288,29 @@ def _strain_to_temperature(t: Array, eps: Array, limits: RigLimits, allow_fast: 
         )
         if why is not None:
             raise TrajectoryError(why)
-    T = constitutive.temperature_for_strain(eps, limits.sigma_MPa, wire)
-    unreachable = ~np.isfinite(T)
-    if unreachable.any():
-        i = int(np.argmax(unreachable))
-        raise TrajectoryError(
-            f"strain {eps[i]:g} at t = {t[i]:g} s needs a fully austenitic wire, "
-            "which the model reaches at no finite temperature"
+    if limits.antagonist:
+        # In a joint the antagonist straightens the wire: the heating law (Eq. 7 under the load).
+        T = constitutive.temperature_for_strain(eps, limits.sigma_MPa, wire)
+        unreachable = ~np.isfinite(T)
+        if unreachable.any():
+            i = int(np.argmax(unreachable))
+            raise TrajectoryError(
+                f"strain {eps[i]:g} at t = {t[i]:g} s needs a fully austenitic wire, "
+                "which the model reaches at no finite temperature"
+            )
+        return T
+    try:
+        return strain_reference.temperature_reference(
+            t,
+            eps,
+            wire,
+            sigma_MPa=limits.sigma_MPa,
+            stiffness_MPa=limits.stiffness_MPa,
+            cold_C=limits.ambient_C,
+            a2_per_s=limits.a2_per_s,
         )
-    return T
+    except strain_reference.StrainReferenceError as exc:
+        raise TrajectoryError(str(exc)) from None
 
 
 def _check_temperatures(t: Array, T: Array, limits: RigLimits, allow_fast: bool, continuous: bool) -> None:

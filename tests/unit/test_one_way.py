@@ -21,8 +21,14 @@ from smalab.sim.params import WireParams
 
 RIGS = Path(__file__).parents[2] / "rigs"
 WIRE = WireParams()
-# Recover to 0.006, then straighten again to 0.015 (within the quasi-static rate).
-UP_AGAIN = {"kind": "table", "variable": "strain", "t_s": [0, 20, 60], "values": [0.015, 0.006, 0.015]}
+# Recover to 0.006, hold it 10 s (the wire cools from the heating branch to where a load
+# detwins it: backend/strain_reference.py), then straighten again to 0.015 (quasi-static rates).
+UP_AGAIN = {
+    "kind": "table",
+    "variable": "strain",
+    "t_s": [0, 30, 40, 80],
+    "values": [0.015, 0.006, 0.006, 0.015],
+}
 DOWN = {"kind": "table", "variable": "strain", "t_s": [0, 20, 60], "values": [0.015, 0.010, 0.006]}
 
 
@@ -34,7 +40,7 @@ def test_without_a_bias_a_rising_strain_is_refused_in_words() -> None:
     with pytest.raises(TrajectoryError) as err:
         sample(parse_json(UP_AGAIN), limits())
     msg = str(err.value)
-    assert msg.startswith("strain 0.00645 at t = 22 s rises again from 0.006")
+    assert msg.startswith("strain 0.00645 at t = 42 s rises again from 0.006")
     assert "a one-way wire keeps its shape as it cools" in msg
     assert "the rig's load is 0 MPa there" in msg and "[[joint]]" in msg and "--load/--spring" in msg
     # Falling strain (heating) is what a one-way wire does: unchanged.
@@ -69,8 +75,8 @@ def test_a_partial_detwinning_load_reaches_only_part_of_the_way() -> None:
 
 def test_a_spring_is_a_bias_where_its_stress_detwins() -> None:
     # sigma = 60 + 8000 (eps_L - eps) falls as the wire straightens: it detwins part of the way.
-    # At 0.01095 (t = 42 s) it is 60 + 8000 * (0.0195 - 0.01095) = 128.4 MPa, which reaches 0.00954.
-    with pytest.raises(TrajectoryError, match=r"strain 0.01095 at t = 42 s .* load is 128.4 MPa there"):
+    # At 0.01095 (t = 62 s) it is 60 + 8000 * (0.0195 - 0.01095) = 128.4 MPa, which reaches 0.00954.
+    with pytest.raises(TrajectoryError, match=r"strain 0.01095 at t = 62 s .* load is 128.4 MPa there"):
         sample(parse_json(UP_AGAIN), limits(sigma_MPa=60.0, stiffness_MPa=8000.0))
     s = 0.5 * (1.0 - np.cos(np.pi * 28.4 / 70.0))
     assert one_way.highest_after_cooling(0.006, 128.4, WIRE, 22.0) == pytest.approx(
@@ -125,7 +131,7 @@ def test_simulate_refuses_a_rising_strain_unless_given_a_load(tmp_path: Path) ->
     path.write_text(json.dumps(UP_AGAIN))
     p = smalab("simulate", str(path), "--json")
     assert p.returncode == 2
-    assert p.stderr.startswith("smalab: error: strain 0.00645 at t = 22 s rises again from 0.006")
+    assert p.stderr.startswith("smalab: error: strain 0.00645 at t = 42 s rises again from 0.006")
     assert p.stdout == ""
     p = smalab("simulate", str(path), "--json", "--load", "200")
     assert p.returncode == 0, p.stderr

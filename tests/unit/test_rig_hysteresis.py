@@ -111,16 +111,22 @@ def test_simulate_with_a_load_straightens_the_wire_it_cools(tmp_path: Path) -> N
     assert eps[-1] > 0.02  # straight again: eps_L + sigma / E_M = 0.0236
 
 
-def test_simulate_with_a_load_follows_a_rising_strain_only_where_the_load_detwins(tmp_path: Path) -> None:
+def test_simulate_with_a_load_follows_a_strain_that_falls_then_rises(tmp_path: Path) -> None:
     # The one-way check (backend/one_way.py) accepts a rising strain under 200 MPa: the load
-    # can straighten the wire once it is cooled into the detwinning band (below 49.5 °C at
-    # 200 MPa). The controllers convert a strain to a temperature by the heating law (Eq. 7
-    # under the load), which asks for 49-55 °C here: above the band, so the simulated wire,
-    # one-way now, keeps its recovered shape and does not follow the rise (docs/joints.md).
-    up_again = {"kind": "table", "variable": "strain", "t_s": [0, 80, 180], "values": [0.015, 0.006, 0.015]}
+    # straightens the wire once it is cooled into the detwinning band (below 49.5 °C). The
+    # strain reference follows the wire's branch (backend/strain_reference.py): the heating law
+    # on the fall, the band on the rise, the 10 s hold cooling from one to the other.
+    up_again = {
+        "kind": "table",
+        "variable": "strain",
+        "t_s": [0, 80, 90, 190],
+        "values": [0.015, 0.006, 0.006, 0.015],
+    }
     d = _simulate(tmp_path, up_again, "--load", "200")
-    late = d["t_traj_s"].to_numpy() > 100.0
-    eps, T = d["strain_measured"].to_numpy(), d["T_meas_C"].to_numpy()
+    t, eps, T = d["t_traj_s"].to_numpy(), d["strain_measured"].to_numpy(), d["T_meas_C"].to_numpy()
+    ref = np.interp(np.floor(t / 2.0) * 2.0, up_again["t_s"], up_again["values"])  # the 2 s samples
     assert np.min(eps) < 0.0065  # it followed the fall
-    assert np.min(T[late]) > 48.0  # held above the detwinning band
-    assert np.ptp(eps[late]) < 2e-4  # and kept its shape there
+    rise = t >= 90.0
+    assert np.max(T[rise]) < 49.5  # in the detwinning band
+    assert eps[-1] > 0.0145  # straightened again as asked (0.015)
+    assert np.sqrt(np.mean((ref[rise] - eps[rise]) ** 2)) < 2e-3  # measured 9.1e-4 (seed 0)
