@@ -44,7 +44,8 @@ Array = NDArray[np.float64]
 HOLD_TOLERANCE = 1e-6  # strain: a sample within this of the wire's strain is a hold
 CHECK_TOLERANCE = 2e-6  # strain: the walked wire must show the asked strain to this
 BAND_EDGE = 1e-7  # strain: where the band "starts" (the strain risen by this)
-_ITERATIONS = 50  # bisection in T: (hi - lo) / 2^50 is ~1e-12 °C
+_WIDTH_C = 1e-9  # bisection in T down to this, °C
+_BRACKET_C = 0.5  # first half-width of the bracket around the last sample's T, °C
 _COOL_MARGIN_C = 1e-3  # stay this far above the passive-cooling floor (trajectories checks at 1e-6)
 
 
@@ -53,17 +54,30 @@ class StrainReferenceError(ValueError):
 
 
 def _highest_T_at_least(
-    state: WireState, target: float, sigma: float, wire: WireParams, lo: float, hi: float
+    state: WireState, target: float, sigma: float, wire: WireParams, lo: float, hi: float, near: float
 ) -> float:
-    """The highest T in [lo, hi] where the wire brought from `state` shows >= target.
+    """The highest T in [lo, hi] where the wire brought from `state` shows >= target
+    (the strain at lo must be >= target).
 
     The shown strain is non-increasing in T (heating lowers it, a cooler wire
     detwins more), so this is the root where it is strict and the top of a
     flat stretch (the start of the transformation, as constitutive's inverse).
+    The bracket grows from `near` (the last sample's T: the root is usually close).
     """
-    for _ in range(_ITERATIONS):
+
+    def at_least(T: float) -> bool:
+        return hysteresis.strain_at(state, T, sigma, wire)[0] >= target
+
+    step = _BRACKET_C
+    while step < hi - lo:
+        a, b = max(lo, near - step), min(hi, near + step)
+        if (a == lo or at_least(a)) and (b == hi or not at_least(b)):
+            lo, hi = a, b
+            break
+        step *= 4.0
+    while hi - lo > _WIDTH_C:
         mid = 0.5 * (lo + hi)
-        if hysteresis.strain_at(state, mid, sigma, wire)[0] >= target:
+        if at_least(mid):
             lo = mid
         else:
             hi = mid
@@ -105,7 +119,7 @@ def temperature_reference(
         if i > 0 and abs(target - now) <= HOLD_TOLERANCE:
             Ti = float(T[i - 1])
             if _rises_next(eps, i, now):
-                edge = _highest_T_at_least(state, target + BAND_EDGE, sigma, wire, cold_C, Ti)
+                edge = _highest_T_at_least(state, target + BAND_EDGE, sigma, wire, cold_C, Ti, Ti)
                 floor = cold_C + (Ti - cold_C) * math.exp(-a2_per_s * float(t[i] - t[i - 1]))
                 Ti = min(Ti, max(edge, floor + _COOL_MARGIN_C))
         else:
@@ -119,7 +133,8 @@ def temperature_reference(
                     f"strain {target:g} at t = {float(t[i]):g} s needs a fully austenitic wire, "
                     "which the model reaches at no finite temperature"
                 )
-            Ti = _highest_T_at_least(state, target, sigma, wire, cold_C, hi_C)
+            near = float(T[i - 1]) if i > 0 else wire.A_s_C
+            Ti = _highest_T_at_least(state, target, sigma, wire, cold_C, hi_C, near)
             if i > 0 and target > now:
                 _check_reversal(t, i, float(T[i - 1]), Ti, now, target, cold_C, a2_per_s)
         T[i] = Ti
