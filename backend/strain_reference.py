@@ -23,8 +23,9 @@ a spring's sigma + k (eps_L - eps) at the strain asked for):
 
 Both branches are one scalar root in T of the same monotone function, the
 strain `respond` gives from the current state at T (non-increasing in T), so
-the reference is checked by construction; `walk` runs `respond` along the
-reference to check it again. Units: °C, MPa, s, strain 1. Pure: no clocks, no I/O.
+the reference is right by construction; `walk` runs `respond` along it
+once more and a sample off by more than CHECK_TOLERANCE is refused.
+Units: °C, MPa, s, strain 1. Pure: no clocks, no I/O.
 """
 
 from __future__ import annotations
@@ -139,6 +140,14 @@ def temperature_reference(
                 _check_reversal(t, i, float(T[i - 1]), Ti, now, target, cold_C, a2_per_s)
         T[i] = Ti
         state = hysteresis.respond(state, Ti, sigma, wire)
+    shown = walk(T, eps, wire, sigma_MPa=sigma_MPa, stiffness_MPa=stiffness_MPa)
+    off = np.abs(shown - eps) > CHECK_TOLERANCE
+    if off.any():
+        i = int(np.argmax(off))
+        raise StrainReferenceError(
+            f"strain {float(eps[i]):.4g} at t = {float(t[i]):g} s: the wire brought along the reference "
+            f"shows {shown[i]:.4g} there (the model's branch cannot give it)"
+        )
     return T
 
 

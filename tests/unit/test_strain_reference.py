@@ -111,3 +111,11 @@ def test_a_strain_that_needs_full_austenite_is_refused() -> None:
             a2_per_s=0.047,
         )
     assert math.isinf(float(constitutive.temperature_for_strain(0.0, 0.0, WireParams())))
+
+
+def test_a_reference_the_wire_would_not_follow_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the final walk catches a root that is off (here: forced 1 °C too hot)
+    found = strain_reference._highest_T_at_least
+    monkeypatch.setattr(strain_reference, "_highest_T_at_least", lambda *a: found(*a) + 1.0)
+    with pytest.raises(TrajectoryError, match=r"at t = 0 s: the wire brought along"):
+        sample(parse_json(FALL_HOLD_RISE), LOADED)
