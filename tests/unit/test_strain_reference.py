@@ -114,8 +114,14 @@ def test_a_strain_that_needs_full_austenite_is_refused() -> None:
 
 
 def test_a_reference_the_wire_would_not_follow_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
-    # the final walk catches a root that is off (here: forced 1 °C too hot)
-    found = strain_reference._highest_T_at_least
-    monkeypatch.setattr(strain_reference, "_highest_T_at_least", lambda *a: found(*a) + 1.0)
-    with pytest.raises(TrajectoryError, match=r"at t = 0 s: the wire brought along"):
+    # the final walk's check: a wire that showed 1e-5 more at the 4th sample than asked
+    real = strain_reference.walk
+
+    def off(*a: object, **kw: float) -> np.ndarray:
+        shown = real(*a, **kw)  # type: ignore[arg-type]
+        shown[3] += 1e-5
+        return shown
+
+    monkeypatch.setattr(strain_reference, "walk", off)
+    with pytest.raises(TrajectoryError, match=r"at t = 6 s: the wire brought along the reference shows"):
         sample(parse_json(FALL_HOLD_RISE), LOADED)
