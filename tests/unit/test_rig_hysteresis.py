@@ -129,4 +129,4 @@ def test_simulate_with_a_load_follows_a_strain_that_falls_then_rises(tmp_path: P
     rise = t >= 90.0
     assert np.max(T[rise]) < 49.5  # in the detwinning band
     assert eps[-1] > 0.0145  # straightened again as asked (0.015)
-    assert np.sqrt(np.mean((ref[rise] - eps[rise]) ** 2)) < 2e-3  # measured 9.1e-4 (seed 0, the paper's controller)
+    assert np.sqrt(np.mean((ref[rise] - eps[rise]) ** 2)) < 2e-3  # 9.1e-4 measured (seed 0, paper's)
