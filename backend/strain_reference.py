@@ -36,12 +36,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smalab.backend import one_way
-from smalab.sim import hysteresis
+from smalab.sim import constitutive, hysteresis
 from smalab.sim.hysteresis import STRAIGHT, WireState
 from smalab.sim.params import WireParams
 
 Array = NDArray[np.float64]
 
+QUASI_STATIC_STRAIN_RATE = 0.0005  # 1/s (Prahlad & Chopra, section 3.2)
 HOLD_TOLERANCE = 1e-6  # strain: a sample within this of the wire's strain is a hold
 CHECK_TOLERANCE = 2e-6  # strain: the walked wire must show the asked strain to this
 BAND_EDGE = 1e-7  # strain: where the band "starts" (the strain risen by this)
@@ -52,6 +53,57 @@ _COOL_MARGIN_C = 1e-3  # stay this far above the passive-cooling floor (trajecto
 
 class StrainReferenceError(ValueError):
     """A strain the wire cannot be brought to here; the message names the time and why."""
+
+
+def reference_for_trajectory(
+    t: Array,
+    eps: Array,
+    wire: WireParams,
+    *,
+    sigma_MPa: float,
+    stiffness_MPa: float,
+    antagonist: bool,
+    cold_C: float,
+    a2_per_s: float,
+    allow_fast: bool,
+) -> Array:
+    """A strain trajectory's checks (range, quasi-static rate, one_way.py) and its reference, °C.
+
+    antagonist: every wire is in a joint, its antagonist straightens it: the
+    heating law (Eq. 7 under the load, constitutive.temperature_for_strain).
+    """
+    for i in range(len(eps)):
+        if not 0.0 <= eps[i] <= wire.eps_L:
+            raise StrainReferenceError(
+                f"strain {eps[i]:g} at t = {t[i]:g} s is outside what the wire can recover "
+                f"[0, {wire.eps_L:g}]"
+            )
+    if not allow_fast and len(eps) > 1:
+        rate = np.abs(np.diff(eps)) / np.diff(t)
+        over = rate > QUASI_STATIC_STRAIN_RATE * (1 + 1e-9)
+        if over.any():
+            i = int(np.argmax(over))
+            raise StrainReferenceError(
+                f"strain rate {rate[i]:.3g} 1/s at t = {t[i]:g} s is above the quasi-static limit "
+                f"{QUASI_STATIC_STRAIN_RATE:g} 1/s; set allow_fast to run it anyway"
+            )
+    if not antagonist:
+        why = one_way.refusal(t, eps, wire, sigma_MPa=sigma_MPa, stiffness_MPa=stiffness_MPa, cold_C=cold_C)
+        if why is not None:
+            raise StrainReferenceError(why)
+    if antagonist:
+        T = constitutive.temperature_for_strain(eps, sigma_MPa, wire)
+        unreachable = ~np.isfinite(T)
+        if unreachable.any():
+            i = int(np.argmax(unreachable))
+            raise StrainReferenceError(
+                f"strain {eps[i]:g} at t = {t[i]:g} s needs a fully austenitic wire, "
+                "which the model reaches at no finite temperature"
+            )
+        return T
+    return temperature_reference(
+        t, eps, wire, sigma_MPa=sigma_MPa, stiffness_MPa=stiffness_MPa, cold_C=cold_C, a2_per_s=a2_per_s
+    )
 
 
 def _highest_T_at_least(

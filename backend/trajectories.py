@@ -22,15 +22,14 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
-from smalab.backend import one_way, strain_reference
-from smalab.sim import constitutive
+from smalab.backend import strain_reference
 from smalab.sim.params import RigParams, WireParams
 
 Array = NDArray[np.float64]
 
 MAX_SAMPLES = 1_000_000
 MAX_POLY_DEGREE = 12
-QUASI_STATIC_STRAIN_RATE = 0.0005  # 1/s (Prahlad & Chopra, section 3.2)
+QUASI_STATIC_STRAIN_RATE = strain_reference.QUASI_STATIC_STRAIN_RATE  # 1/s
 QUASI_STATIC_HEATING_RATE = 1.6  # °C/s, the paper's equivalent (section 3.2)
 
 
@@ -261,53 +260,18 @@ def _check_count(duration_s: float, sample_s: float) -> int:
 
 
 def _strain_to_temperature(t: Array, eps: Array, limits: RigLimits, allow_fast: bool) -> Array:
-    wire = limits.wire
-    for i in range(len(eps)):
-        if not 0.0 <= eps[i] <= wire.eps_L:
-            raise TrajectoryError(
-                f"strain {eps[i]:g} at t = {t[i]:g} s is outside what the wire can recover "
-                f"[0, {wire.eps_L:g}]"
-            )
-    if not allow_fast and len(eps) > 1:
-        rate = np.abs(np.diff(eps)) / np.diff(t)
-        over = rate > QUASI_STATIC_STRAIN_RATE * (1 + 1e-9)
-        if over.any():
-            i = int(np.argmax(over))
-            raise TrajectoryError(
-                f"strain rate {rate[i]:.3g} 1/s at t = {t[i]:g} s is above the quasi-static limit "
-                f"{QUASI_STATIC_STRAIN_RATE:g} 1/s; set allow_fast to run it anyway"
-            )
-    if not limits.antagonist:
-        why = one_way.refusal(
-            t,
-            eps,
-            wire,
-            sigma_MPa=limits.sigma_MPa,
-            stiffness_MPa=limits.stiffness_MPa,
-            cold_C=limits.ambient_C,
-        )
-        if why is not None:
-            raise TrajectoryError(why)
-    if limits.antagonist:
-        # In a joint the antagonist straightens the wire: the heating law (Eq. 7 under the load).
-        T = constitutive.temperature_for_strain(eps, limits.sigma_MPa, wire)
-        unreachable = ~np.isfinite(T)
-        if unreachable.any():
-            i = int(np.argmax(unreachable))
-            raise TrajectoryError(
-                f"strain {eps[i]:g} at t = {t[i]:g} s needs a fully austenitic wire, "
-                "which the model reaches at no finite temperature"
-            )
-        return T
+    """The strain trajectory's checks and its temperature reference (backend/strain_reference.py)."""
     try:
-        return strain_reference.temperature_reference(
+        return strain_reference.reference_for_trajectory(
             t,
             eps,
-            wire,
+            limits.wire,
             sigma_MPa=limits.sigma_MPa,
             stiffness_MPa=limits.stiffness_MPa,
+            antagonist=limits.antagonist,
             cold_C=limits.ambient_C,
             a2_per_s=limits.a2_per_s,
+            allow_fast=allow_fast,
         )
     except strain_reference.StrainReferenceError as exc:
         raise TrajectoryError(str(exc)) from None
