@@ -41,6 +41,9 @@ PLAN_S_PER_TRAJ_S = (0.1, 0.28, 22.0)
 WORKER_START_S = 2.0
 
 
+POOR_PLAN_RMS_C = 0.5  # °C: a plan predicting worse than this says so (the polynomials' plans: ~0.05)
+
+
 def planned_wires(controllers: Sequence[str], refs: Sequence[Sampled | None]) -> list[int]:
     """The wires whose controller needs a plan made (a step sequence is left to `model`,
     as the headless run does; open-loop and held-off wires need none)."""
@@ -134,7 +137,13 @@ def provenance(
     }
     if plan is None:
         return {**base, "plan": "none: a step sequence is left to the model controller"}
-    return {**base, "plan": "made", "periods": len(plan.width_ms), "predicted_rms_C": plan.rms_C}
+    out = {**base, "plan": "made", "periods": len(plan.width_ms), "predicted_rms_C": plan.rms_C}
+    if plan.rms_C > POOR_PLAN_RMS_C:
+        out["warning"] = (
+            f"the plan itself predicts an RMS error of {plan.rms_C:.3g} °C: the trajectory asks for more "
+            "heating, or faster cooling, than this wire can give (no controller follows it closer)"
+        )
+    return out
 
 
 class Planner:

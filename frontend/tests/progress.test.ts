@@ -89,5 +89,8 @@ describe("planningText", () => {
       "Run 6: Planning the heating: about 1 min 15 s; it starts when the plan is made.",
     );
     expect(planningText(7, null, 0)).toBe("Run 7: Planning the heating: a moment; it starts when the plan is made.");
+    expect(planningText(8, { phase: "planning", started_s: 1000, estimate_s: 14 }, 1030)).toBe(
+      "Run 8: Planning the heating: 30 s so far, longer than the 14 s expected (a busy machine plans slower); it starts when the plan is made.",
+    );
   });
 });

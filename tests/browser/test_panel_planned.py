@@ -29,7 +29,8 @@ def test_picking_planned_shows_the_planning_phase_then_the_run(
     page.get_by_role("button", name="Start", exact=True).click()
     progress = page.locator("#progress")
     expect(progress).to_have_text(
-        re.compile(r"Run \d+: Planning the heating: about \d+ (s|min)"), timeout=30000
+        re.compile(r"Run \d+: Planning the heating: (about \d+ (s|min)|.* so far, longer than the)"),
+        timeout=30000,
     )
     rid = server.http.get("/api/health").json()["run_id"]
     assert server.http.get(f"/api/runs/{rid}").json()["state"] in ("planning", "running")

@@ -65,3 +65,19 @@ def test_the_loop_builds_the_planned_controller_from_the_plan_given_never_plans(
         ).unplanned()
         == []
     )
+
+
+def test_a_plan_that_predicts_a_poor_figure_says_so_with_the_run() -> None:
+    """A 30 °C/s ramp's plan predicted 29 °C RMS and the run ended complete with no word (attack
+    review): the plan's record now warns; a plan that tracks does not."""
+    import numpy as np
+
+    from smalab.backend.control.heating_plan import HeatingPlan
+
+    def plan(rms_C: float) -> HeatingPlan:
+        z = np.zeros(3)
+        return HeatingPlan(period_s=0.2, width_ms=z, T_true_C=z, T_lagged_C=z, power_hist=z, rms_C=rms_C)
+
+    poor = hp.provenance(plan(29.0), PlantKnowledge(), None, 1.0, True, None)
+    assert "predicts an RMS error of 29 °C" in poor["warning"]
+    assert "warning" not in hp.provenance(plan(0.06), PlantKnowledge(), None, 1.0, True, None)

@@ -70,6 +70,10 @@ export function planningText(runId: number, plan: PlanningPhase | null | undefin
   const est = plan?.estimate_s ?? null;
   const started = plan?.started_s ?? null;
   const so = started !== null ? Math.max(0, now_s - started) : (plan?.elapsed_s ?? null);
+  if (est !== null && so !== null && so > est + 1) {
+    // the estimate was this machine's pace at the last plan: say it is taking longer, not "about 14 s" at 30 s
+    return `Run ${runId}: Planning the heating: ${formatDuration(so)} so far, longer than the ${formatDuration(Math.max(est, 1))} expected (a busy machine plans slower); it starts when the plan is made.`;
+  }
   const about = est !== null ? `about ${formatDuration(Math.max(est, 1))}` : "a moment";
   const sofar = so !== null ? ` (${formatDuration(so)} so far)` : "";
   return `Run ${runId}: Planning the heating: ${about}${sofar}; it starts when the plan is made.`;

@@ -108,7 +108,8 @@ async function start(): Promise<void> {
   if (!run) return;
   store.set("viewing", null);
   await loadRuns();
-  const started = run.state === "planning" ? planningText(run.id, run.plan, Date.now() / 1000) : `Run ${run.id} started.`;
+  // the live planning text (with its clock) is the progress line's; this message is said once
+  const started = run.state === "planning" ? `Run ${run.id}: its heating plan is being made; it starts when the plan is made.` : `Run ${run.id} started.`;
   say(run.state === "queued" ? queuedBehind(run) : started, run.id, run.state === "queued");
   void loadHealth();
 }
