@@ -171,6 +171,9 @@ def test_the_token_on_a_server_that_has_one(token_server: Server) -> None:
             c.delete("/api/view/replay", headers={**proof, "Authorization": f"Bearer {TOKEN}"}).status_code
             == 200
         )
+        # a joint plan holds the server's one planner (a planned run waits for it): the token too
+        r = c.post("/api/plans", json={"trajectory": {"kind": "steps", "steps": []}}, headers=proof)
+        assert r.status_code == 401 and "Authorization" in r.text, r.text
         # preview is rate-limited: a burst of 3, then 0.5 a second
         codes = [c.post("/api/trajectories/preview", json=STEPS).status_code for _ in range(6)]
         assert codes[:3] == [200, 200, 200] and 429 in codes[3:], codes
