@@ -44,7 +44,7 @@ from smalab.backend.headless import RunSetup, as_the_loop_reads
 from smalab.backend.runtable import RunTable
 from smalab.backend.trajectories import Sampled
 from smalab.sim import batch as sb
-from smalab.sim import thermal
+from smalab.sim import hysteresis, thermal
 from smalab.sim.params import RigParams, WireParams
 from smalab.sim.rig import (
     PlantState,
@@ -245,11 +245,16 @@ class _Batch:
             # Row 0 reads the rig's initial values.
             wf[slots.WF_HELD_MEAS] = start.reading_C[w]
             wf[slots.WF_HELD_TRUE] = start.T_C[w]
-            wf[slots.WF_HELD_STRAIN_MODEL] = sb.strain(
-                start.reading_C[w], rig.load.sigma_MPa, self.model_wire[b]
+            # The model wire from STRAIGHT (backend.derived.model_strain), stepped from row 0 on.
+            s0 = hysteresis.STRAIGHT
+            wf[slots.WF_M_XI], wf[slots.WF_M_XI_S], wf[slots.WF_M_XI_A0], wf[slots.WF_M_XI_M0] = (
+                s0.xi,
+                s0.xi_S,
+                s0.xi_A0,
+                s0.xi_M0,
             )
+            wf[slots.WF_M_HEAT_MARK], wf[slots.WF_M_COOL_MARK] = -math.inf, math.inf
             wf[slots.WF_HELD_STRAIN_MEAS] = sb.measured_strain(counts0, self.enc[b], self.model_wire[b])
-            wf[slots.WF_STRAIN_MODEL_OF] = start.reading_C[w]
             wf[slots.WF_STRAIN_MEAS_OF] = counts0
             if r is None:
                 self.wi[b, w, slots.WI_CONTROLLER] = slots.CTRL_OFF

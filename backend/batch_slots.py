@@ -23,14 +23,17 @@ WF_T, WF_LAGGED, WF_READING, WF_DURATION_S = range(4)
 WF_HELD_MEAS, WF_HELD_TRUE, WF_HELD_STRAIN_MODEL, WF_HELD_STRAIN_MEAS = range(4, 8)
 WF_TARGET, WF_START_VALUE, WF_PREV_MEAS, WF_UP = range(8, 12)
 WF_SUM_MEAS, WF_SUM_TRUE, WF_SUM_STRAIN, WF_COUNT, WF_MAX_T = range(12, 17)
-# The inputs the held strains were last evaluated at (a reading, °C; an encoder count).
-WF_STRAIN_MODEL_OF, WF_STRAIN_MEAS_OF = 17, 18
+# The encoder count the held measured strain was last evaluated at.
+WF_STRAIN_MEAS_OF = 17
 # The true wire's transformation history (sim.hysteresis_jit), its strain after the latest tick
 # and the strain of the held row (the tick before the latest conversion).
-WF_XI, WF_XI_S, WF_XI_A0, WF_XI_M0, WF_EPS, WF_HELD_EPS = range(19, 25)
+WF_XI, WF_XI_S, WF_XI_A0, WF_XI_M0, WF_EPS, WF_HELD_EPS = range(18, 24)
 # sim.hysteresis_jit.respond's exact shortcuts, kept from period to period (-inf / +inf: none).
-WF_HEAT_MARK, WF_COOL_MARK = 25, 26
-WF_SLOTS = 27
+WF_HEAT_MARK, WF_COOL_MARK = 24, 25
+# The model wire's history (backend.derived.model_strain: the model wire through each row's
+# reading, tick by tick, from STRAIGHT) and its shortcuts.
+WF_M_XI, WF_M_XI_S, WF_M_XI_A0, WF_M_XI_M0, WF_M_HEAT_MARK, WF_M_COOL_MARK = range(26, 32)
+WF_SLOTS = 32
 
 CTRL_OFF, CTRL_PAPER, CTRL_MODEL = -1, 0, 1
 KIND_OFF, KIND_STEPS, KIND_OTHER = 0, 1, 2

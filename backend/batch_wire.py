@@ -44,12 +44,17 @@ from smalab.backend.batch_slots import (
     WF_HELD_STRAIN_MODEL,
     WF_HELD_TRUE,
     WF_LAGGED,
+    WF_M_COOL_MARK,
+    WF_M_HEAT_MARK,
+    WF_M_XI,
+    WF_M_XI_A0,
+    WF_M_XI_M0,
+    WF_M_XI_S,
     WF_MAX_T,
     WF_PREV_MEAS,
     WF_READING,
     WF_START_VALUE,
     WF_STRAIN_MEAS_OF,
-    WF_STRAIN_MODEL_OF,
     WF_SUM_MEAS,
     WF_SUM_STRAIN,
     WF_SUM_TRUE,
@@ -156,11 +161,10 @@ def wire_period(
     hit = wi[b, w, WI_HIT] != 0
     seen = wi[b, w, WI_SEEN] != 0
     reached_steps = wi[b, w, WI_REACHED_STEPS]
-    # The held row's strains (Eqs. 1-7), evaluated when a counted row first reads them after a
-    # conversion (stale), and each only when its input (a reading, an encoder count) changed.
+    # The held row's encoder strain (Eqs. 1, 2), evaluated when a counted row first reads it
+    # after a conversion (stale), and only when its encoder count changed.
     stale = wi[b, w, WI_STRAIN_STALE] != 0
     strain_model = wf[b, w, WF_HELD_STRAIN_MODEL]
-    strain_model_of = wf[b, w, WF_STRAIN_MODEL_OF]
     strain_meas = wf[b, w, WF_HELD_STRAIN_MEAS]
     strain_meas_of = wf[b, w, WF_STRAIN_MEAS_OF]
     sigma = load[b, sb.LOAD_SIGMA]
@@ -169,6 +173,14 @@ def wire_period(
     eps = wf[b, w, WF_EPS]
     held_eps = wf[b, w, WF_HELD_EPS]
     heat_mark, cool_mark = wf[b, w, WF_HEAT_MARK], wf[b, w, WF_COOL_MARK]
+    # The model wire's history (backend.derived.model_strain): every row's reading, tick by tick.
+    m_xi, m_xi_S, m_xi_A0, m_xi_M0 = (
+        wf[b, w, WF_M_XI],
+        wf[b, w, WF_M_XI_S],
+        wf[b, w, WF_M_XI_A0],
+        wf[b, w, WF_M_XI_M0],
+    )
+    m_heat_mark, m_cool_mark = wf[b, w, WF_M_HEAT_MARK], wf[b, w, WF_M_COOL_MARK]
     spring = load[b, hj.LOAD_SPRING] != 0.0
     model_w, true_w, load_b, enc_b = model_wire[b], true_wire[b], load[b], enc[b]
     # The reference's walk: sample i, and the time at which it moves on to i + 1.
@@ -190,6 +202,17 @@ def wire_period(
             held_true = T
             held_eps = eps
             stale = True
+        # The model wire at the row's reading (sim.hysteresis_jit.tick, as derived.model_strain
+        # runs it): its strain, read only by a counted row.
+        if kind != KIND_OFF:
+            if spring:
+                strain_model, m_xi, m_xi_S, m_xi_A0, m_xi_M0, m_heat_mark, m_cool_mark = hj.tick(
+                    m_xi, m_xi_S, m_xi_A0, m_xi_M0, held_meas, load_b, model_w, m_heat_mark, m_cool_mark
+                )
+            else:
+                m_xi, m_xi_S, m_xi_A0, m_xi_M0, m_heat_mark, m_cool_mark = hj.respond(
+                    m_xi, m_xi_S, m_xi_A0, m_xi_M0, held_meas, sigma, model_w, m_heat_mark, m_cool_mark
+                )
         # Its contribution to the figures (backend.metrics.compute).
         if kind == KIND_OFF:
             max_T = max(max_T, held_true)
@@ -228,11 +251,10 @@ def wire_period(
                     sum_meas += d * d
                     d = held_true - T_ref
                     sum_true += d * d
+                    if not spring:
+                        strain_model = hj.strain(m_xi, m_xi_S, sigma, model_w)
                     if stale:
                         stale = False
-                        if held_meas != strain_model_of:
-                            strain_model_of = held_meas
-                            strain_model = sb.strain(held_meas, sigma, model_w)
                         counts = sb.encoder_counts(held_eps, true_w, enc_b)
                         if counts != strain_meas_of:
                             strain_meas_of = counts
@@ -300,6 +322,12 @@ def wire_period(
     wi[b, w, WI_ON_TICKS] += on_ticks
     wi[b, w, WI_STRAIN_STALE] = 1 if stale else 0
     wf[b, w, WF_HELD_STRAIN_MODEL] = strain_model
-    wf[b, w, WF_STRAIN_MODEL_OF] = strain_model_of
+    wf[b, w, WF_M_XI], wf[b, w, WF_M_XI_S], wf[b, w, WF_M_XI_A0], wf[b, w, WF_M_XI_M0] = (
+        m_xi,
+        m_xi_S,
+        m_xi_A0,
+        m_xi_M0,
+    )
+    wf[b, w, WF_M_HEAT_MARK], wf[b, w, WF_M_COOL_MARK] = m_heat_mark, m_cool_mark
     wf[b, w, WF_HELD_STRAIN_MEAS] = strain_meas
     wf[b, w, WF_STRAIN_MEAS_OF] = strain_meas_of

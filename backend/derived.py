@@ -4,7 +4,11 @@ The telemetry, the run table (CSV, HDF5 exports, metrics) and the 3D view all
 call these, so a wire's strain means the same everywhere:
 
 - model strain: the constitutive model's strain at the measured temperature
-  and the rig's load (sim.constitutive, Eqs. 3-6);
+  and the rig's load, the model wire carrying its transformation history as
+  the simulated rig's wire does (sim.hysteresis: the paper's Eqs. 3-7 with
+  Brinson's split and the cooling branch; compiled, sim.hysteresis_jit). The
+  history is a `ModelState` (W, 4: xi, xi_S, xi_A0, xi_M0), STRAIGHT at a
+  run's start; the callers carry it from chunk to chunk;
 - encoder strain: the strain the encoder's angle implies (Eq. 2, then Eq. 1);
 - stress: force sensing (backend.calibration.force) inverts the two above,
   on their means over a PWM period (api.telemetry_batch.StressSensor live, over
@@ -20,15 +24,64 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smalab.backend.calibration.force import encoder_strain_sd, sense_stress
-from smalab.sim import constitutive, geometry
+from smalab.sim import geometry, hysteresis, hysteresis_jit
 from smalab.sim.params import RigParams, WireParams
 
 Array = NDArray[np.float64]
 
 
-def model_strain(T_meas_C: NDArray[Any], rig: RigParams, wire: WireParams) -> Array:
-    """The constitutive model's strain at the measured temperature, at the rig's load."""
-    return np.asarray(constitutive.strain(T_meas_C, rig.load.sigma_MPa, wire), dtype=np.float64)
+ModelState = Array  # (W, 4): each wire's xi, xi_S, xi_A0, xi_M0 (sim.hysteresis_jit's columns)
+
+
+def straight(n_wires: int) -> ModelState:
+    """The model wires at a run's start: straightened cold (hysteresis.STRAIGHT), as the plant's."""
+    s = hysteresis.STRAIGHT
+    return np.tile(np.array([s.xi, s.xi_S, s.xi_A0, s.xi_M0], dtype=np.float64), (n_wires, 1))
+
+
+def model_strain(
+    T_meas_C: NDArray[Any], rig: RigParams, wire: WireParams, state: ModelState | None = None
+) -> tuple[Array, ModelState]:
+    """The model wire's strain at each measured temperature (rows: ticks, (n, W); or one row,
+    (W,)) under the rig's load, taken through the readings in order from `state` (STRAIGHT if
+    None): (strain, the state after the last row). `state` is not changed. Pure."""
+    T = np.asarray(T_meas_C, dtype=np.float64)
+    rows = T[None, :] if T.ndim == 1 else T
+    wires = np.array(straight(rows.shape[1]) if state is None else state, dtype=np.float64, copy=True)
+    eps = hysteresis_jit.wire_ticks(
+        np.ascontiguousarray(rows),
+        wires,
+        hysteresis_jit.load_vector(rig.load),
+        hysteresis_jit.wire_vector(wire),
+    )
+    out = np.asarray(eps, dtype=np.float64)
+    return (out[0] if T.ndim == 1 else out), wires
+
+
+class ModelStrains:
+    """The model wires' strain on the live telemetry (api.telemetry_batch, the 3D view), their
+    history (model_strain) carried from batch to batch: STRAIGHT again wherever the rows' run_id
+    changes (a run's start, its end), so a run's live model strain is the one its file gives."""
+
+    def __init__(self, rig: RigParams, wire: WireParams) -> None:
+        self.rig = rig
+        self.wire = wire
+        self._run_id: int | None = None
+        self._state: ModelState | None = None
+
+    def __call__(self, T: NDArray[Any], run_id: NDArray[Any]) -> NDArray[np.float64]:
+        T = np.asarray(T, dtype=np.float64)
+        ids = np.asarray(run_id)
+        out = np.empty(T.shape)
+        if not len(T):
+            return out
+        cuts = np.flatnonzero(ids[1:] != ids[:-1]) + 1
+        for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(T)], strict=True):
+            rid = int(ids[lo])
+            if rid != self._run_id:
+                self._run_id, self._state = rid, None  # a new run (or none): STRAIGHT
+            out[lo:hi], self._state = model_strain(T[lo:hi], self.rig, self.wire, self._state)
+        return out
 
 
 def encoder_strain(encoder_counts: NDArray[Any], rig: RigParams, wire: WireParams) -> Array:
@@ -37,10 +90,16 @@ def encoder_strain(encoder_counts: NDArray[Any], rig: RigParams, wire: WireParam
 
 
 def strains(
-    T_meas_C: NDArray[Any], encoder_counts: NDArray[Any], rig: RigParams, wire: WireParams
-) -> tuple[Array, Array]:
-    """(model strain, encoder strain), as the telemetry, the run table and the 3D view show them."""
-    return model_strain(T_meas_C, rig, wire), encoder_strain(encoder_counts, rig, wire)
+    T_meas_C: NDArray[Any],
+    encoder_counts: NDArray[Any],
+    rig: RigParams,
+    wire: WireParams,
+    state: ModelState | None = None,
+) -> tuple[Array, Array, ModelState]:
+    """(model strain, encoder strain, the model wires' state after the rows), as the telemetry,
+    the run table and the 3D view show them; `state` as model_strain's."""
+    eps, after = model_strain(T_meas_C, rig, wire, state)
+    return eps, encoder_strain(encoder_counts, rig, wire), after
 
 
 def block_means(x: NDArray[Any], n: int) -> Array:

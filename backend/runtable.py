@@ -56,7 +56,7 @@ class RunTable:
     T_true_C: Array  # the simulated rig's truth; NaN on hardware
     width_ms: Array  # the period's pulse width in force at that tick
     switch: NDArray[np.bool_]
-    strain_model: Array  # the constitutive model's strain at T_meas
+    strain_model: Array  # the model wire's strain at T_meas, through the run's readings in order
     strain_measured: Array  # the encoder's strain (Eqs. 2, 1); NaN without one
     encoder_counts: NDArray[np.int64]
     tick_s: float
@@ -98,7 +98,8 @@ class RunTable:
             width_ms[:full] = np.repeat(per_period, period_ticks, axis=0)
             if full < n:
                 width_ms[full:] = switch[full:].sum(axis=0) * dt * 1000.0
-        strain_model, strain_measured = derived.strains(T_meas_C, encoder_counts, rig, model_wire)
+        # The model wire through the whole run's readings from STRAIGHT (its history, as the plant's).
+        strain_model, strain_measured, _ = derived.strains(T_meas_C, encoder_counts, rig, model_wire)
         return cls(
             t_s=t_s,
             t_traj_s=t_traj,

@@ -177,6 +177,7 @@ class WireView:
         self.port_asked = port
         self.proxy_secret = secrets.token_urlsafe(32)  # sent by the API's proxy alone (PROXY_HEADER)
         self._latest: dict[str, Any] | None = None
+        self._model = derived.ModelStrains(rig, wire)  # the live model wires' history (every row)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -275,18 +276,27 @@ class WireView:
     # -- feeding -----------------------------------------------------------------
     def listener(self, note: Notification) -> None:
         """From the pump thread: keep only the newest row (events change nothing drawn)."""
-        if not isinstance(note, Telemetry) or self.replaying is not None or not len(note.rows):
+        if not isinstance(note, Telemetry) or not len(note.rows):
+            return
+        eps = self._model(note.rows["T_meas_C"], note.rows["run_id"])  # every row: the history
+        if self.replaying is not None:
             return
         row = note.rows[-1]
         with self._lock:
             self._latest = {
                 "T": row["T_meas_C"].astype(np.float64),
+                "eps": eps[-1],
                 "counts": row["encoder_counts"].astype(np.int64),
                 **(self.cannula.row_fields(row) if self.cannula else {}),
             }
 
-    def shapes_for(self, T: NDArray[np.float64], counts: NDArray[np.int64] | None) -> list[WireShape]:
-        eps = derived.model_strain(T, self.rig, self.wire)
+    def shapes_for(
+        self, T: NDArray[np.float64], counts: NDArray[np.int64] | None, eps: NDArray[np.float64] | None = None
+    ) -> list[WireShape]:
+        """The wires drawn: the model wire bent to `eps` (its strain with its history: the live
+        rows', a replayed run's table's; None: the straightened wire brought to T)."""
+        if eps is None:
+            eps = derived.model_strain(T, self.rig, self.wire)[0]
         out = []
         for w in range(len(T)):
             k_meas = theta = None
@@ -306,7 +316,7 @@ class WireView:
             try:
                 with self._drawing:
                     if self.replaying is None:
-                        self.draw(self.shapes_for(latest["T"], latest["counts"]),
+                        self.draw(self.shapes_for(latest["T"], latest["counts"], latest["eps"]),
                                   self.cannula.live(latest) if self.cannula else None)  # fmt: skip
             except Exception:  # a viewer problem must not end the view
                 log.exception("3D view redraw failed")
@@ -371,7 +381,8 @@ class WireView:
             def draw(k: int) -> None:
                 c = self.cannula.replayed(table, k) if self.cannula else None
                 with self._drawing:
-                    self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k]), c)
+                    eps = table.strain_model[k]  # the run's whole history: the state at k
+                    self.draw(self.shapes_for(table.T_meas_C[k], table.encoder_counts[k], eps), c)
 
             self._play = Replay(run_id, table, clock, bool(hold), draw, self._replay_ended)
             self.replaying = run_id

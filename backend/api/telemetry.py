@@ -30,6 +30,7 @@ from collections.abc import Callable
 
 from fastapi import WebSocket
 
+from smalab.backend import derived
 from smalab.backend.api.telemetry_batch import Sensing, StressSensor, telemetry_message
 from smalab.backend.api.telemetry_joints import JOINT_FIELDS, JointRunOf, JointTelemetry
 from smalab.backend.api.ws_messages import StatusMessage, event_message, note_message, planning_message
@@ -109,6 +110,7 @@ class TelemetryHub:
         self.wire = wire
         self.sensing = sensing or (lambda: Sensing(wire))
         self.stress = StressSensor(rig, period_ticks)  # its period means run on from batch to batch
+        self.model = derived.ModelStrains(rig, wire)  # the model wires' history, from batch to batch
         self._stale = True
         self._sensing: Sensing | None = None
         self.clients: set[_Client] = set()
@@ -121,13 +123,15 @@ class TelemetryHub:
         """Called from the pump thread."""
         if self.loop is None or not self.clients:
             self._stale = True
+            if isinstance(note, Telemetry):
+                self.model(note.rows["T_meas_C"], note.rows["run_id"])  # the history needs every row
             return
         if isinstance(note, Telemetry):
             sensing = self.sensing()
             if self._stale or sensing != self._sensing:  # a gap, or a new calibration: no old means
                 self.stress = StressSensor(self.rig, self.stress.period_ticks)
                 self._stale, self._sensing = False, sensing
-            batch = telemetry_message(note.rows, self.rig, self.wire, sensing, self.stress)
+            batch = telemetry_message(note.rows, self.rig, self.wire, sensing, self.stress, self.model)
             joint_fields = self.joints.fields(note.rows)
             if joint_fields:  # additive: a rig without joints sends exactly what it did
                 batch = batch.model_copy(update=joint_fields)

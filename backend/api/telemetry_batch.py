@@ -103,12 +103,15 @@ def telemetry_message(
     wire: WireParams,
     sensing: Sensing | None = None,
     sensor: StressSensor | None = None,
+    model: derived.ModelStrains | None = None,
 ) -> TelemetryMessage:
     flags = rows["flags"]
     T = rows["T_meas_C"]
     sensor = sensor or StressSensor(rig, 1)
     sigma, sigma_sd = sensor(T, rows["encoder_counts"], sensing or Sensing(wire))
-    strain_model, strain_measured = derived.strains(T, rows["encoder_counts"], rig, wire)
+    model = model or derived.ModelStrains(rig, wire)
+    strain_model = model(T, rows["run_id"])
+    strain_measured = derived.encoder_strain(rows["encoder_counts"], rig, wire)
     return TelemetryMessage.model_construct(
         type="telemetry",
         n_wires=rig.n_wires,

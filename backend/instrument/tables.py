@@ -88,7 +88,9 @@ class RunTables:
         (the calibration's; the model wire if None)."""
         attrs, cols, _ = runfile.read(path)
         w = wire or self.model_wire
-        strain_model, strain_measured = derived.strains(cols["T_meas_C"], cols["encoder_counts"], self.rig, w)
+        strain_model, strain_measured, _ = derived.strains(
+            cols["T_meas_C"], cols["encoder_counts"], self.rig, w
+        )  # the whole run's readings, from STRAIGHT
         sigma, sd = derived.stress(cols["T_meas_C"], cols["encoder_counts"], self.rig, w, self.per, param_sd)
         out: dict[str, NDArray[Any]] = {
             "strain_model": strain_model,
