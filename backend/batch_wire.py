@@ -8,11 +8,14 @@ are independent (their windows are laid out before it), so the wire's state
 is loaded into local variables (kept in registers, not re-read from the
 state arrays every tick) and written back at the period's end.
 
-The strains a row's strain figure needs (Eqs. 1-7: an exp, then arctan2,
-arccos, cos and sin, about 120 ns) are the costliest part of a tick; they are
-evaluated only when a row that counts reads them, at most once per RTD
-conversion, and each is reused while its input (a reading, an encoder count)
-is unchanged. The same operations in the same order as the headless run: a
+The strains a row's strain figure needs are the costliest part of a tick.
+The model strain is the model wire (`sim.hysteresis_jit`, as
+`backend.derived.model_strain` runs it) stepped at every row's reading, its
+history carried in the wire's slots from period to period (with its exact
+shortcuts, mostly two comparisons a tick), its strain (Eq. 3) read only by a
+counted row. The encoder's (Eqs. 1, 2: arctan2, arccos, cos and sin) is
+evaluated only when a counted row reads it, at most once per RTD conversion,
+and reused while its encoder count is unchanged. The same operations in the same order as the headless run: a
 batch of one equals it bit for bit (tests/unit/test_batch.py). Pure.
 """
 

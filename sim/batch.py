@@ -12,7 +12,8 @@ and `LOAD_*` constants name their slots. `plant_vector`, `wire_vector`,
 derived constants (alpha, beta, gamma) computed exactly as `sim.rig` does.
 The wire's hysteresis per tick (its true strain) is `sim.hysteresis_jit.tick`,
 the same function `sim.rig.advance` runs; `strain` here is the heating law
-alone (the model's strain at a reading, `backend.derived.model_strain`).
+alone (no history; the model strain, `backend.derived.model_strain`, is the
+hysteretic model wire, `tick` too).
 """
 
 from __future__ import annotations
