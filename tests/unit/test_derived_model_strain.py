@@ -9,7 +9,9 @@ import pytest
 
 from smalab.backend import derived
 from smalab.backend.api.telemetry_batch import telemetry_message
+from smalab.backend.instrument.listeners import Telemetry
 from smalab.backend.loop.ring import row_dtype
+from smalab.backend.view3d import WireView
 from smalab.sim import constitutive, geometry
 from smalab.sim.params import LoadParams, RigParams, RTDParams
 from smalab.sim.rig import SimRig
@@ -98,3 +100,21 @@ def test_chunked_equals_whole_per_run_and_wire() -> None:
         for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(T)], strict=True)
     ]
     np.testing.assert_array_equal(np.concatenate(live), whole)
+
+
+def test_the_3d_view_bends_the_live_wire_by_its_history() -> None:
+    rig = RigParams(n_wires=2, load=LoadParams(kind="constant", sigma_MPa=0.0))
+    wire = rig.true_wire
+    view = WireView(rig, wire, port=0)  # not started: its listener and shapes alone
+    T = heat_cool(rig)
+    run_id = np.full(len(T), 3)
+    whole, _ = derived.model_strain(T, rig, wire)
+    for lo in range(0, len(T), 250):
+        view.listener(Telemetry(rows(T[lo : lo + 250], run_id[lo : lo + 250])))
+    assert view._latest is not None
+    np.testing.assert_array_equal(view._latest["eps"], whole[-1])
+    shapes = view.shapes_for(view._latest["T"], None, view._latest["eps"])
+    # Cooled back to ambient, the one-way wire stays bent as it was hot (no load),
+    # not as the straightened wire at ambient (the heating law with no history).
+    assert shapes[0].kappa_model_per_mm == pytest.approx(view._kappa(float(whole[-1, 0])))
+    assert shapes[0].kappa_model_per_mm != pytest.approx(view.shapes_for(T[-1], None)[0].kappa_model_per_mm)
