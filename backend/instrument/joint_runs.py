@@ -155,7 +155,7 @@ def plan(
     try:
         return plan_joints(trajs, list(c.joints), c.plant, c.period_ms, options, starts)
     except PlanRefused as exc:
-        nearest = summary([exc.nearest], c) if exc.nearest is not None else None
+        nearest = summary(exc.nearest_plans, c) if exc.nearest_plans is not None else None
         raise PlanRefusal(str(exc), exc.t_s, nearest) from None
 
 

@@ -37,6 +37,7 @@ from smalab.sim import joint_model
 from smalab.sim.joint_model import JointParams
 
 Array = NDArray[np.float64]
+LAG_DEG = 0.5  # a plan this far behind a sample when the next one comes is warned of, deg
 SETTLE_ABOVE_ROOM_C = 0.5  # a hot start wire cools to its threshold only if that is this far above the room
 
 
@@ -51,6 +52,17 @@ class PlannerOptions:
     preheat_margin_C: float = 3.0  # preheat the antagonist to this much below where it moves the joint
     lookahead_margin_s: float = 2.0  # start a reversal's cooling this much earlier than the estimate, s
     stretch: bool = False  # plan the time-stretched version instead of refusing
+    # The start-up preheat's rate, °C/s (None: max_rate_C_per_s). The planner's own choice, not the
+    # trajectory's: period_fit.plan_joints lowers it where several joints preheat at once and their
+    # widths would not fit one period (they share it).
+    startup_rate_C_per_s: float | None = None
+    # The start-up preheat's margin below where the wire moves the joint, °C (None: preheat_margin_C);
+    # the clock is held meanwhile, so a slower-climbing plan preheats closer (period_fit.py).
+    startup_margin_C: float | None = None
+
+    @property
+    def startup_rate(self) -> float:
+        return self.max_rate_C_per_s if self.startup_rate_C_per_s is None else self.startup_rate_C_per_s
 
 
 @dataclass(frozen=True)
@@ -95,10 +107,20 @@ class JointPlan:
 class PlanRefused(ValueError):
     """A trajectory the joint cannot follow: the time, the reason, and the nearest feasible version."""
 
-    def __init__(self, message: str, t_s: float, nearest: JointPlan | None) -> None:
+    def __init__(
+        self,
+        message: str,
+        t_s: float,
+        nearest: JointPlan | None,
+        nearest_plans: tuple[JointPlan, ...] | None = None,
+    ) -> None:
         super().__init__(message)
         self.t_s = t_s
         self.nearest = nearest
+        # Where the nearest version is every joint's plan (the period fit): all of them.
+        self.nearest_plans = (
+            nearest_plans if nearest_plans is not None else ((nearest,) if nearest is not None else None)
+        )
 
 
 def moves(ref: SampledAngle, start_deg: float, tol_deg: float) -> list[tuple[float, int]]:
@@ -208,6 +230,7 @@ def _run(
     stretched = 0.0
     first_late: tuple[float, str] | None = None
     behind_from: float | None = None
+    worst_lag = 0.0
     horizon = ref.duration_s
     limit_s = 20.0 * horizon + 3600.0
 
@@ -216,12 +239,15 @@ def _run(
         return mv[k][1] if k >= 0 else None
 
     start_at = math.inf  # when the first wire's preheat begins (clock time)
+    angle0 = start.angle_deg if start else 0.0
+    moved = False  # whether the joint has left its start angle
 
     def begin() -> None:  # start-up: preheat the first wire to just below where it moves the joint
         nonlocal T_move, start_at, active, pending, phase
         first = mv[0][1]
         T_move = move_threshold_C(state, first, T[first], T[1 - first], p)
-        t_heat = max(T_move - o.preheat_margin_C - T[first], 0.0) / o.max_rate_C_per_s
+        margin = o.preheat_margin_C if o.startup_margin_C is None else o.startup_margin_C
+        t_heat = max(T_move - margin - T[first], 0.0) / o.startup_rate
         start_at = mv[0][0] - t_heat - o.lookahead_margin_s
         if start_at <= 0.0:  # at once, the clock held until it is done (as today's --preheat)
             active, pending, phase = first, first, "preheat"
@@ -266,14 +292,20 @@ def _run(
         elif phase == "follow" and active is not None:
             other = 1 - active
             T[other] = plant.cooled(T[other], dt)
-            T_hi = min(T[active] + o.max_rate_C_per_s * dt, T_top)
+            # until the joint first moves, the wire climbs its dead band at the start-up rate too
+            moved = moved or abs(state.angle_deg - angle0) > o.tol_deg
+            rate = o.startup_rate if not (switches or moved) else o.max_rate_C_per_s
+            T_hi = min(T[active] + rate * dt, T_top)
             state, T[active] = march(
                 state, active, T[active], T[other], target, T_hi, p, o.tol_deg, o.march_C
             )
             prog[active] = T[active]
-            lag = abs(state.angle_deg - target) > 0.5 and ref.kind != "steps"
-            if lag and behind_from is None:
-                behind_from = c
+            # Behind only where the wire has not reached a sample by the time the next one
+            # comes (a zero-order-hold ramp jumps each sample_s: right after a jump it is behind).
+            lag = abs(state.angle_deg - target) if ref.kind != "steps" else 0.0
+            if lag > LAG_DEG and ref.at(c + dt) != target:
+                behind_from = c if behind_from is None else behind_from
+                worst_lag = max(worst_lag, lag)
         else:
             if phase == "cooling":
                 T = [plant.cooled(T[0], dt), plant.cooled(T[1], dt)]
@@ -288,8 +320,12 @@ def _run(
             elif phase in ("preheat", "ready"):
                 assert active is not None
                 T[1 - active] = plant.cooled(T[1 - active], dt)
-                goal = T_move - o.preheat_margin_C
-                T[active] = min(max(T[active], min(T[active] + o.max_rate_C_per_s * dt, goal)), T_top)
+                margin = o.preheat_margin_C
+                if not switches and o.startup_margin_C is not None:
+                    margin = o.startup_margin_C
+                goal = T_move - margin
+                rate = o.startup_rate if not switches else o.max_rate_C_per_s
+                T[active] = min(max(T[active], min(T[active] + rate * dt, goal)), T_top)
                 prog[active] = T[active]
                 if phase == "preheat" and T[active] >= goal - 1e-9:
                     phase = "ready"
@@ -316,7 +352,7 @@ def _run(
     if behind_from is not None:
         warnings.append(
             f"from t = {behind_from:.1f} s the reference moves faster than the wire can follow at "
-            f"{o.max_rate_C_per_s} °C/s: more than 0.5° behind"
+            f"{o.max_rate_C_per_s:.2g} °C/s: up to {worst_lag:.1f}° behind when the next sample comes"
         )
     arr = np.array(rows, dtype=np.float64).reshape(-1, 6)
     plan = JointPlan(

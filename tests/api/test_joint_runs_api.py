@@ -204,3 +204,32 @@ def test_one_plan_at_a_time(server: Server) -> None:
     assert busy is not None and "another plan is being computed" in busy, "the long plan ended first"
     assert first and first[-1] in (200, 422)
     assert server.http.post("/api/plans", json={"trajectory": REVERSAL}).status_code == 422  # planned again
+
+
+def test_two_joints_moving_together_plan_and_a_demand_that_does_not_fit_gets_a_nearest(
+    server: Server,
+) -> None:
+    # the reviewer's: both joints move from t = 0 (their start-up preheats share the period)
+    together = {
+        "joints": [
+            {"kind": "table", "variable": "angle_deg", "joint": k, "t_s": [0, t, 60], "values": [0, a, a]}
+            for k, t, a in ((0, 30, 15.0), (1, 20, -10.0))
+        ]
+    }
+    r = server.http.post("/api/plans", json={"trajectory": together}, timeout=300)
+    assert r.status_code == 200, r.text
+    assert [j["warnings"] for j in r.json()["joints"]] == [[], []]
+    steps = {
+        "joints": [
+            {"kind": "steps", "variable": "angle_deg", "joint": k, "steps": [{"angle_deg": a, "hold_s": 60}]}
+            for k, a in ((0, 30.0), (1, -30.0))
+        ]
+    }
+    r = server.http.post("/api/plans", json={"trajectory": steps}, timeout=300)
+    assert r.status_code == 422, r.text
+    body = r.json()
+    assert "would fit them" in body["detail"] and body["detail"].endswith("s in all)")
+    assert body["nearest"] is not None and len(body["nearest"]["joints"]) == 2
+    r = server.http.post("/api/plans", json={"trajectory": steps, "stretch": True}, timeout=300)
+    assert r.status_code == 200, r.text
+    assert r.json()["execution_s"] == pytest.approx(body["nearest"]["execution_s"])

@@ -165,7 +165,12 @@ def test_polynomial_and_table_are_sampled_as_todays_trajectories() -> None:
 
 def test_widths_that_fit_only_without_the_tick_rounding_get_a_longer_period() -> None:
     data = {"joints": [steps((15.0, 60.0)), steps((0.0, 30.0), (-10.0, 30.0), (5.0, 60.0), joint=1)]}
+    refs = [sample_angle(t) for t in parse_angle_json(data)]
+    as_planned = [plan_joint(r, P, PLANT, PlannerOptions(stretch=True)) for r in refs]
     with pytest.raises(
         PlanRefused, match=r"at t = 32.0 s .*199 ms of the 200 ms period.*a period of 206 ms fits"
     ):
-        plan_joints(parse_angle_json(data), [P, P], PLANT, 200.0, PlannerOptions(stretch=True))
+        check_period(as_planned, PLANT, 200.0)
+    # plan_joints lets the joints share the period instead (a slower climb): the same trajectories plan
+    shared = plan_joints(parse_angle_json(data), [P, P], PLANT, 200.0, PlannerOptions(stretch=True))
+    check_period(shared, PLANT, 200.0)
