@@ -175,7 +175,15 @@ def summary(plans: Sequence[JointPlan], c: CannulaRig) -> dict[str, Any]:
                 "wires": list(wires),
                 "min_switches": p.min_switches,
                 "switches": [{"t_s": s.t_s, "to_wire": wires[s.to_wire]} for s in p.switches],
-                "waits": [{"start_s": w.start_s, "end_s": w.end_s, "reason": w.reason} for w in p.waits],
+                "waits": [
+                    {
+                        "start_s": w.start_s,
+                        "end_s": w.end_s,
+                        "reason": w.reason,
+                        "wires": [wires[k] for k in w.wires],
+                    }
+                    for w in p.waits
+                ],
                 "execution_s": p.execution_s,
                 "stretched_s": p.stretched_s,
                 "warnings": list(p.warnings),

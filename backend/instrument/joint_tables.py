@@ -125,6 +125,36 @@ def figures(
                 "energy_J": float(switch[:, [a, b]].sum()) * joule_per_tick,
                 "peak_C": float(np.nanmax(np.asarray(cols["T_meas_C"])[:, [a, b]])),
                 "both_wires_on": both,  # never, by the loop's guard
+                "warnings": followed_warnings(
+                    rms, joint_cols["angle_deg"][mask, k], joint_cols["angle_ref_deg"][mask, k]
+                ),
             }
+        )
+    return out
+
+
+RMS_WARN_DEG = 2.0  # a joint run's RMS angle error above this is said (model reaches 0.3°: docs/joints.md)
+MOVED_DEG = 0.5  # a joint that stayed within this of its start angle never moved
+
+
+def followed_warnings(rms: float | None, angle: Array, ref: Array) -> list[str]:
+    """Why a joint run that ended "complete" did not do what was asked: the joint never moved
+    while its reference did, or its RMS angle error is over RMS_WARN_DEG."""
+    out: list[str] = []
+    ok = np.isfinite(angle) & np.isfinite(ref)
+    if not ok.any():
+        return out
+    a, r = angle[ok], ref[ok]
+    ref_span = float(np.max(np.abs(r - r[0])))
+    moved = float(np.max(np.abs(a - a[0])))
+    if ref_span > MOVED_DEG and moved <= MOVED_DEG:
+        out.append(
+            f"the joint never moved (within {moved:.2f}° of its start) while its reference moved "
+            f"{ref_span:.1f}°: its wires were never heated far enough (on this rig the paper "
+            "controller's widths are too short; joint runs use model: docs/joints.md)"
+        )
+    if rms is not None and rms > RMS_WARN_DEG:
+        out.append(
+            f"RMS angle error {rms:.1f}° is over {RMS_WARN_DEG:g}°: the joint did not follow its reference"
         )
     return out

@@ -76,6 +76,7 @@ class Wait:
     start_s: float
     end_s: float
     reason: str
+    wires: tuple[int, ...] = ()  # the wire(s) of the pair (0 = a, 1 = b) the wait is for
 
 
 @dataclass(frozen=True)
@@ -285,7 +286,7 @@ def _run(
             if all(T[w] <= settle_C[w] for w in (0, 1)):
                 hot = [w for w in (0, 1) if start is not None and start.T_C[w] > settle_C[w]]
                 names = " and ".join(f"wire {w} cooling below {thr[w]:.1f} °C" for w in hot)
-                waits.append(Wait(0.0, t + dt, f"{names}: left hot by the run before"))
+                waits.append(Wait(0.0, t + dt, f"{names}: left hot by the run before", tuple(hot)))
                 phase, wait_start = "follow", t + dt
                 if mv:
                     begin()
@@ -312,7 +313,9 @@ def _run(
                 assert active is not None
                 if T[active] <= thr[active]:
                     waits.append(
-                        Wait(wait_start, t + dt, f"wire {active} cooling below {thr[active]:.1f} °C")
+                        Wait(
+                            wait_start, t + dt, f"wire {active} cooling below {thr[active]:.1f} °C", (active,)
+                        )
                     )
                     active, phase, wait_start = pending, "preheat", t + dt
                     switches.append(Switch(t + dt, pending))
@@ -329,7 +332,9 @@ def _run(
                 prog[active] = T[active]
                 if phase == "preheat" and T[active] >= goal - 1e-9:
                     phase = "ready"
-                    waits.append(Wait(wait_start, t + dt, f"wire {active} preheating to {goal:.1f} °C"))
+                    waits.append(
+                        Wait(wait_start, t + dt, f"wire {active} preheating to {goal:.1f} °C", (active,))
+                    )
                 if phase == "ready" and (seg == active or (seg is None and not switches)):
                     phase = "follow"
             state = joint_model.equilibrium(state, T[0], T[1], p)

@@ -8,6 +8,8 @@ import {
   planTimelines,
   refusalOf,
   refusalWords,
+  timeTicks,
+  waitWires,
   type PlanLike,
 } from "../src/logic/joints";
 
@@ -41,12 +43,42 @@ describe("joint plans", () => {
     expect(heatingSpans([0, 0.2], [null, null], 0.2)).toEqual([]);
   });
 
-  it("lays every wire of every joint on the timeline, with its joint's waits", () => {
+  it("lays every wire of every joint on the timeline, each wait on its own wire's row", () => {
     const rows = planTimelines(PLAN);
     expect(rows.map((r) => r.wire)).toEqual([0, 1]);
     expect(rows[0]?.heats).toEqual([{ start: 0, end: 0.4 }]);
     expect(rows[1]?.heats).toEqual([{ start: 0.6, end: 1.0 }]);
-    expect(rows[1]?.waits[0]?.reason).toContain("cooling");
+    // a stored plan without `wires`: the reason's "wire 0" (the pair's a) is rig wire 0
+    expect(rows[0]?.waits[0]?.reason).toContain("cooling");
+    expect(rows[1]?.waits).toEqual([]);
+  });
+
+  it("maps a joint's waits to its rig wires (the distal pair: wires 2 and 3)", () => {
+    const base = PLAN.joints[0];
+    if (!base) throw new Error("no joint");
+    const distal = {
+      ...base,
+      joint: 1,
+      name: "distal",
+      wires: [2, 3],
+      waits: [
+        { start_s: 0, end_s: 9.4, reason: "wire 0 preheating to 36.8 °C", wires: [2] },
+        { start_s: 51, end_s: 62.4, reason: "wire 1 preheating to 36.8 °C", wires: [3] },
+        { start_s: 40, end_s: 50, reason: "wire 1 cooling below 28.0 °C" },
+      ],
+    };
+    const rows = planTimelines({ ...PLAN, joints: [distal] });
+    expect(rows.map((r) => [r.wire, r.waits.map((w) => w.start)])).toEqual([
+      [2, [0]],
+      [3, [51, 40]],
+    ]);
+    expect(waitWires({ reason: "wire 0 and wire 1 cooling: left hot" }, [2, 3])).toEqual([2, 3]);
+  });
+
+  it("ticks the plan's bars at a 1-2-5 step in s", () => {
+    expect(timeTicks(62.4)).toEqual([0, 10, 20, 30, 40, 50, 60]);
+    expect(timeTicks(9)).toEqual([0, 2, 4, 6, 8]);
+    expect(timeTicks(0)).toEqual([0]);
   });
 
   it("marks the switches and the waits in time order", () => {

@@ -75,6 +75,10 @@ def test_a_refused_plan_says_why_and_accept_offers_the_stretched_one(page: Page)
     expect(page.locator('.joint-tl-bar[data-wire="0"] .joint-heat').first).to_be_attached()
     expect(page.locator('.joint-tl-bar[data-wire="1"] .joint-heat').first).to_be_attached()
     expect(page.locator('.joint-tl-bar[data-wire="0"] .joint-wait').first).to_be_attached()
+    # wire 0's cooling wait on wire 0's row; wire 1's preheat on its own (issue 11 review)
+    expect(page.locator('.joint-tl-bar[data-wire="0"] .joint-wait[title*="wire 0 cooling"]')).to_have_count(1)
+    expect(page.locator('.joint-tl-bar[data-wire="1"] .joint-wait[title*="cooling"]')).to_have_count(0)
+    expect(page.locator(".joint-tl-axis .joint-tl-tick").first).to_have_text("0")
     details = page.locator("#joint-details")
     expect(details).to_contain_text("switch to wire 1 at")
     expect(details).to_contain_text("1 switch(es), the fewest 1")
@@ -96,7 +100,7 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
     page.click("#joint-preview")
     page.click("#joint-accept")
     expect(page.locator("#joint-summary")).to_contain_text("accepted", timeout=30000)
-    page.select_option("#controller", "model")
+    expect(page.locator("#joint-controller")).to_have_value("model")  # the docs' controller for joints
     page.click("#joint-start")
     expect(page.locator("#joint-message")).to_contain_text("Joint run", timeout=30000)
     rid = int(page.locator("#joint-message").inner_text().split()[2])
@@ -124,7 +128,8 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
     title = page.locator("#chart-joint-0 .plot-marker.marker-switch").get_attribute("title") or ""
     assert "switch to wire 1" in title
 
-    page.wait_for_function("document.getElementById('joint-message').textContent !== ''")
+    # the message follows the run's state: not "running" once it has ended
+    expect(page.locator("#joint-message")).to_have_text(f"Joint run {rid} complete.", timeout=30000)
     page.get_by_role("button", name=f"Open run {rid}").click()
     expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}", timeout=30000)
     page.wait_for_function(

@@ -68,6 +68,7 @@ class PlanWait(BaseModel):
     start_s: float
     end_s: float
     reason: str
+    wires: list[int] = Field(default_factory=list, description="the rig wire(s) the wait is for")
 
 
 class PlanStart(BaseModel):

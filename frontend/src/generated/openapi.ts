@@ -1634,6 +1634,11 @@ export interface components {
             reason: string;
             /** Start S */
             start_s: number;
+            /**
+             * Wires
+             * @description the rig wire(s) the wait is for
+             */
+            wires?: number[];
         };
         /**
          * PlannedSegmentPublic

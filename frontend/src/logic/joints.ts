@@ -12,7 +12,7 @@ export interface JointPlanLike {
   name: string;
   wires: number[];
   switches: { t_s: number; to_wire: number }[];
-  waits: { start_s: number; end_s: number; reason: string }[];
+  waits: { start_s: number; end_s: number; reason: string; wires?: number[] }[];
   t_s: number[];
   T_ref_C: V[][];
   execution_s: number;
@@ -66,9 +66,29 @@ export function planTimelines(plan: PlanLike): WireTimeline[] {
       wire,
       joint: j.name,
       heats: heatingSpans(j.t_s, j.T_ref_C[side] ?? [], periodS),
-      waits: j.waits.map((w) => ({ start: w.start_s, end: w.end_s, reason: w.reason })),
+      waits: j.waits
+        .filter((w) => waitWires(w, j.wires).includes(wire))
+        .map((w) => ({ start: w.start_s, end: w.end_s, reason: w.reason })),
     })),
   );
+}
+
+/** The rig wires a wait is for: its `wires`, or (a plan stored before they were named) the
+ * pair's "wire N" (N = 0 a, 1 b) its reason names. */
+export function waitWires(w: { reason: string; wires?: number[] }, pair: number[]): number[] {
+  if (w.wires && w.wires.length) return w.wires;
+  return [...w.reason.matchAll(/wire (\d)/g)].map((m) => pair[Number(m[1])]).filter((v): v is number => v !== undefined);
+}
+
+/** Tick times (s) for a 0..total s bar, at a 1-2-5 step giving at most `most` intervals. */
+export function timeTicks(total: number, most = 8): number[] {
+  if (!(total > 0)) return [0];
+  const raw = total / most;
+  const mag = 10 ** Math.floor(Math.log10(raw));
+  const step = [1, 2, 5, 10].map((k) => k * mag).find((s) => s >= raw - 1e-12) ?? 10 * mag;
+  const out: number[] = [];
+  for (let t = 0; t <= total + 1e-9; t += step) out.push(Math.round(t / step) * step);
+  return out;
 }
 
 /** The plan's switches and waits as plot markers (plan time = run time: a joint run has no
@@ -196,4 +216,12 @@ export function jointPlotColumns(t: V[], j: JointColumns["joints"][number]): V[]
       return m === null || u === null || u === undefined ? null : m + sign * u;
     });
   return [t, j.ref, j.angle, j.moment, band(-1), band(1)];
+}
+
+/** The Joints section's message for the run it started: it follows the run's state (the
+ * runs list's), with the run's warnings once it has ended; "" once the run is gone. */
+export function runMessage(run: { id: number; state: string; warnings?: string[] | null } | undefined): string {
+  if (run === undefined) return "";
+  const warn = (run.warnings ?? []).filter((w) => w);
+  return `Joint run ${run.id} ${run.state}.` + (warn.length ? ` Warning: ${warn.join("; ")}` : "");
 }

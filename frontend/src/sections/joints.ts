@@ -23,6 +23,8 @@ import {
   planTimelines,
   refusalOf,
   refusalWords,
+  runMessage,
+  timeTicks,
 } from "../logic/joints";
 import { type PlotData, axis, chart, colour, plotData } from "../plots";
 import { loadRuns, store } from "../store";
@@ -41,6 +43,7 @@ let markedRun: number | null = null;
 let viewCols: JointColumns | null = null;
 let stretch = false;
 let dirty = false;
+let startedRun: number | null = null; // the run Start made: its message follows its state
 
 function empty(n: number): JointColumns {
   return { t: [], joints: Array.from({ length: n }, () => ({ angle: [], ref: [], moment: [], momentU: [] })) };
@@ -159,8 +162,16 @@ function markLive(): void {
   if (plan) for (const mk of planMarkers(plan)) addLiveMarker(mk);
 }
 
+function followMessage(): void {
+  if (startedRun === null) return;
+  const run = store.get("runs").find((r) => r.id === startedRun);
+  const text = runMessage(run);
+  if ($("joint-message").textContent !== text) $("joint-message").textContent = text;
+}
+
 function tick(): void {
   markLive();
+  followMessage();
   if (dirty && viewCols === null) {
     draw();
     dirty = false;
@@ -210,14 +221,6 @@ function showPlan(plan: PlanLike): void {
     const bar = document.createElement("div");
     bar.className = "joint-tl-bar";
     bar.dataset.wire = String(w.wire);
-    for (const s of w.waits) {
-      const el = document.createElement("span");
-      el.className = "joint-wait";
-      el.style.left = pct(s.start, total);
-      el.style.width = pct(s.end - s.start, total);
-      el.title = `wait ${s.start.toFixed(1)}–${s.end.toFixed(1)} s: ${s.reason}`;
-      bar.append(el);
-    }
     for (const s of w.heats) {
       const el = document.createElement("span");
       el.className = "joint-heat";
@@ -226,10 +229,33 @@ function showPlan(plan: PlanLike): void {
       el.title = `wire ${w.wire} heats ${s.start.toFixed(1)}–${s.end.toFixed(1)} s`;
       bar.append(el);
     }
+    for (const s of w.waits) { // on top of the heating bar: a preheat is both
+      const el = document.createElement("span");
+      el.className = "joint-wait";
+      el.style.left = pct(s.start, total);
+      el.style.width = pct(s.end - s.start, total);
+      el.title = `wait ${s.start.toFixed(1)}–${s.end.toFixed(1)} s: ${s.reason}`;
+      bar.append(el);
+    }
     row.append(label, bar);
     return row;
   });
-  $("joint-timeline").replaceChildren(...rows);
+  const ticks = document.createElement("div");
+  ticks.className = "joint-tl-row";
+  const unit = document.createElement("span");
+  unit.className = "joint-tl-label";
+  unit.textContent = "time (s)";
+  const axisEl = document.createElement("div");
+  axisEl.className = "joint-tl-axis";
+  for (const t of timeTicks(total)) {
+    const el = document.createElement("span");
+    el.className = "joint-tl-tick";
+    el.style.left = pct(t, total);
+    el.textContent = String(t);
+    axisEl.append(el);
+  }
+  ticks.append(unit, axisEl);
+  $("joint-timeline").replaceChildren(...rows, ticks);
   const lines = plan.joints.flatMap((j) => [
     `joint ${j.joint} (${j.name}): ${j.switches.length} switch(es), the fewest ${j.min_switches}; execution ${j.execution_s.toFixed(1)} s` +
       (j.stretched_s > 0 ? `, stretched ${j.stretched_s.toFixed(1)} s` : ""),
@@ -260,6 +286,8 @@ function showRefusal(body: unknown): void {
   }
   box.hidden = false;
   $("joint-plan").hidden = true;
+  startedRun = null; // the refusal, not an earlier run's state, is what the section says now
+  $("joint-message").textContent = "";
 }
 
 function clearRefusal(): void {
@@ -290,13 +318,14 @@ async function preview(): Promise<void> {
 
 async function start(): Promise<void> {
   await act(async () => {
-    const controller = select("controller").value === "model" ? "model" : "paper";
+    const controller = select("joint-controller").value === "paper" ? "paper" : "model";
     const run = await post<Run>("/api/runs", { joints: request(), controller });
     if (run) {
       clearRefusal();
       const plan = planOf(run);
       if (plan) showPlan(plan);
-      $("joint-message").textContent = `Joint run ${run.id} ${run.state}.`;
+      startedRun = run.id;
+      $("joint-message").textContent = runMessage(run);
       void loadRuns();
     }
   });
