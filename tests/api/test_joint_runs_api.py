@@ -77,7 +77,11 @@ def test_a_two_joint_run_from_upload_to_csv(server: Server) -> None:
     p = plan.json()
     assert [j["min_switches"] for j in p["joints"]] == [0, 0]
     assert [j["wires"] for j in p["joints"]] == [[0, 1], [2, 3]]
-    assert p["execution_s"] > 70.0 and p["joints"][0]["waits"][0]["reason"].startswith("wire 0 preheating")
+    assert (
+        p["execution_s"] > 70.0
+        and p["joints"][0]["waits"][0]["reason"].startswith("wire 0 preheating")
+        and p["joints"][0]["waits"][0]["wires"] == [0]
+    )
     with telemetry(server) as ws:
         r = server.http.post(
             "/api/runs", json={"joints": {"trajectory_id": up["id"]}, "controller": "model", "seed": 2}
@@ -115,6 +119,7 @@ def test_a_two_joint_run_from_upload_to_csv(server: Server) -> None:
     for f in figs:
         assert f["switches_used"] == f["switches_planned"] == 0
         assert f["rms_angle_error_deg"] < 2.0 and f["energy_J"] > 1.0 and not f["both_wires_on"]
+        assert f["warnings"] == []  # it followed
     with h5py.File(io.BytesIO(server.http.get(f"/api/runs/{run['id']}/data.h5").content)) as f:
         assert f["joint_counts"].shape[1] == 2 and f["angle_deg"].shape[1] == 2
         assert json.loads(f.attrs["joint_run"])["names"] == ["proximal", "distal"]
@@ -233,3 +238,15 @@ def test_two_joints_moving_together_plan_and_a_demand_that_does_not_fit_gets_a_n
     r = server.http.post("/api/plans", json={"trajectory": steps, "stretch": True}, timeout=300)
     assert r.status_code == 200, r.text
     assert r.json()["execution_s"] == pytest.approx(body["nearest"]["execution_s"])
+
+
+def test_a_paper_controller_joint_run_that_does_not_follow_says_so(server: Server) -> None:
+    # the paper's Eq. 9 widths are too short on this rig to move the joint (docs/joints.md)
+    ramp = {"kind": "table", "variable": "angle_deg", "joint": 0, "t_s": [0, 20, 40], "values": [0, 10, 10]}
+    r = server.http.post("/api/runs", json={"joints": {"trajectory": ramp}, "controller": "paper"})
+    assert r.status_code == 201, r.text
+    done = server.wait_run(r.json()["id"], WAIT_S)
+    assert done["state"] == "complete", done["reason"]
+    fig = done["metrics"][0]["joint"]
+    assert fig["rms_angle_error_deg"] > 2.0
+    assert any("over 2°" in w for w in fig["warnings"]), fig
