@@ -130,6 +130,7 @@ def _fitting(
     o: PlannerOptions,
     starts: Sequence[JointStart] | None,
     period_ms: float,
+    base: list[JointPlan] | None = None,
 ) -> list[JointPlan] | PlanRefused:
     """The plans, the joints sharing the period, or the refusal of the last (most shared) try.
 
@@ -137,7 +138,7 @@ def _fitting(
     climbing at 1/share of the rate, to within STARTUP_MARGIN_C of where they move the joint;
     every climb at 1/share, taken only where the joints still follow their references (no
     more of them behind than at the full rate)."""
-    base = _plan_each(refs, joints, plant, o, starts)
+    base = base if base is not None else _plan_each(refs, joints, plant, o, starts)
     close = replace(o, startup_margin_C=min(o.preheat_margin_C, STARTUP_MARGIN_C))
     options = [replace(close, startup_rate_C_per_s=o.max_rate_C_per_s / k) for k in SHARES]
     options += [replace(close, max_rate_C_per_s=o.max_rate_C_per_s / k) for k in SHARES]
@@ -179,8 +180,8 @@ def plan_joints(
         if not 0 <= traj.joint < len(joints):
             raise PlanRefused(f"joint {traj.joint}: the rig has joints 0 to {len(joints) - 1}", 0.0, None)
     refs = [sample_angle(t) for t in trajectories]
-    _plan_each(refs, joints, plant, o, starts)  # a joint's own refusal first
-    refusal = _fitting(refs, joints, plant, o, starts, period_ms)
+    base = _plan_each(refs, joints, plant, o, starts)  # a joint's own refusal first
+    refusal = _fitting(refs, joints, plant, o, starts, period_ms, base)
     if not isinstance(refusal, PlanRefused):
         return refusal
     for factor in SLOWER:
