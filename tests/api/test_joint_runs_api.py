@@ -77,7 +77,11 @@ def test_a_two_joint_run_from_upload_to_csv(server: Server) -> None:
     p = plan.json()
     assert [j["min_switches"] for j in p["joints"]] == [0, 0]
     assert [j["wires"] for j in p["joints"]] == [[0, 1], [2, 3]]
-    assert p["execution_s"] > 70.0 and p["joints"][0]["waits"][0]["reason"].startswith("wire 0 preheating")
+    assert (
+        p["execution_s"] > 70.0
+        and p["joints"][0]["waits"][0]["reason"].startswith("wire 0 preheating")
+        and p["joints"][0]["waits"][0]["wires"] == [0]
+    )
     with telemetry(server) as ws:
         r = server.http.post(
             "/api/runs", json={"joints": {"trajectory_id": up["id"]}, "controller": "model", "seed": 2}
@@ -115,6 +119,7 @@ def test_a_two_joint_run_from_upload_to_csv(server: Server) -> None:
     for f in figs:
         assert f["switches_used"] == f["switches_planned"] == 0
         assert f["rms_angle_error_deg"] < 2.0 and f["energy_J"] > 1.0 and not f["both_wires_on"]
+        assert f["warnings"] == []  # it followed
     with h5py.File(io.BytesIO(server.http.get(f"/api/runs/{run['id']}/data.h5").content)) as f:
         assert f["joint_counts"].shape[1] == 2 and f["angle_deg"].shape[1] == 2
         assert json.loads(f.attrs["joint_run"])["names"] == ["proximal", "distal"]
@@ -204,3 +209,44 @@ def test_one_plan_at_a_time(server: Server) -> None:
     assert busy is not None and "another plan is being computed" in busy, "the long plan ended first"
     assert first and first[-1] in (200, 422)
     assert server.http.post("/api/plans", json={"trajectory": REVERSAL}).status_code == 422  # planned again
+
+
+def test_two_joints_moving_together_plan_and_a_demand_that_does_not_fit_gets_a_nearest(
+    server: Server,
+) -> None:
+    # the reviewer's: both joints move from t = 0 (their start-up preheats share the period)
+    together = {
+        "joints": [
+            {"kind": "table", "variable": "angle_deg", "joint": k, "t_s": [0, t, 60], "values": [0, a, a]}
+            for k, t, a in ((0, 30, 15.0), (1, 20, -10.0))
+        ]
+    }
+    r = server.http.post("/api/plans", json={"trajectory": together}, timeout=300)
+    assert r.status_code == 200, r.text
+    assert [j["warnings"] for j in r.json()["joints"]] == [[], []]
+    steps = {
+        "joints": [
+            {"kind": "steps", "variable": "angle_deg", "joint": k, "steps": [{"angle_deg": a, "hold_s": 60}]}
+            for k, a in ((0, 30.0), (1, -30.0))
+        ]
+    }
+    r = server.http.post("/api/plans", json={"trajectory": steps}, timeout=300)
+    assert r.status_code == 422, r.text
+    body = r.json()
+    assert "would fit them" in body["detail"] and body["detail"].endswith("s in all)")
+    assert body["nearest"] is not None and len(body["nearest"]["joints"]) == 2
+    r = server.http.post("/api/plans", json={"trajectory": steps, "stretch": True}, timeout=300)
+    assert r.status_code == 200, r.text
+    assert r.json()["execution_s"] == pytest.approx(body["nearest"]["execution_s"])
+
+
+def test_a_paper_controller_joint_run_that_does_not_follow_says_so(server: Server) -> None:
+    # the paper's Eq. 9 widths are too short on this rig to move the joint (docs/joints.md)
+    ramp = {"kind": "table", "variable": "angle_deg", "joint": 0, "t_s": [0, 20, 40], "values": [0, 10, 10]}
+    r = server.http.post("/api/runs", json={"joints": {"trajectory": ramp}, "controller": "paper"})
+    assert r.status_code == 201, r.text
+    done = server.wait_run(r.json()["id"], WAIT_S)
+    assert done["state"] == "complete", done["reason"]
+    fig = done["metrics"][0]["joint"]
+    assert fig["rms_angle_error_deg"] > 2.0
+    assert any("over 2°" in w for w in fig["warnings"]), fig
