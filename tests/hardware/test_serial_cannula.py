@@ -21,7 +21,7 @@ import pytest
 
 from smalab.backend.rigfile import load_rig_file
 from smalab.hardware.sim_driver import SimDriver
-from tests.hardware.boards import BACKENDS, Board, board, build_firmware
+from tests.hardware.boards import Board, board
 from tests.hardware.test_serial_rig import QEMU_SLACK, started
 from tests.server import Server
 
@@ -68,19 +68,6 @@ def replayed_angles_deg(switch: np.ndarray) -> np.ndarray:
         assert counts is not None
         out[k] = np.asarray(counts) / cpd
     return out
-
-
-@pytest.fixture(scope="module")
-def firmware_elf() -> Path:
-    """The QEMU image (run-qemu reuses it while its sources stay)."""
-    return build_firmware()
-
-
-@pytest.fixture(params=BACKENDS)
-def backend(request: pytest.FixtureRequest) -> str:
-    if request.param == "qemu":
-        request.getfixturevalue("firmware_elf")
-    return str(request.param)
 
 
 def firmware_switches(b: Board) -> np.ndarray:

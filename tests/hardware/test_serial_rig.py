@@ -24,22 +24,8 @@ from pathlib import Path
 import pytest
 
 from smalab.hardware import protocol as p
-from tests.hardware.boards import BACKENDS, Board, HostLink, board, build_firmware
+from tests.hardware.boards import Board, HostLink, board
 from tests.server import Server
-
-
-@pytest.fixture(scope="session")
-def firmware_elf() -> Path:
-    """The QEMU image, built once per session (and reused across sessions while its sources stay)."""
-    return build_firmware()
-
-
-@pytest.fixture(params=BACKENDS)
-def backend(request: pytest.FixtureRequest) -> str:
-    if request.param == "qemu":
-        request.getfixturevalue("firmware_elf")
-    return str(request.param)
-
 
 # The firmware in QEMU shares two cores with everything else here, and on a
 # loaded machine QEMU can go tens of ms without taking the host's bytes: runs
