@@ -179,6 +179,13 @@ def test_live_readouts_and_the_tracking_error_trace(page: Page, server: Server) 
     expect(temp).to_have_text(re.compile(r"^\d+\.\d °C$"), timeout=30000)
     expect(page.get_by_label("wire 0 width", exact=True)).to_have_text(re.compile(r"^\d+\.\d ms$"))
     expect(page.get_by_label("wire 0 strain", exact=True)).to_have_text(re.compile(r"^0\.\d{4}$"))
+    # the readouts show the first rows; the error trace has a point once a row has a reference
+    # (with a core busy the first rows seen may all be before it): wait for one
+    page.wait_for_function(
+        "(() => { const e = window.__smalab.plot('error'); return !!e && e.data.length > 1"
+        " && e.data[1].some((v) => v !== null && v !== undefined); })()",
+        timeout=30000,
+    )
     got = page.evaluate(
         "(() => { const t = window.__smalab.plot('temp'); const e = window.__smalab.plot('error');"
         " const shown = document.querySelector('[aria-label=\"wire 0 temperature\"]').textContent;"
