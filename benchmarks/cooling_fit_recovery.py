@@ -40,13 +40,20 @@ HEAT_COOL = {
 }
 
 
-def fit_simulated(sigma: float, seed: int) -> dict[str, object] | None:
-    """One simulated run's cooling record (None: no cooling branch)."""
+def simulated_run(sigma: float, seed: int) -> tuple[RunSetup, np.ndarray, np.ndarray, np.ndarray]:
+    """HEAT_COOL on the sim rig with the TRUE wire under a constant sigma MPa: the setup, and
+    the run's t (s), reading (°C) and encoder strain (tests/unit/test_cooling_fit_run.py too)."""
     base = RunSetup()
     rig = replace(base.rig, true_wire=TRUE, load=LoadParams(sigma_MPa=sigma))
     setup = replace(base, rig=rig, controller="model", seed=seed)
     table = headless.run([sample(parse_json(HEAT_COOL), setup.limits())], setup).table
-    t, T, eps = table.t_s, table.T_meas_C[:, 0], table.strain_measured[:, 0]
+    return setup, table.t_s, table.T_meas_C[:, 0], table.strain_measured[:, 0]
+
+
+def fit_simulated(sigma: float, seed: int) -> dict[str, object] | None:
+    """One simulated run's cooling record (None: no cooling branch)."""
+    setup, t, T, eps = simulated_run(sigma, seed)
+    rig = setup.rig
     lag = setup.plant_knowledge().sensor_lag_s
     cmp = fit_constitutive_run(t, T, eps, rig.load, lag, PRIOR)
     best = cmp.tanaka if cmp.better == "tanaka" else cmp.liang_rogers

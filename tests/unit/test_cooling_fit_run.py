@@ -5,39 +5,18 @@ and C_M (docs/calibration.md §2a)."""
 
 from __future__ import annotations
 
-from dataclasses import replace
-
-import numpy as np
 import pytest
 
-from smalab.backend import headless
+from benchmarks.cooling_fit_recovery import PRIOR, TRUE, simulated_run
 from smalab.backend.calibration.cooling_fit import cooling_record
 from smalab.backend.calibration.experiment import fit_constitutive_run
-from smalab.backend.headless import RunSetup
-from smalab.backend.trajectories import parse_json, sample
-from smalab.sim.params import LoadParams, WireParams
 
-PRIOR = WireParams()  # M_s 37, M_f 28 °C, C_M 8 MPa/°C
-TRUE = replace(PRIOR, M_s_C=35.0, M_f_C=24.0, C_M_MPa_per_C=9.0)
-DOWN = np.arange(0.0, 151.0, 5.0)
-# docs/calibration.md §2: a 0.11 °C/s ramp 30 -> 75 °C, then down a little slower than passive cooling.
-HEAT_COOL = {
-    "kind": "table",
-    "t_s": [0.0, 20.0, 420.0, 440.0, *(450.0 + DOWN).tolist()],
-    "values": [30.0, 30.0, 75.0, 75.0, *(23.5 + 51.5 * np.exp(-0.04 * DOWN)).tolist()],
-}
-
-
-def _run(sigma: float, seed: int) -> tuple[RunSetup, np.ndarray, np.ndarray, np.ndarray]:
-    base = RunSetup()
-    rig = replace(base.rig, true_wire=TRUE, load=LoadParams(sigma_MPa=sigma))
-    setup = replace(base, rig=rig, controller="model", seed=seed)
-    table = headless.run([sample(parse_json(HEAT_COOL), setup.limits())], setup).table
-    return setup, table.t_s, table.T_meas_C[:, 0], table.strain_measured[:, 0]
+# The benchmark's experiment (docs/calibration.md §2a): the wire off the prior by 2, 4 °C and
+# 1 MPa/°C, a 0.11 °C/s ramp 30 -> 75 °C, then down a little slower than passive cooling.
 
 
 def test_a_simulated_heat_cool_run_under_load_gives_back_the_rigs_cooling_parameters() -> None:
-    setup, t, T, eps = _run(140.0, seed=0)
+    setup, t, T, eps = simulated_run(140.0, seed=0)
     lag = setup.plant_knowledge().sensor_lag_s
     cmp = fit_constitutive_run(t, T, eps, setup.rig.load, lag, PRIOR)
     best = cmp.tanaka if cmp.better == "tanaka" else cmp.liang_rogers
@@ -55,7 +34,7 @@ def test_a_simulated_heat_cool_run_under_load_gives_back_the_rigs_cooling_parame
 
 
 def test_no_load_the_simulated_cooling_branch_is_refused_in_words() -> None:
-    setup, t, T, eps = _run(0.0, seed=1)
+    setup, t, T, eps = simulated_run(0.0, seed=1)
     lag = setup.plant_knowledge().sensor_lag_s
     record, wire, sds = cooling_record(t, T, eps, setup.rig.load, lag, PRIOR)
     assert record is not None and record["fitted"] is False
