@@ -40,7 +40,7 @@ def append_events(path: Path, events: list[dict[str, Any]]) -> None:
     if not path.exists():
         raise CorruptRunFile(path, "the file is missing")
     tmp = path.with_name(path.name + ".note")
-    with runfile._attr_lock:  # one writer of a closed run file at a time (figures, metadata)
+    with runfile.attr_lock:  # one writer of a closed run file at a time (figures, metadata)
         try:
             shutil.copyfile(path, tmp)
             _append(tmp, events)

@@ -162,9 +162,11 @@ FILL = textwrap.dedent(
     sys.path.insert(0, {tests!r})
     from unit.test_storage import rows, attrs
     from smalab.backend.storage import runfile
+    from smalab.backend.storage.errors import StorageError
+    from smalab.backend.storage.runfile import writer
     margin = float(sys.argv[2])
     if margin == 0:  # the disk filled by someone else between two checks: the write itself fails
-        runfile.check_free = lambda *a, **k: None
+        writer.check_free = lambda *a, **k: None
     w = runfile.RunWriter(Path(sys.argv[1]), 1, attrs(1), 0, 0.002, min_free_mb=margin)
     for i in range(10000):
         w.append(rows(500, 500 * i))
@@ -172,7 +174,7 @@ FILL = textwrap.dedent(
             w.event({{"kind": "x", "i": i}})
         try:
             w.flush()
-        except runfile.StorageError as exc:
+        except StorageError as exc:
             print(type(exc).__name__, exc)
             break
     w.close({{"state": "tripped", "reason": "storage"}})

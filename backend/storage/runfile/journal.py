@@ -1,0 +1,125 @@
+"""The tail journal: what a run's writer has been given since its file's last flush.
+
+An SWMR flush after every pump batch (50 a second) took 2.2-2.7 ms of CPU each, 11-14 %
+of a core on this 2-core machine (`python -m benchmarks.flush_cost`, docs/data.md), so the
+file is still flushed every 0.5 s and the rows and events in between go to this journal,
+`<run file>.journal`, beside it: one `os.write` per batch (a few µs), which is in the page
+cache as soon as it returns and so survives the process being SIGKILLed (not a power cut:
+nothing is fsynced). Each flush truncates it back to its header. `repair` replays it into
+the repaired file; a closed run's journal is deleted.
+
+Records, appended: one kind byte, the payload's length (u4, little-endian), the payload.
+    H  JSON {"tick0", "tick_s", "n_joints"}: once, first (kept by a truncation)
+    D  JSON, the numpy dtype of the row records that follow (the ring's rows)
+    R  rows, that dtype's bytes
+    E  u4 the event's index among the run's events, then its JSON text
+A record cut short (the disk full mid-write) ends the replay: what came before it counts.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+_HEAD = struct.Struct("<cI")  # kind, payload length
+_INDEX = struct.Struct("<I")
+
+
+def journal_path(run_file: Path) -> Path:
+    return run_file.with_name(run_file.name + ".journal")
+
+
+def _record(kind: bytes, payload: bytes) -> bytes:
+    return _HEAD.pack(kind, len(payload)) + payload
+
+
+def _dtype_json(dtype: np.dtype[Any]) -> bytes:
+    return json.dumps(dtype.descr).encode()
+
+
+def _dtype_of(payload: bytes) -> np.dtype[Any]:
+    descr = json.loads(payload)
+    return np.dtype([tuple(d[:2]) + ((tuple(d[2]),) if len(d) > 2 else ()) for d in descr])
+
+
+class Journal:
+    """The writer's side: created with its run file, appended per batch, cleared per flush.
+    Raises OSError (the writer turns it into a StorageError)."""
+
+    def __init__(self, run_file: Path, tick0: int, tick_s: float, n_joints: int) -> None:
+        self.path = journal_path(run_file)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
+        header = json.dumps({"tick0": tick0, "tick_s": tick_s, "n_joints": n_joints}).encode()
+        self._header_bytes = os.write(self._fd, _record(b"H", header))
+        self._dtype: np.dtype[Any] | None = None  # of the last D record since the header
+
+    def rows(self, rows: NDArray[np.void]) -> None:
+        data = b""
+        if rows.dtype != self._dtype:
+            data += _record(b"D", _dtype_json(rows.dtype))
+        data += _record(b"R", np.ascontiguousarray(rows).tobytes())
+        os.write(self._fd, data)
+        self._dtype = rows.dtype
+
+    def event(self, index: int, text: bytes) -> None:
+        os.write(self._fd, _record(b"E", _INDEX.pack(index) + text))
+
+    def clear(self) -> None:
+        """Everything so far is in the run file (flushed): back to the header alone."""
+        os.ftruncate(self._fd, self._header_bytes)
+        self._dtype = None
+
+    def close(self) -> None:
+        """Close and delete it (the run file has everything, or its rows were dropped)."""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+        self.path.unlink(missing_ok=True)
+
+
+@dataclass
+class Tail:
+    """A journal read back: its header, its rows (the ring's dtype) and its events by index."""
+
+    tick0: int
+    tick_s: float
+    n_joints: int
+    rows: list[NDArray[np.void]] = field(default_factory=list)
+    events: list[tuple[int, str]] = field(default_factory=list)
+
+
+def read_tail(path: Path) -> Tail | None:
+    """The journal at `path` (None: no journal, or not even its header). Raises OSError."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    tail: Tail | None = None
+    dtype: np.dtype[Any] | None = None
+    at = 0
+    while at + _HEAD.size <= len(data):
+        kind, n = _HEAD.unpack_from(data, at)
+        payload = data[at + _HEAD.size : at + _HEAD.size + n]
+        if len(payload) < n:
+            break  # cut short
+        at += _HEAD.size + n
+        if kind == b"H":
+            head = json.loads(payload)
+            tail = Tail(int(head["tick0"]), float(head["tick_s"]), int(head["n_joints"]))
+        elif tail is None:
+            break  # no header: not a journal of ours
+        elif kind == b"D":
+            dtype = _dtype_of(payload)
+        elif kind == b"R" and dtype is not None and n % dtype.itemsize == 0:
+            tail.rows.append(np.frombuffer(payload, dtype=dtype).copy())
+        elif kind == b"E" and n >= _INDEX.size:
+            (index,) = _INDEX.unpack_from(payload)
+            tail.events.append((index, payload[_INDEX.size :].decode("utf-8", "replace")))
+    return tail
