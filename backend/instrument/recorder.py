@@ -1,8 +1,11 @@
 """The recorder: the active run's file, and finishing runs off the pump's path.
 
 Rows arrive from the pump in batches, possibly before the run's `run_started`
-event (they are held until it comes). The file is flushed at least every
-FLUSH_S, with the free space checked first. A storage fault (a write error,
+event (they are held until it comes). Each batch and each event goes into the
+file's tail journal at once (one os.write: a SIGKILLed server loses none of
+them, `runfile.repair` replays it); the file itself is flushed every FLUSH_S,
+with the free space checked first (an SWMR flush per batch would cost 11-14 %
+of a core: docs/data.md). A storage fault (a write error,
 or free space under the margin) never escapes: the recorder asks for a trip
 (outputs off) and the run ends tripped with the reason. Finishing a run
 closes its file at once; its figures and derived columns (strains, stress),
@@ -40,7 +43,7 @@ from smalab.backend.storage.space import shortage
 log = logging.getLogger("smalab")
 MIRROR_RETRY_S = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2)  # s between tries of a locked metadata write
 
-FLUSH_S = 0.5  # the run file is flushed at least this often
+FLUSH_S = 0.5  # the run file is flushed at least this often (the rows between are in its journal)
 
 Metrics = Callable[[Path, float | None], list[dict[str, Any]] | None]
 Finished = Callable[[int, str, str | None], None]  # (run id, state, reason), on the finisher thread
@@ -193,7 +196,10 @@ class Recorder:
         if rec is None or rec.writer is None or rec.fault is not None:
             return
         if always or run_id == rec.run_id:
-            rec.writer.event(record)
+            try:
+                rec.writer.event(record)
+            except (StorageError, OSError) as exc:
+                self._fault(f"recording failed: {exc}")
 
     def run_events(self, run: RunRow) -> list[dict[str, Any]]:
         """A run's events. While it is recorded, whole: those in its file and those its writer

@@ -30,6 +30,15 @@ from smalab.backend.storage.index import FINAL_STATES, Index, RunRow, Trajectory
 from smalab.backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
 
 log = logging.getLogger("smalab")
+# The `server_lost` event a repaired run's file gets (smalab.backend.loop.process.loop_main is
+# what turns the outputs off: SIGTERM from the kernel when its parent dies, PR_SET_PDEATHSIG,
+# and a check of its parent every wake; then every output off as it returns).
+SERVER_LOST = (
+    "the server ended without closing the run (killed or crashed); this is its last recorded row. "
+    "The loop process turns every output off when the server is gone (it is sent SIGTERM when "
+    "its parent dies and checks its parent every wake); a board with a watchdog also switches "
+    "off once the loop stops sending"
+)
 
 
 @dataclass(frozen=True)
@@ -380,6 +389,7 @@ class RunQueue:
                         path,
                         {"state": "incomplete", "reason": "the server stopped during the run",
                          "metadata": run.metadata},  # with any edit made during the run
+                        SERVER_LOST,
                     )  # fmt: skip
                     figures = metrics(path)
                 except Exception as exc:  # a file we cannot read is reported, not hidden
