@@ -1,14 +1,17 @@
 """What one SWMR flush of a run file costs, per pump batch.
 
     python -m benchmarks.flush_cost [--seconds 60] [--wires 1] [--speed 1] [--rate-hz 500]
+                                    [--flush-every 1]
 
-Records `--seconds` of run time into a new run file the way the recorder does
-when it flushes after every pump batch (PUMP_S = 20 ms of wall time, so
-rate_hz * speed * 0.02 rows a batch): the free-space check the recorder makes
-(`space.shortage`), then `RunWriter.append` and `RunWriter.flush` (the writer's
-own free-space check, the datasets' resize and write, h5py's SWMR flush).
-Prints the CPU time (this process's, user + system) and the wall time of each
-batch (p50, p99, max), and the share of one core at 50 batches a second.
+Records `--seconds` of run time into a new run file the way the recorder does,
+one pump batch at a time (PUMP_S = 20 ms of wall time, so rate_hz * speed * 0.02
+rows a batch): `RunWriter.append` (the rows into the tail journal: one os.write),
+and every `--flush-every` batches the free-space check the recorder makes
+(`space.shortage`) and `RunWriter.flush` (the writer's own free-space check, the
+datasets' resize and write, h5py's SWMR flush, the journal's truncation).
+`--flush-every 1` is a flush per batch; 25 is the recorder's FLUSH_S (0.5 s).
+Prints the CPU time (this process's, user + system) and the wall time per batch
+(p50, p99, max), and the share of one core at 50 batches a second.
 """
 
 from __future__ import annotations
@@ -28,7 +31,9 @@ from smalab.backend.storage.runfile import RunWriter
 from smalab.backend.storage.space import shortage
 
 
-def measure(folder: Path, seconds: float, wires: int, speed: float, rate_hz: float) -> dict[str, float]:
+def measure(
+    folder: Path, seconds: float, wires: int, speed: float, rate_hz: float, flush_every: int = 1
+) -> dict[str, float]:
     per_batch = max(1, round(rate_hz * speed * PUMP_S))
     batches = max(1, round(seconds * rate_hz / per_batch))
     dtype = row_dtype(wires)
@@ -37,16 +42,17 @@ def measure(folder: Path, seconds: float, wires: int, speed: float, rate_hz: flo
     cpu: list[float] = []
     wall: list[float] = []
     tick = 0
-    for _ in range(batches):
+    for i in range(batches):
         rows = np.zeros(per_batch, dtype=dtype)
         rows["tick"] = np.arange(tick, tick + per_batch)
         rows["run_id"] = 1
         rows["T_meas_C"] = 30.0 + np.random.default_rng(tick).normal(size=(per_batch, wires))
         tick += per_batch
         c0, w0 = time.process_time(), time.perf_counter()
-        shortage(folder, 64.0)
         writer.append(rows)
-        writer.flush()
+        if (i + 1) % flush_every == 0:
+            shortage(folder, 64.0)
+            writer.flush()
         cpu.append(time.process_time() - c0)
         wall.append(time.perf_counter() - w0)
     writer.close({"state": "complete", "reason": ""})
@@ -69,13 +75,15 @@ def main() -> None:
     ap.add_argument("--wires", type=int, default=1)
     ap.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second")
     ap.add_argument("--rate-hz", type=float, default=500.0)
+    ap.add_argument("--flush-every", type=int, default=1, help="batches between two flushes")
     ap.add_argument("--dir", type=Path, default=None, help="where to write (default: a temporary folder)")
     args = ap.parse_args()
     print(describe(), "| load", os.getloadavg())
     with tempfile.TemporaryDirectory(dir=args.dir) as tmp:
-        got = measure(Path(tmp), args.seconds, args.wires, args.speed, args.rate_hz)
+        got = measure(Path(tmp), args.seconds, args.wires, args.speed, args.rate_hz, args.flush_every)
     print(
         f"{args.wires} wire(s), speed {args.speed:g}, {got['rows_per_batch']:.0f} rows a batch, "
+        f"a flush every {args.flush_every} batch(es), "
         f"{got['batches']:.0f} batches ({got['file_mb']:.1f} MB file): "
         f"CPU {got['cpu_ms_mean']:.3f} ms a batch = {100 * got['core_share_at_50_per_s']:.1f} % of a core "
         f"at 50 batches/s; wall p50 {got['wall_ms_p50']:.3f} ms, p99 {got['wall_ms_p99']:.3f} ms, "

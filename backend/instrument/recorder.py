@@ -4,7 +4,7 @@ Rows arrive from the pump in batches, possibly before the run's `run_started`
 event (they are held until it comes). Each batch and each event goes into the
 file's tail journal at once (one os.write: a SIGKILLed server loses none of
 them, `runfile.repair` replays it); the file itself is flushed every FLUSH_S,
-with the free space checked first (an SWMR flush per batch would cost 11-14 %
+with the free space checked first (an SWMR flush per batch would cost 11-15 %
 of a core: docs/data.md). A storage fault (a write error,
 or free space under the margin) never escapes: the recorder asks for a trip
 (outputs off) and the run ends tripped with the reason. Finishing a run

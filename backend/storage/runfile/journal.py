@@ -1,6 +1,6 @@
 """The tail journal: what a run's writer has been given since its file's last flush.
 
-An SWMR flush after every pump batch (50 a second) took 2.2-2.7 ms of CPU each, 11-14 %
+An SWMR flush after every pump batch (50 a second) took 2.2-3.0 ms of CPU each, 11-15 %
 of a core on this 2-core machine (`python -m benchmarks.flush_cost`, docs/data.md), so the
 file is still flushed every 0.5 s and the rows and events in between go to this journal,
 `<run file>.journal`, beside it: one `os.write` per batch (a few µs), which is in the page
