@@ -19,7 +19,7 @@ datasets, nothing copied), so h5web and silx plot a run as it is. Written when t
 finishes (not on the pump's path): the derived columns `strain_model`,
 `strain_measured`, `stress_MPa`, `stress_sd_MPa`, and `/entry/end_time`. Attributes
 `run_id`, `uuid`, `start_time` (ISO-8601 with zone), `versions`, `metadata`, `version`,
-`state`, `config`, `gains`, `trajectory`, `controller`, `seed`, `created`, later
+`state`, `config`, `gains`, `trajectory`, `controller`, `seed`, `created`, `tick0`, `tick_s`, later
 `start_s`, `reason`, `metrics`. The file format is bounded to HDF5 1.10's (`LIBVER`),
 so HDF5 1.10 and later read it. Older files (no wall_s, units, NeXus groups or derived
 columns; events as fixed `S4096`) read the same way.
