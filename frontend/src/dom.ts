@@ -62,6 +62,16 @@ export function listItems(el: HTMLElement, lines: string[]): void {
   );
 }
 
+/** A list item that reads as a warning: "Warning:" in bold, then the sentence (class "warning"). */
+export function warningItem(text: string): HTMLLIElement {
+  const li = document.createElement("li");
+  li.className = "warning";
+  const label = document.createElement("strong");
+  label.textContent = "Warning: ";
+  li.append(label, text);
+  return li;
+}
+
 export function message(err: unknown): string {
   return err instanceof Error ? err.message : String(err);
 }

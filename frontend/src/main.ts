@@ -7,6 +7,7 @@ import type { WsMessage } from "./generated/ws";
 import { mountCalibration } from "./sections/calibration";
 import { mountChartData } from "./sections/chartdata";
 import { mountGains, onGainsApplied } from "./sections/gains";
+import { mountJointFigures } from "./sections/jointfigures";
 import { jointPlotData, mountJoints, onJointTelemetry } from "./sections/joints";
 import { mountNotes } from "./sections/notes";
 import { mountPlots, liveRun, onPlotEvent, onRunStarted, onTelemetry, plotCursor, plotData } from "./sections/plots";
@@ -90,6 +91,7 @@ async function main(): Promise<void> {
   mountChartData();
   mountTune();
   mountJoints();
+  mountJointFigures();
   const socket = new TelemetrySocket(
     socketUrl("/ws/telemetry"),
     onMessage,

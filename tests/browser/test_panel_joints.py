@@ -2,7 +2,8 @@
 §5, §6): shown only on a rig with joints; a refused plan says why and when, and Accept offers the
 stretched version with its timeline; a joint run's angle plot shows the measured angle reaching
 the reference, with the plan's switch and wait markers on the joint plot and the wires' plots,
-live and for the stored run opened again."""
+live and for the stored run opened again; a finished joint run's figures, and the warnings of one
+whose joint did not follow, in words."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from typing import Any
 import pytest
 from playwright.sync_api import Browser, Page, expect
 
-from tests.browser.conftest import ROOT, panel_page
+from tests.browser.conftest import ARTIFACTS, ROOT, panel_page
 from tests.server import Server
 
 pytestmark = pytest.mark.timeout(600)  # a real server and chromium; the machine may be busy
@@ -140,3 +141,34 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
     stored = _joint_plot(page, 0)
     assert reached(stored)
     expect(page.locator("#chart-joint-0 .plot-marker.marker-switch")).to_have_count(1, timeout=30000)
+    # its figures (a step's RMS angle error is over 2°: the joint takes seconds to reach it)
+    expect(page.locator("#joint-figures")).to_have_attribute("data-run", str(rid), timeout=30000)
+    expect(page.locator("#joint-figures-list")).to_contain_text("joint 0 (")
+    expect(page.locator("#joint-figures-list")).to_contain_text("1 switch (the plan's 1)")
+
+
+def test_a_joint_run_that_does_not_follow_shows_its_warnings(page: Page, server: Server) -> None:
+    # the paper's Eq. 9 widths are too short on this rig to move the joint (docs/joints.md)
+    ramp = {"kind": "table", "variable": "angle_deg", "joint": 0, "t_s": [0, 20, 40], "values": [0, 10, 10]}
+    page.select_option("#joint-input", "angles")
+    page.fill("#joint-spec", json.dumps(ramp))
+    page.select_option("#joint-controller", "paper")
+    page.click("#joint-start")
+    expect(page.locator("#joint-message")).to_contain_text("Joint run", timeout=30000)
+    rid = int(page.locator("#joint-message").inner_text().split()[2])
+    done = server.wait_run(rid, WAIT_S)
+    assert done["state"] == "complete", done["reason"]
+    figures = page.locator("#joint-figures")
+    expect(figures).to_have_attribute("data-run", str(rid), timeout=30000)
+    expect(page.locator("#joint-figures-title")).to_have_text(f"Joint run {rid}'s figures (complete)")
+    warning = page.locator("#joint-warnings li.warning").filter(has_text="is over 2°")
+    expect(warning).to_be_visible()
+    expect(warning).to_contain_text("Warning: joint 0 (")
+    expect(warning).to_contain_text("the joint did not follow its reference")
+    # styled as a warning: the amber of either theme, unlike the figures' plain lines
+    colour = warning.evaluate("e => getComputedStyle(e).backgroundColor")
+    plain = page.locator("#joint-figures-list li").first.evaluate("e => getComputedStyle(e).backgroundColor")
+    assert colour in ("rgb(255, 246, 221)", "rgb(58, 50, 16)") and colour != plain, (colour, plain)
+    expect(page.locator("#joint-figures-list")).to_contain_text("RMS angle error")
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.locator("#joints").screenshot(path=str(ARTIFACTS / "joint-run-warnings.png"))

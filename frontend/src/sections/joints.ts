@@ -9,7 +9,7 @@
 import type uPlot from "uplot";
 import { type Run, api } from "../api";
 import { client, detailOf } from "../client";
-import { $, act, button, input, listItems, select } from "../dom";
+import { $, act, button, input, listItems, select, warningItem } from "../dom";
 import type { TelemetryMessage } from "../generated/ws";
 import { decimateColumns } from "../logic/decimate";
 import {
@@ -261,9 +261,9 @@ function showPlan(plan: PlanLike): void {
       (j.stretched_s > 0 ? `, stretched ${j.stretched_s.toFixed(1)} s` : ""),
     ...j.switches.map((s) => `joint ${j.name}: switch to wire ${s.to_wire} at ${s.t_s.toFixed(1)} s`),
     ...j.waits.map((w) => `joint ${j.name}: wait ${w.start_s.toFixed(1)}–${w.end_s.toFixed(1)} s: ${w.reason}`),
-    ...j.warnings.map((w) => `joint ${j.name}: warning: ${w}`),
   ]);
   listItems($("joint-details"), lines);
+  $("joint-details").append(...plan.joints.flatMap((j) => j.warnings.map((w) => warningItem(`joint ${j.name}: ${w}`))));
   $("joint-plan").hidden = false;
 }
 
