@@ -167,9 +167,8 @@ function showQueue(): void {
   );
 }
 
-/** The record's run, what it was drawn for, and the gain changes the event stream announced for it
- * (the run's file gets each a moment later: read again until it has them). */
-const record = { run: null as number | null, key: "", announced: 0, retry: undefined as ReturnType<typeof setTimeout> | undefined };
+/** The record's run and what it was drawn for. */
+const record = { run: null as number | null, key: "" };
 
 /** The live run's (else the latest run's) record: each wire's program, its figures once ended,
  * and the gain changes during it (from the run's events). */
@@ -200,7 +199,6 @@ function showRecord(): void {
   listItems(el, run ? runRecordLines(figuresMeaningful(run) ? run : { ...run, metrics: null }) : []);
   const key = run ? `${run.id} ${run.state}` : "";
   if (key !== record.key) {
-    if (record.run !== (run?.id ?? null)) record.announced = 0;
     record.key = key;
     record.run = run?.id ?? null;
     void loadGainChanges();
@@ -210,23 +208,21 @@ function showRecord(): void {
 /** The loop applied gains during run `runId` (its gains_applied event). */
 export function onRunGainsApplied(runId: number | null): void {
   if (runId === null || runId !== record.run) return;
-  record.announced += 1;
   void loadGainChanges();
 }
 
-/** The record's gain changes, read from the run's events (at a change, at its end). */
-export async function loadGainChanges(tries = 10): Promise<void> {
+/** The record's gain changes, read from the run's events (at a change, at its end): GET
+ * /api/runs/{id}/events includes the events the writer has not flushed yet, so one read has
+ * every change announced before it. */
+export async function loadGainChanges(): Promise<void> {
   const id = record.run;
   const el = $("run-gains");
-  clearTimeout(record.retry);
   if (id === null) return listItems(el, []);
   const run = store.get("runs").find((r) => r.id === id);
   try {
     const events = await api.runEvents(id);
     if (record.run !== id) return;
     listItems(el, gainChanges(run?.gains, events.data));
-    const inFile = events.data.filter((e) => e["kind"] === "gains_applied").length;
-    if (inFile < record.announced && tries > 0) record.retry = setTimeout(() => void loadGainChanges(tries - 1), 1000);
   } catch {
     /* the offline banner says it */
   }
