@@ -28,7 +28,8 @@ import {
 } from "../logic/joints";
 import { type PlotData, axis, chart, colour, plotData } from "../plots";
 import { loadRuns, store } from "../store";
-import { addLiveMarker, addViewMarker, sharedPlots } from "./plots";
+import { sharedPlots } from "./plots";
+import { addLiveMarker, addViewMarker } from "./plotstate";
 
 const ROW_S = 0.05; // s between the rows kept (the joints are balanced once a 200 ms period)
 const EXAMPLE_ANGLES = `{"joints": [

@@ -5,7 +5,9 @@
 import { api } from "../api";
 import { clearError, showError } from "../dom";
 import { store } from "../store";
-import { addLiveMarker, addViewMarker, liveTime, liveToRunTime, pinnedTime, shownRun } from "./plots";
+import { liveTime, liveToRunTime } from "./plotlive";
+import { pinnedTime, shownRun } from "./plots";
+import { addLiveMarker, addViewMarker } from "./plotstate";
 import { timelineTime } from "./timeline";
 
 const MAX_CHARS = 2000; // the API's limit (NoteCreate.text)
