@@ -166,6 +166,7 @@ function markLive(): void {
 function followMessage(): void {
   if (startedRun === null) return;
   const run = store.get("runs").find((r) => r.id === startedRun);
+  if (run === undefined) return; // not listed yet: Start's own message stays until it is
   const text = runMessage(run);
   if ($("joint-message").textContent !== text) $("joint-message").textContent = text;
 }
