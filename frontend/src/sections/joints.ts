@@ -9,7 +9,7 @@
 import type uPlot from "uplot";
 import { type Run, api } from "../api";
 import { client, detailOf } from "../client";
-import { $, act, button, input, listItems, select } from "../dom";
+import { $, act, button, input, listItems, select, warningItem } from "../dom";
 import type { TelemetryMessage } from "../generated/ws";
 import { decimateColumns } from "../logic/decimate";
 import {
@@ -28,7 +28,8 @@ import {
 } from "../logic/joints";
 import { type PlotData, axis, chart, colour, plotData } from "../plots";
 import { loadRuns, store } from "../store";
-import { addLiveMarker, addViewMarker, sharedPlots } from "./plots";
+import { sharedPlots } from "./plots";
+import { addLiveMarker, addViewMarker } from "./plotstate";
 
 const ROW_S = 0.05; // s between the rows kept (the joints are balanced once a 200 ms period)
 const EXAMPLE_ANGLES = `{"joints": [
@@ -165,6 +166,7 @@ function markLive(): void {
 function followMessage(): void {
   if (startedRun === null) return;
   const run = store.get("runs").find((r) => r.id === startedRun);
+  if (run === undefined) return; // not listed yet: Start's own message stays until it is
   const text = runMessage(run);
   if ($("joint-message").textContent !== text) $("joint-message").textContent = text;
 }
@@ -261,9 +263,9 @@ function showPlan(plan: PlanLike): void {
       (j.stretched_s > 0 ? `, stretched ${j.stretched_s.toFixed(1)} s` : ""),
     ...j.switches.map((s) => `joint ${j.name}: switch to wire ${s.to_wire} at ${s.t_s.toFixed(1)} s`),
     ...j.waits.map((w) => `joint ${j.name}: wait ${w.start_s.toFixed(1)}–${w.end_s.toFixed(1)} s: ${w.reason}`),
-    ...j.warnings.map((w) => `joint ${j.name}: warning: ${w}`),
   ]);
   listItems($("joint-details"), lines);
+  $("joint-details").append(...plan.joints.flatMap((j) => j.warnings.map((w) => warningItem(`joint ${j.name}: ${w}`))));
   $("joint-plan").hidden = false;
 }
 
