@@ -218,6 +218,7 @@ function locked(u: uPlot): boolean {
 }
 
 const MARKER_CLASS = "plot-marker";
+const MARKER_SLACK_PX = 3; // px: how far past an edge a marker is still drawn (at the edge)
 
 /** The markers as flags over the plot's area, each where its time is (hidden outside). */
 function drawMarkers(u: uPlot, markers: Marker[]): void {
@@ -236,8 +237,12 @@ function drawMarkers(u: uPlot, markers: Marker[]): void {
       el.setAttribute("role", "img");
       layer.appendChild(el);
     }
-    const left = u.valToPos(m.t, "x");
-    const inside = Number.isFinite(left) && left >= 0 && left <= over.clientWidth;
+    // A run's trip, e-stop and end come a tick after its last row (2 ms past the axis's end):
+    // a marker within MARKER_SLACK_PX of an edge is drawn at the edge, not hidden.
+    const at = u.valToPos(m.t, "x");
+    const width = over.clientWidth;
+    const inside = Number.isFinite(at) && at >= -MARKER_SLACK_PX && at <= width + MARKER_SLACK_PX;
+    const left = Math.min(Math.max(at, 0), width);
     el.className = `${MARKER_CLASS} marker-${m.kind}`;
     el.title = `${m.t.toFixed(2)} s: ${m.text}`;
     el.setAttribute("aria-label", el.title);

@@ -91,3 +91,26 @@ def test_an_emergency_stop_keeps_the_runs_plots(browser: Browser, server: Server
             assert t[0] <= before[0] + 0.01 and t[-1] >= before[-1] - 0.01, restarted
         assert server.http.get(f"/api/runs/{run['id']}").json()["state"] == "tripped"
     server.http.post("/api/reset")
+
+
+def test_a_stored_runs_emergency_stop_and_end_are_marked(browser: Browser, server: Server) -> None:
+    """The trip and the run's end come a tick after the run's last row: opened from the runs
+    list, the run's plots still mark both (they fell past the time axis's end and were hidden)."""
+    name = "test_a_stored_runs_emergency_stop_and_end_are_marked"
+    with panel_page(browser, server.url, name, show_3d=False) as page:
+        traj = server.upload({"kind": "steps", "name": "hold", "steps": [{"T_C": 45, "hold_s": 300}]})
+        run = server.start_run(traj["id"])
+        server.wait_for(lambda h: h["run_id"] == run["id"], timeout_s=60)
+        page.wait_for_timeout(1000)  # some rows recorded
+        server.http.post("/api/estop")
+        assert server.wait_run(run["id"])["state"] == "tripped"
+        events = server.http.get(f"/api/runs/{run['id']}/events").json()["data"]
+        estop = next(e for e in events if e["kind"] == "tripped")
+        page.reload()
+        page.get_by_role("button", name=f"Open run {run['id']}").click()
+        expect(page.locator("#viewing")).to_contain_text(f"Showing run {run['id']}", timeout=30000)
+        t_last = page.evaluate("window.__smalab.plot('temp').data[0].at(-1)")
+        assert estop["run_t_s"] >= t_last, (estop["run_t_s"], t_last)  # the case this test is for
+        for kind in ("estop", "end"):
+            expect(page.locator(f"#chart-temp .plot-marker.marker-{kind}")).to_be_visible(timeout=30000)
+    server.http.post("/api/reset")
