@@ -8,6 +8,7 @@ import type { Columns } from "./logic/series";
 export interface Viewing {
   run: Run;
   cols: Columns;
+  csv: string; // its data.csv as read (the Joints section parses its own columns from it)
 }
 
 export interface State {

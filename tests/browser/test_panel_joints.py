@@ -131,6 +131,8 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
 
     # the message follows the run's state: not "running" once it has ended
     expect(page.locator("#joint-message")).to_have_text(f"Joint run {rid} complete.", timeout=30000)
+    csv_reads: list[str] = []
+    page.on("request", lambda r: csv_reads.append(r.url) if r.url.endswith(f"/runs/{rid}/data.csv") else None)
     page.get_by_role("button", name=f"Open run {rid}").click()
     expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}", timeout=30000)
     page.wait_for_function(
@@ -140,6 +142,7 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
     )
     stored = _joint_plot(page, 0)
     assert reached(stored)
+    assert len(csv_reads) == 1, csv_reads  # the joint plots parse the data the plots opened
     expect(page.locator("#chart-joint-0 .plot-marker.marker-switch")).to_have_count(1, timeout=30000)
     # its figures (a step's RMS angle error is over 2°: the joint takes seconds to reach it)
     expect(page.locator("#joint-figures")).to_have_attribute("data-run", str(rid), timeout=30000)

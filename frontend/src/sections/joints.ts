@@ -27,7 +27,7 @@ import {
   timeTicks,
 } from "../logic/joints";
 import { type PlotData, axis, chart, colour, plotData } from "../plots";
-import { loadRuns, store } from "../store";
+import { loadRuns, store, type Viewing } from "../store";
 import { sharedPlots } from "./plots";
 import { addLiveMarker, addViewMarker } from "./plotstate";
 
@@ -181,7 +181,8 @@ function tick(): void {
   setTimeout(tick, 200);
 }
 
-async function showViewing(run: Run | null): Promise<void> {
+function showViewing(v: Viewing | null): void {
+  const run = v?.run ?? null;
   const plan = planOf(run ?? undefined);
   if (run === null || plan === null) {
     viewCols = null;
@@ -189,7 +190,7 @@ async function showViewing(run: Run | null): Promise<void> {
     return;
   }
   try {
-    viewCols = jointCsvColumns(await api.runCsv(run.id));
+    viewCols = jointCsvColumns(v?.csv ?? ""); // the data the plots opened: not read twice
   } catch {
     viewCols = empty(charts.length);
   }
@@ -373,7 +374,7 @@ export function mountJoints(): void {
     section.hidden = joints.length === 0;
     if (joints.length) buildCharts(joints.map((j) => j.name));
   });
-  store.on("viewing", (v) => void showViewing(v?.run ?? null));
+  store.on("viewing", (v) => showViewing(v));
   addEventListener("resize", () => {
     for (const u of charts) u.setSize({ width: Math.max((u.root.parentElement?.clientWidth ?? 304) - 4, 300), height: u.height });
   });

@@ -147,7 +147,7 @@ async function keepEndedRun(rid: number): Promise<void> {
     const run = runs.data.find((r) => r.id === rid);
     if (run === undefined || clock.run !== rid || store.get("viewing") !== null) return; // a newer run, or one opened
     keptEnded = rid;
-    store.set("viewing", { run, cols: runCsvToColumns(text) });
+    store.set("viewing", { run, cols: runCsvToColumns(text), csv: text });
   } catch {
     /* its data cannot be read: the live plots keep it until the idle window trims it */
   }

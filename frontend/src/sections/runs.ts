@@ -15,7 +15,7 @@ import { metaFields } from "./run";
 async function openRun(run: Run): Promise<void> {
   const text = await act(() => api.runCsv(run.id));
   if (text === undefined) return;
-  store.set("viewing", { run, cols: runCsvToColumns(text) });
+  store.set("viewing", { run, cols: runCsvToColumns(text), csv: text });
   $("plots").scrollIntoView({ block: "start" }); // where the run now shows
 }
 
