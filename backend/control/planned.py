@@ -38,9 +38,10 @@ class PlannedGains:
     # against the reading's tracking error; used when the plan is made.
     plan_lag_weight: float = 0.0
     # The same, weighed by the model wire's strain slope at the reference: the strain error
-    # in units of 1e-3 (control.heating_plan); used when the plan is made. 0.04: the 7th-order
-    # strain figure 1.42e-4 (target 1.5e-4) at 0.0591 °C; 0: 1.86e-4 at 0.0566 °C (docs/tuning.md).
-    plan_strain_weight: float = 0.04
+    # in units of 1e-3 (control.heating_plan); used when the plan is made. On the one-way wire
+    # at 20 ms (5 seeds, docs/tuning.md "Session 6"): 0.16, the 7th-order strain figure 1.48e-4
+    # (target 1.5e-4) at 0.0641 °C; 0.04 (the old default): 2.22e-4 at 0.0584 °C.
+    plan_strain_weight: float = 0.16
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():

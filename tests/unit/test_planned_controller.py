@@ -1,4 +1,5 @@
-"""The `planned` controller: its plan's gradient, its purity, and that it tracks better than `model`."""
+"""The `planned` controller: its plan's gradient, its purity, that its plan tracks better than
+`model`, and that its default strain weight trades temperature for strain."""
 
 from __future__ import annotations
 
@@ -6,7 +7,9 @@ import numpy as np
 import pytest
 
 from smalab.backend import batch, headless
+from smalab.backend.control import controllers
 from smalab.backend.control.heating_plan import PlanModel, plan_heating
+from smalab.backend.control.planned import PlannedGains
 from smalab.backend.headless import RunSetup
 from smalab.backend.trajectories import Sampled, parse_json, sample
 from smalab.sim.params import ThermalParams
@@ -65,14 +68,30 @@ def test_the_plan_is_pure_and_better_than_holding() -> None:
     assert a.rms_C < 0.5 * rms_held  # holding the first value's power never follows the ramp
 
 
-def test_planned_tracks_a_staircase_better_than_model() -> None:
-    figures = {}
-    for controller in ("model", "planned"):
-        setup = RunSetup(controller=controller, seed=3, preheat=True, period_ms=20.0)  # type: ignore[arg-type]
-        m = headless.run([sample(parse_json(RAMP), setup.limits())], setup).metrics[0]
-        assert m.rms_temperature_error_C is not None
-        figures[controller] = m.rms_temperature_error_C
-    assert figures["planned"] < 0.95 * figures["model"], figures
+def _staircase_figures(controller: str) -> tuple[float, float]:
+    setup = RunSetup(controller=controller, seed=3, preheat=True, period_ms=20.0)  # type: ignore[arg-type]
+    m = headless.run([sample(parse_json(RAMP), setup.limits())], setup).metrics[0]
+    assert m.rms_temperature_error_C is not None and m.rms_strain_error is not None
+    return m.rms_temperature_error_C, m.rms_strain_error
+
+
+def test_planned_tracks_a_staircase_better_than_model_without_its_strain_weight(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The plan's tracking alone (plan_strain_weight 0): better than `model`'s."""
+    model_T, _ = _staircase_figures("model")
+    monkeypatch.setattr(controllers, "PlannedGains", lambda: PlannedGains(plan_strain_weight=0.0))
+    planned_T, _ = _staircase_figures("planned")
+    assert planned_T < 0.95 * model_T, (planned_T, model_T)
+
+
+def test_planned_with_its_default_strain_weight_trades_temperature_for_strain() -> None:
+    """The default weight (0.16) gives up some tracking where the strain is sensitive (38-44 °C
+    here): the strain figure well below `model`'s, the temperature figure not far above it."""
+    model_T, model_eps = _staircase_figures("model")
+    planned_T, planned_eps = _staircase_figures("planned")
+    assert planned_eps < 0.8 * model_eps, (planned_eps, model_eps)
+    assert planned_T < 1.5 * model_T, (planned_T, model_T)
 
 
 def test_without_a_preheat_it_heats_from_the_room_and_tracks() -> None:
