@@ -86,7 +86,7 @@ def _setup_for(args: argparse.Namespace) -> tuple[Any, Any, int | None]:
 
 
 def _sampled(paths: list[Path], setup: Any) -> tuple[Any, ...]:
-    from smalab.backend.cli import load_trajectory
+    from smalab.backend.cli_simulate import load_trajectory
     from smalab.backend.trajectories import sample
 
     out = []
