@@ -10,7 +10,7 @@ from starlette.requests import HTTPConnection
 from smalab.backend.api.state import Lab
 from smalab.backend.errors import NotFound, Unavailable
 from smalab.backend.instrument import Instrument
-from smalab.backend.storage.index import RunRow, TrajectoryRow
+from smalab.backend.storage.index_rows import RunRow, TrajectoryRow
 
 
 def lab(conn: HTTPConnection) -> Lab:

@@ -19,7 +19,7 @@ from smalab.backend.control.paper import PaperGains
 from smalab.backend.errors import NotFound
 from smalab.backend.instrument import Instrument
 from smalab.backend.instrument.programs import stored_programs
-from smalab.backend.storage.index import RunRow, TrajectoryRow
+from smalab.backend.storage.index_rows import RunRow, TrajectoryRow
 from smalab.backend.storage.provenance import iso_time
 from smalab.backend.storage.space import MB, free_bytes
 from smalab.backend.trajectories import QUASI_STATIC_HEATING_RATE, QUASI_STATIC_STRAIN_RATE, Sampled

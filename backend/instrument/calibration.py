@@ -37,7 +37,8 @@ from smalab.backend.instrument.programs import WireProgram
 from smalab.backend.instrument.tables import RunTables
 from smalab.backend.rigfile import RigSpec
 from smalab.backend.settings import Settings
-from smalab.backend.storage.index import Index, RunRow
+from smalab.backend.storage.index import Index
+from smalab.backend.storage.index_rows import RunRow
 from smalab.sim.params import ThermalParams, WireParams
 
 log = logging.getLogger("smalab")

@@ -53,7 +53,8 @@ from smalab.backend.rigfile import RigSpec
 from smalab.backend.rigfile_joints import all_wires_in_joints
 from smalab.backend.runtable import RunTable
 from smalab.backend.settings import Settings
-from smalab.backend.storage.index import Index, RunRow, TrajectoryRow
+from smalab.backend.storage.index import Index
+from smalab.backend.storage.index_rows import RunRow, TrajectoryRow
 from smalab.backend.trajectories import RigLimits, Sampled, Trajectory, parse_json, sample
 
 log = logging.getLogger("smalab")

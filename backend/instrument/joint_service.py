@@ -12,7 +12,7 @@ from smalab.backend.errors import Conflict, Invalid, NotFound
 from smalab.backend.instrument import joint_runs as jr
 from smalab.backend.planning.angle_trajectory import SampledAngle, sample_angle
 from smalab.backend.rigfile_joints import CannulaRig, cannula_of
-from smalab.backend.storage.index import RunRow, TrajectoryRow
+from smalab.backend.storage.index_rows import RunRow, TrajectoryRow
 
 if TYPE_CHECKING:
     from smalab.backend.instrument.core import Instrument

@@ -19,7 +19,7 @@ from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import PLANNED, WireGains
 from smalab.backend.errors import Conflict, Invalid, NotFound
 from smalab.backend.instrument.joint_runs import references as joint_references
-from smalab.backend.storage.index import RunRow, TrajectoryRow
+from smalab.backend.storage.index_rows import RunRow, TrajectoryRow
 from smalab.backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
 
 

@@ -26,7 +26,8 @@ from smalab.backend.instrument.programs import WireProgram
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.joint_guard import PairGuard
 from smalab.backend.storage import runfile
-from smalab.backend.storage.index import FINAL_STATES, Index, RunRow, TrajectoryRow
+from smalab.backend.storage.index import Index
+from smalab.backend.storage.index_rows import FINAL_STATES, RunRow, TrajectoryRow
 from smalab.backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
 
 log = logging.getLogger("smalab")

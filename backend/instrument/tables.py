@@ -17,7 +17,7 @@ from smalab.backend.instrument import joint_tables
 from smalab.backend.instrument.programs import refs_from_attrs
 from smalab.backend.runtable import RunTable
 from smalab.backend.storage import runfile
-from smalab.backend.storage.index import RunRow
+from smalab.backend.storage.index_rows import RunRow
 from smalab.backend.trajectories import RigLimits, Sampled
 from smalab.sim.params import RigParams, WireParams
 

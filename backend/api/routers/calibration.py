@@ -12,7 +12,7 @@ from smalab.backend.api.presenters import calibration_public, job_public
 from smalab.backend.api.routers.params import RunId
 from smalab.backend.errors import NotFound
 from smalab.backend.instrument import Instrument
-from smalab.backend.storage.index import RunRow
+from smalab.backend.storage.index_rows import RunRow
 
 router = APIRouter(tags=["calibration"])
 Version = PathParam(ge=1, le=s.MAX_ID)

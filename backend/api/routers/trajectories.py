@@ -18,7 +18,7 @@ from smalab.backend.errors import NotFound
 from smalab.backend.instrument.heating_plans import PLANNING
 from smalab.backend.instrument.joint_runs import is_angle_spec
 from smalab.backend.planning.angle_trajectory import SampledAngle
-from smalab.backend.storage.index import TrajectoryRow
+from smalab.backend.storage.index_rows import TrajectoryRow
 from smalab.backend.trajectories import check_duration, parse_json
 
 router = APIRouter(tags=["trajectories"])
