@@ -52,7 +52,7 @@ class StepsTrajectory(StrictSpec):
     kind: Literal["steps"]
     name: str | None = Field(default=None, max_length=200)
     steps: list[Step] = Field(min_length=1, max_length=10_000)
-    allow_fast: bool = False
+    allow_fast: bool = Field(default=False, strict=True)  # `"yes"` is not true
 
 
 class PolynomialTrajectory(StrictSpec):
@@ -62,7 +62,7 @@ class PolynomialTrajectory(StrictSpec):
     coefficients: list[float] = Field(min_length=1, description="c0, c1, ... with t in s")
     duration_s: float = Field(gt=0)
     sample_s: float = Field(default=2.0, gt=0)
-    allow_fast: bool = False
+    allow_fast: bool = Field(default=False, strict=True)  # `"yes"` is not true
 
 
 class TableTrajectory(StrictSpec):
@@ -72,7 +72,7 @@ class TableTrajectory(StrictSpec):
     t_s: list[float] = Field(min_length=1, max_length=MAX_SAMPLES)
     values: list[float] = Field(min_length=1, max_length=MAX_SAMPLES)
     sample_s: float = Field(default=2.0, gt=0)
-    allow_fast: bool = False
+    allow_fast: bool = Field(default=False, strict=True)  # `"yes"` is not true
 
 
 class OpenLoopSegment(StrictSpec):

@@ -47,7 +47,9 @@ class JointRunCreate(_In):
         "paper", description="paper: hand over below M_f; early: below early_C (beyond the paper)"
     )
     early_C: float | None = Field(None, ge=0.0, le=100.0, description="the early switch's threshold, °C")
-    stretch: bool = Field(False, description="accept the planner's nearest, time-stretched version")
+    stretch: bool = Field(
+        False, strict=True, description="accept the planner's nearest, time-stretched version"
+    )
 
     @model_validator(mode="after")
     def _one(self) -> JointRunCreate:

@@ -70,7 +70,9 @@ class RunCreate(_In):
     seed: int | None = Field(
         None, ge=0, le=2**32 - 1, strict=True, description="sim: start from a rig at rest with it"
     )
-    preheat: bool = Field(False, description="hold the first value until reached (+10 s), then start")
+    preheat: bool = Field(
+        False, strict=True, description="hold the first value until reached (+10 s), then start"
+    )  # `"yes"` and `1` are not true: a 422 naming the field
     metadata: RunMetadata | None = Field(None, description="over the server's defaults (serve --meta)")
 
     @model_validator(mode="after")
