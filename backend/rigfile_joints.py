@@ -39,7 +39,7 @@ from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.sim.joint_model import JointParams
 
 if TYPE_CHECKING:
-    from smalab.backend.rigfile import RigFile
+    from smalab.backend.rigfile_sections import RigFile
 
 MAX_COUNTER_CHANNEL = 7  # the Sensoray 626 has 6 counters (0-5); a serial board up to 8
 
