@@ -3,7 +3,7 @@
 Browsers reach it through the API's port (`api/viewproxy.py`: /view/), behind the same
 Host/Origin guard and token as the rest of the API; its own port is never bound beyond
 127.0.0.1, whatever address the API is served on, and answers only requests that carry the
-proxy's secret header (`proxy_only`).
+proxy's secret header (`view3d_guard.proxy_only`); the wires' tubes are made in view3d_mesh.
 
 Each wire is drawn as a tube of its real size (mm) bent to the curvature the
 constitutive model predicts from the measured temperature (Eq. 1), coloured
@@ -17,14 +17,13 @@ second, never from the control loop. It can also replay a stored run.
 from __future__ import annotations
 
 import contextlib
-import hmac
 import io
 import logging
 import math
 import secrets
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -38,67 +37,16 @@ from smalab.backend.replayclock import ReplayClock
 from smalab.backend.rigfile_joints import CannulaRig
 from smalab.backend.runtable import RunTable
 from smalab.backend.view3d_cannula_scene import CannulaFrame, CannulaView, JointRunOf
+from smalab.backend.view3d_guard import LOOPBACK, PROXY_PATH, drop_share_url, guarded_viser_serve
+from smalab.backend.view3d_mesh import HOT_C, RING, temperature_colour, tube_mesh
 from smalab.backend.viewreplay import Replay
 from smalab.sim import geometry
 from smalab.sim.params import RigParams, WireParams
 
 log = logging.getLogger("smalab.view3d")
 
-LOOPBACK = "127.0.0.1"  # viser's own address, always: the API's port proxies it (/view/)
-PROXY_PATH = "/view/"  # where the API serves it
-PROXY_HEADER = "X-SMA-Lab-View"  # the proxy's proof: without it viser's own port answers 403
-_SERVE_PATCH = threading.Lock()
-
-RING = 12  # vertices around the tube
-SEGMENTS = 48  # along the wire
 REDRAW_HZ = 30.0
 WIRE_GAP_MM = 4.0  # wires side by side, along z
-
-
-def arc_points(kappa_per_mm: float, length_mm: float, n: int = SEGMENTS) -> NDArray[np.float64]:
-    """Points along a wire clamped at the origin, leaving along +x, bending
-    toward +y with curvature kappa (the circle of Eq. 2, centre (0, 1/kappa))."""
-    s = np.linspace(0.0, length_mm, n)
-    if abs(kappa_per_mm) < 1e-9:
-        return np.column_stack([s, np.zeros(n), np.zeros(n)])
-    k = kappa_per_mm
-    return np.column_stack([np.sin(k * s) / k, (1.0 - np.cos(k * s)) / k, np.zeros(n)])
-
-
-def tube_mesh(
-    kappa_per_mm: float, length_mm: float, radius_mm: float, z_mm: float
-) -> tuple[NDArray[np.float32], NDArray[np.uint32]]:
-    """A tube around the planar arc: vertices (SEGMENTS*RING, 3) and faces."""
-    s = np.linspace(0.0, length_mm, SEGMENTS)
-    centre = arc_points(kappa_per_mm, length_mm)
-    centre[:, 2] = z_mm
-    normal = np.column_stack([-np.sin(kappa_per_mm * s), np.cos(kappa_per_mm * s), np.zeros(SEGMENTS)])
-    phi = np.linspace(0.0, 2 * math.pi, RING, endpoint=False)
-    ring_n = np.cos(phi)[None, :, None] * normal[:, None, :]
-    ring_b = np.sin(phi)[None, :, None] * np.array([0.0, 0.0, 1.0])[None, None, :]
-    verts = centre[:, None, :] + radius_mm * (ring_n + ring_b)
-    faces = []
-    for i in range(SEGMENTS - 1):
-        for j in range(RING):
-            a, b = i * RING + j, i * RING + (j + 1) % RING
-            c, d = a + RING, b + RING
-            faces += [(a, c, b), (b, c, d)]
-    return verts.reshape(-1, 3).astype(np.float32), np.array(faces, dtype=np.uint32)
-
-
-HOT_C = 75.0  # red from here up (the panel's legend reads the scale from GET /api/view)
-
-
-def temperature_colour(T_C: float, cold_C: float = 22.0, hot_C: float = HOT_C) -> tuple[int, int, int]:
-    """Blue at ambient through white (half way) to red at hot."""
-    if not math.isfinite(T_C):
-        return (128, 128, 128)
-    u = min(max((T_C - cold_C) / (hot_C - cold_C), 0.0), 1.0)
-    if u < 0.5:
-        v = u / 0.5
-        return (int(40 + 215 * v), int(90 + 165 * v), 255)
-    v = (u - 0.5) / 0.5
-    return (255, int(255 - 205 * v), int(255 - 215 * v))
 
 
 @dataclass
@@ -107,65 +55,6 @@ class WireShape:
     kappa_measured_per_mm: float | None
     theta_rad: float | None
     T_C: float
-
-
-def _no_share_url(*_: object, **__: object) -> None:
-    """Refuses viser's share-URL request (a client message) by doing nothing."""
-    return None
-
-
-def drop_share_url(server: Any) -> None:
-    """No share URL: on any client's request viser would tunnel the live scene through an
-    outside host (share.viser.studio). Its two handlers are taken off viser's message
-    dispatch (a message without a handler is ignored), and the method itself is replaced
-    in case anything else calls it."""
-    from viser import _messages
-
-    infra = server._websock_server  # viser's own message server: no public handle to it
-    for kind in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
-        if kind in infra._incoming_handlers:
-            infra.unregister_handler(kind)
-    server.request_share_url = _no_share_url
-
-
-def proxy_only(inner: Any, secret: str) -> Any:
-    """viser's `process_request`, wrapped: a request without the proxy's secret header is
-    refused (403) before viser sees it. Loopback is reachable by every local program and by
-    every browser tab on this machine (a WebSocket needs no CORS; a rebinding name reaches
-    HTTP): only the API's proxy, behind its Host/Origin guard and token, may use viser."""
-    from http import HTTPStatus
-
-    def process_request(connection: Any, request: Any) -> Any:
-        if not hmac.compare_digest(request.headers.get(PROXY_HEADER, "").encode(), secret.encode()):
-            return connection.respond(
-                HTTPStatus.FORBIDDEN, "the 3D view is served at /view/ on SMA Lab's API port\n"
-            )
-        return inner(connection, request) if inner is not None else None
-
-    return process_request
-
-
-@contextlib.contextmanager
-def guarded_viser_serve(secret: str) -> Iterator[list[bool]]:
-    """While viser starts its server (in its constructor), its `websockets.asyncio.server.serve`
-    passes every handshake through `proxy_only` first. viser gives no hook of its own for this;
-    the yielded list says whether the guard was installed (a later viser may start differently)."""
-    import websockets.asyncio.server as ws_server
-
-    original = ws_server.serve
-    installed: list[bool] = []
-
-    class serve(original):  # type: ignore[misc, valid-type]
-        def __init__(self, *args: Any, process_request: Any = None, **kwargs: Any) -> None:
-            installed.append(True)
-            super().__init__(*args, process_request=proxy_only(process_request, secret), **kwargs)
-
-    with _SERVE_PATCH:
-        ws_server.serve = serve  # type: ignore[misc]
-        try:
-            yield installed
-        finally:
-            ws_server.serve = original  # type: ignore[misc]
 
 
 class WireView:

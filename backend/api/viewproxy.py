@@ -26,7 +26,7 @@ from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 from websockets.typing import Subprotocol
 
-from smalab.backend.view3d import PROXY_HEADER
+from smalab.backend.view3d_guard import PROXY_HEADER
 
 log = logging.getLogger("smalab.viewproxy")
 
@@ -52,7 +52,7 @@ class ViewProxy:
     def __init__(self, port: int, secret: str, host: str = "127.0.0.1") -> None:
         self.http_base = f"http://{host}:{port}"
         self.ws_url = f"ws://{host}:{port}/"
-        self.proof = {PROXY_HEADER: secret}  # viser's port answers nothing else (view3d.proxy_only)
+        self.proof = {PROXY_HEADER: secret}  # viser's port answers nothing else (view3d_guard.proxy_only)
         self._files: dict[str, tuple[int, str, bytes, bytes]] = {}
         self.client = httpx.AsyncClient(
             base_url=self.http_base, timeout=httpx.Timeout(30.0), headers=self.proof

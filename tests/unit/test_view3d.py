@@ -9,7 +9,8 @@ import httpx
 import pytest
 from viser import _messages
 
-from smalab.backend.view3d import PROXY_HEADER, PROXY_PATH, WireView
+from smalab.backend.view3d import WireView
+from smalab.backend.view3d_guard import PROXY_HEADER, PROXY_PATH
 from smalab.sim.params import RigParams, WireParams
 
 

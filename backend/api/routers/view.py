@@ -9,7 +9,7 @@ from fastapi.responses import JSONResponse, RedirectResponse
 from smalab.backend.api import schemas as s
 from smalab.backend.api.deps import LabDep, lab, run_row
 from smalab.backend.api.routers.params import RunId
-from smalab.backend.view3d import PROXY_PATH
+from smalab.backend.view3d_guard import PROXY_PATH
 
 router = APIRouter()
 SIGN_IN = (
