@@ -36,7 +36,8 @@ from numpy.typing import NDArray
 from smalab.backend.errors import NotFound
 from smalab.backend.storage import metadata, runfile
 from smalab.backend.storage.errors import CorruptRunFile, StorageError
-from smalab.backend.storage.index import Index, RunRow
+from smalab.backend.storage.index import Index
+from smalab.backend.storage.index_rows import RunRow
 from smalab.backend.storage.provenance import iso_time, versions
 from smalab.backend.storage.space import shortage
 

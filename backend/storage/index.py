@@ -32,11 +32,11 @@ from smalab.backend.storage.index_rows import (
     FINAL_STATES,
     RUN_COLS,
     TRAJ_COLS,
+    RunRow,
     TrajectoryRow,
     run_row,
     trajectory_row,
 )
-from smalab.backend.storage.index_rows import RunRow as RunRow  # re-exported: instrument.recorder's import
 from smalab.backend.storage.index_schema import check_header, db_error, give_uuids, open_read_only, prepare
 from smalab.backend.storage.space import free_bytes
 
