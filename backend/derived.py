@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smalab.backend.calibration.force import encoder_strain_sd, sense_stress
+from smalab.backend.calibration.heating_branch import BranchCarry, heating_branch
 from smalab.sim import geometry, hysteresis, hysteresis_jit
 from smalab.sim.params import RigParams, WireParams
 
@@ -115,6 +116,35 @@ def block_means(x: NDArray[Any], n: int) -> Array:
         return np.asarray(np.where(counts > 0, sums / counts, np.nan), dtype=np.float64)
 
 
+def sense_means(
+    eps_mean: NDArray[Any],
+    T_at_C: NDArray[Any],
+    counts: NDArray[Any],
+    on: NDArray[np.bool_],
+    extra_sd_C: NDArray[Any],
+    rig: RigParams,
+    wire: WireParams,
+    period_ticks: int,
+    param_sd: dict[str, float] | None = None,
+) -> tuple[Array, Array]:
+    """(stress, its 1 sd), MPa, from the period-mean strain: force sensing's one rule, the run
+    table's (`stress`) and the telemetry's (api.telemetry_batch.StressSensor). Sensed only
+    where the wire is on the heating branch (calibration.heating_branch: `on`, the temperature
+    to invert at, `T_at_C`, and its sd beyond the reading's noise over the period's conversions)."""
+    conversions = max(1.0, period_ticks * rig.tick_s * rig.rtd.conversion_hz)
+    noise_C = max(rig.rtd.noise_C, 0.01) / math.sqrt(conversions)  # the mean of a period's readings
+    est = sense_stress(
+        eps_mean,
+        np.where(on, T_at_C, np.nan),
+        wire,
+        T_sd_C=np.hypot(noise_C, np.where(on, extra_sd_C, 0.0)),
+        strain_sd=encoder_strain_sd(counts, rig.encoder, wire),  # quantisation: not reduced
+        param_sd=param_sd,
+        on_branch=on,
+    )
+    return est.sigma_MPa, est.sigma_sd_MPa
+
+
 def stress(
     T_meas_C: NDArray[Any],
     encoder_counts: NDArray[Any],
@@ -126,20 +156,15 @@ def stress(
     """(stress, its 1 sd), MPa, per tick, for a whole run: Eq. 3 solved for sigma at the
     encoder strain and temperature averaged over each PWM period (the telemetry's
     StressSensor averages the same way, over the last period), held over the period's ticks;
-    NaN outside the transformation (not sensed). One solve per period, not per tick: 100
-    times fewer at P = 200 ms."""
+    NaN (not sensed) outside the transformation and off the heating branch the inversion
+    assumes (heating_branch: the model wire from STRAIGHT at the run's start through the
+    period means). One solve per period, not per tick: 100 times fewer at P = 200 ms."""
     n = len(T_meas_C)
     per = max(1, period_ticks)
     eps = block_means(encoder_strain(encoder_counts, rig, wire), per)
     T = block_means(T_meas_C, per)
     counts = np.asarray(encoder_counts)
-    conversions = max(1.0, per * rig.tick_s * rig.rtd.conversion_hz)
-    est = sense_stress(
-        eps,
-        T,
-        wire,
-        T_sd_C=max(rig.rtd.noise_C, 0.01) / math.sqrt(conversions),  # the mean of a period's readings
-        strain_sd=encoder_strain_sd(counts[::per], rig.encoder, wire),  # quantisation: not reduced
-        param_sd=param_sd,
-    )
-    return np.repeat(est.sigma_MPa, per, axis=0)[:n], np.repeat(est.sigma_sd_MPa, per, axis=0)[:n]
+    P_s = per * rig.tick_s
+    on, T_at, extra, _ = heating_branch(T, P_s, P_s, BranchCarry.straight(T.shape[1]), rig, wire)
+    sigma, sd = sense_means(eps, T_at, counts[::per], on, extra, rig, wire, per, param_sd)
+    return np.repeat(sigma, per, axis=0)[:n], np.repeat(sd, per, axis=0)[:n]

@@ -109,7 +109,9 @@ class TelemetryHub:
         self.joints = JointTelemetry(rig, wire, period_ticks, joint_run or (lambda _rid: None))
         self.wire = wire
         self.sensing = sensing or (lambda: Sensing(wire))
-        self.stress = StressSensor(rig, period_ticks)  # its period means run on from batch to batch
+        # Its period means and the wires' history run on from batch to batch (joined midway: no
+        # history, nothing sensed until the next run's start).
+        self.stress = StressSensor(rig, period_ticks, from_start=False)
         self.model = derived.ModelStrains(rig, wire)  # the model wires' history, from batch to batch
         self._stale = True
         self._sensing: Sensing | None = None
@@ -125,11 +127,14 @@ class TelemetryHub:
             self._stale = True
             if isinstance(note, Telemetry):
                 self.model(note.rows["T_meas_C"], note.rows["run_id"])  # the history needs every row
+                self.stress.follow(note.rows["T_meas_C"], note.rows["run_id"], self.sensing().wire)
             return
         if isinstance(note, Telemetry):
             sensing = self.sensing()
             if self._stale or sensing != self._sensing:  # a gap, or a new calibration: no old means
-                self.stress = StressSensor(self.rig, self.stress.period_ticks)
+                branch = self.stress.branch  # followed through every row: the history holds
+                self.stress = StressSensor(self.rig, self.stress.period_ticks, from_start=False)
+                self.stress.branch = branch
                 self._stale, self._sensing = False, sensing
             batch = telemetry_message(note.rows, self.rig, self.wire, sensing, self.stress, self.model)
             joint_fields = self.joints.fields(note.rows)

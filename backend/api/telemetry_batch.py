@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from smalab.backend import derived
 from smalab.backend.api.ws_messages import TelemetryMessage
-from smalab.backend.calibration.force import encoder_strain_sd, sense_stress
+from smalab.backend.calibration.heating_branch import HeatingBranch
 from smalab.backend.loop.ring import PREHEATING, RUNNING, TRIPPED
 from smalab.sim.params import RigParams, WireParams
 
@@ -68,33 +68,43 @@ class MovingMean:
 @dataclass
 class StressSensor:
     """Section 1's force sensing on the telemetry: per tick, the stress (MPa) that
-    the period-mean encoder strain and temperature imply, and its 1 sd."""
+    the period-mean encoder strain and temperature imply, and its 1 sd; NaN off the
+    heating branch (derived.sense_means, the run table's rule). The wire's history
+    (HeatingBranch) starts at a run's start; `from_start`: the first rows are one."""
 
     rig: RigParams
     period_ticks: int
+    from_start: bool = True
     _T: MovingMean = field(init=False)
     _eps: MovingMean = field(init=False)
+    branch: HeatingBranch = field(init=False)
 
     def __post_init__(self) -> None:
         self._T = MovingMean(self.period_ticks)
         self._eps = MovingMean(self.period_ticks)
+        P_s = self.period_ticks * self.rig.tick_s
+        self.branch = HeatingBranch(self.rig, self.rig.tick_s, P_s, self.from_start)
 
     def __call__(
-        self, T: NDArray[np.float64], counts: NDArray[Any], sensing: Sensing
+        self,
+        T: NDArray[np.float64],
+        counts: NDArray[Any],
+        sensing: Sensing,
+        run_id: NDArray[Any] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """run_id: the rows' (None: all one run)."""
         eps = self._eps(derived.encoder_strain(counts, self.rig, sensing.wire))
         T_mean = self._T(T)
-        conversions = max(1.0, self.period_ticks * self.rig.tick_s * self.rig.rtd.conversion_hz)
-        est = sense_stress(
-            eps,
-            T_mean,
-            sensing.wire,
-            T_sd_C=max(self.rig.rtd.noise_C, 0.01)
-            / math.sqrt(conversions),  # the mean of a period's readings
-            strain_sd=encoder_strain_sd(counts, self.rig.encoder, sensing.wire),  # not reduced: quantisation
-            param_sd=sensing.param_sd or None,
+        ids = np.ones(len(T), dtype=np.int64) if run_id is None else np.asarray(run_id)
+        on, T_at, extra = self.branch(T_mean, ids, sensing.wire)
+        return derived.sense_means(
+            eps, T_at, counts, on, extra, self.rig, sensing.wire, self.period_ticks, sensing.param_sd or None
         )
-        return est.sigma_MPa, est.sigma_sd_MPa
+
+    def follow(self, T: NDArray[np.float64], run_id: NDArray[Any], wire: WireParams) -> None:
+        """The wires' history through rows nobody is shown (no clients): the temperature's
+        period means and the heating branch, no solve (the strain's means restart when shown)."""
+        self.branch(self._T(T), np.asarray(run_id), wire)
 
 
 def telemetry_message(
@@ -108,7 +118,7 @@ def telemetry_message(
     flags = rows["flags"]
     T = rows["T_meas_C"]
     sensor = sensor or StressSensor(rig, 1)
-    sigma, sigma_sd = sensor(T, rows["encoder_counts"], sensing or Sensing(wire))
+    sigma, sigma_sd = sensor(T, rows["encoder_counts"], sensing or Sensing(wire), rows["run_id"])
     model = model or derived.ModelStrains(rig, wire)
     strain_model = model(T, rows["run_id"])
     strain_measured = derived.encoder_strain(rows["encoder_counts"], rig, wire)

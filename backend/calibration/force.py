@@ -73,6 +73,7 @@ def sense_stress(
     strain_sd: float | ArrayLike = 1e-5,
     param_sd: dict[str, float] | None = None,
     xi_band: tuple[float, float] = (0.02, 0.98),
+    on_branch: ArrayLike | None = None,
     dT_C: float = 0.05,
     deps: float = 2e-6,
 ) -> ForceEstimate:
@@ -82,6 +83,8 @@ def sense_stress(
     strain_sd: the strain's sd (`encoder_strain_sd` gives the quantisation part, ~9e-6).
     param_sd: sds of WireParams fields (e.g. from ConstitutiveFit), by field name.
     xi_band: samples whose xi lies outside it are not sensed (see the module doc).
+    on_branch: where the wire is on the branch the inversion assumes (heating_branch; None:
+    everywhere, the wire heated monotonically from straight); elsewhere not sensed.
     """
     e = np.asarray(strain, dtype=np.float64)
     T = np.broadcast_to(np.asarray(T_C, dtype=np.float64), e.shape)
@@ -120,6 +123,8 @@ def sense_stress(
         & np.isfinite(dsdT)
         & np.isfinite(dsde)
     )
+    if on_branch is not None:
+        sensed &= np.broadcast_to(np.asarray(on_branch, dtype=np.bool_), e.shape)
     total = np.sqrt(var_T + var_e + var_p)
     nan = np.full(e.shape, np.nan)
     return ForceEstimate(

@@ -1,0 +1,89 @@
+"""Force sensing on the one-way wire: sensed only on the heating branch the inversion assumes
+(calibration.heating_branch), within its sd of the truth there, NaN elsewhere (a cooling, the
+idle wire), the same in any batching of the telemetry."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from smalab.backend import derived, headless
+from smalab.backend.api.telemetry_batch import Sensing, StressSensor
+from smalab.backend.control.schedule import period_ticks
+from smalab.backend.runtable import RunTable
+from smalab.backend.trajectories import StepsTrajectory, sample
+from smalab.sim.params import LoadParams, RigParams
+
+# A heating to 58 °C (through most of the transformation), a cooling to 30 °C (below M_f
+# + 2 °C), a heating again to 52 °C: the second heating's strain is not the heating law's.
+HEAT_COOL = {"kind": "steps", "steps": [{"T_C": 58, "hold_s": 25}, {"T_C": 30, "hold_s": 25}, {"T_C": 52, "hold_s": 15}]}
+
+
+@functools.cache
+def _run(load_MPa: float, seed: int = 0) -> tuple[RunTable, RigParams, int]:
+    rig = RigParams(load=LoadParams(sigma_MPa=load_MPa))
+    setup = headless.RunSetup(rig=rig, seed=seed)
+    ref = sample(StepsTrajectory.model_validate(HEAT_COOL), setup.limits())
+    table = headless.run([ref], setup).table
+    return table, rig, period_ticks(setup.period_ms, rig.tick_s)
+
+
+def _table_stress(load_MPa: float) -> tuple[np.ndarray, np.ndarray, RunTable]:
+    table, rig, per = _run(load_MPa)
+    s, sd = derived.stress(table.T_meas_C, table.encoder_counts, rig, rig.true_wire, per)
+    return s[:, 0], sd[:, 0], table
+
+
+def _first_cooling(table: RunTable) -> int:
+    """The first tick the reading falls 1 °C below its running maximum."""
+    T = table.T_meas_C[:, 0]
+    return int(np.flatnonzero(T < np.maximum.accumulate(T) - 1.0)[0])
+
+
+def test_unloaded_run_is_near_zero_or_not_sensed() -> None:
+    s, sd, table = _table_stress(0.0)
+    ok = np.isfinite(s)
+    assert 0.1 < ok.mean() < 0.6  # the first heating's transformation, not the rest
+    z = np.abs(s[ok]) / sd[ok]
+    assert float(np.max(np.abs(s[ok]))) < 15.0  # not -600 MPa
+    assert float(np.mean(z < 2.0)) > 0.9 and float(np.max(z)) < 3.5
+    cool = _first_cooling(table)
+    assert not ok[cool:].any()  # the cooled wire and its second heating keep the first heating's shape
+
+
+def test_loaded_run_is_sensed_where_transforming_within_its_sd() -> None:
+    s, sd, table = _table_stress(140.0)
+    ok = np.isfinite(s)
+    cool = _first_cooling(table)
+    assert ok[:cool].mean() > 0.3
+    z = np.abs(s[ok] - 140.0) / sd[ok]
+    assert float(np.mean(z < 2.0)) > 0.9 and float(np.max(z)) < 3.5
+    # 140 MPa detwins only part of the new martensite (sigma_f^cr = 170 MPa): not the heating
+    # law's state again, so nothing after the cooling.
+    assert not ok[cool:].any()
+
+
+def test_the_idle_wire_after_a_run_is_not_sensed_and_batching_does_not_matter() -> None:
+    table, rig, per = _run(0.0)
+    T, counts = table.T_meas_C, table.encoder_counts
+    n = len(T)
+    idle = n // 2  # the run ends here: the rows after are idle (run_id 0), the wire still hot
+    run_id = np.where(np.arange(n) < idle, 7, 0)
+    sensing = Sensing(rig.true_wire)
+    whole = StressSensor(rig, per, from_start=False)
+    pre = np.zeros(5, dtype=np.int64)  # idle rows before the run: its start is seen
+    ws, wsd = whole(np.r_[T[:5], T], np.r_[counts[:5], counts], sensing, np.r_[pre, run_id])
+    ws, wsd = ws[5:], wsd[5:]
+    sensor = StressSensor(rig, per, from_start=False)
+    sensor(T[:5], counts[:5], sensing, pre)
+    parts = [sensor(T[i : i + 41], counts[i : i + 41], sensing, run_id[i : i + 41]) for i in range(0, n, 41)]
+    np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), ws)  # NaN where NaN
+    np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), wsd)
+    assert np.isfinite(ws[:idle]).any()
+    assert not np.isfinite(ws[idle:]).any()  # idle: the history is not the heating law's
+    ok = np.isfinite(ws[:, 0])
+    assert float(np.max(np.abs(ws[ok, 0]) / wsd[ok, 0])) < 3.5
+    # Joined midway (no run start seen): nothing is sensed, rather than a guess.
+    late = StressSensor(rig, per, from_start=False)
+    assert not np.isfinite(late(T[:idle], counts[:idle], sensing, run_id[:idle])[0]).any()
