@@ -56,7 +56,7 @@ def test_loaded_run_is_sensed_where_transforming_within_its_sd() -> None:
     s, sd, table = _table_stress(140.0)
     ok = np.isfinite(s)
     cool = _first_cooling(table)
-    assert ok[:cool].mean() > 0.3
+    assert ok[:cool].mean() > 0.2  # above A_s + sigma / C_A = 44.2 °C
     z = np.abs(s[ok] - 140.0) / sd[ok]
     assert float(np.mean(z < 2.0)) > 0.9 and float(np.max(z)) < 3.5
     # 140 MPa detwins only part of the new martensite (sigma_f^cr = 170 MPa): not the heating
@@ -78,8 +78,9 @@ def test_the_idle_wire_after_a_run_is_not_sensed_and_batching_does_not_matter() 
     sensor = StressSensor(rig, per, from_start=False)
     sensor(T[:5], counts[:5], sensing, pre)
     parts = [sensor(T[i : i + 41], counts[i : i + 41], sensing, run_id[i : i + 41]) for i in range(0, n, 41)]
-    np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), ws)  # NaN where NaN
-    np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), wsd)
+    # NaN where NaN; the moving means' sums differ in the last digits with the batching
+    np.testing.assert_allclose(np.concatenate([p[0] for p in parts]), ws, rtol=1e-9, atol=1e-8)
+    np.testing.assert_allclose(np.concatenate([p[1] for p in parts]), wsd, rtol=1e-9, atol=1e-8)
     assert np.isfinite(ws[:idle]).any()
     assert not np.isfinite(ws[idle:]).any()  # idle: the history is not the heating law's
     ok = np.isfinite(ws[:, 0])
