@@ -208,6 +208,6 @@ def test_telemetry_senses_a_known_load(tmp_path: Path) -> None:
         sd = sum(d for _, d in got) / len(got)
         assert 0.1 < sd < 5.0
         # The simulated wire is one-way (sim/hysteresis.py): it keeps the shape of the PWM
-        # ripple's peaks, above the period-mean temperature the sensing inverts, so the sensed
-        # stress is low by up to C_A x that ripple (a 2.8 MPa bound in test_force_sensing; 2.4 seen).
-        assert 50.0 - 3.0 - 2 * sd < mean < 50.0 + 2 * sd, (mean, sd)
+        # ripple's peaks and of the hottest period so far; the sensing inverts there
+        # (calibration.heating_branch), followed through the rows before the client came.
+        assert 50.0 - 2 * sd < mean < 50.0 + 2 * sd, (mean, sd)

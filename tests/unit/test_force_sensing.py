@@ -35,13 +35,16 @@ def test_a_held_load_is_sensed_within_its_sd_in_any_batching() -> None:
     assert ok.mean() > 0.99 and 50 < float(np.mean(T[:, 0])) < 62  # inside the transformation
     s, sd = sigma[per:, 0][ok], whole[1][per:, 0][ok]
     # The one-way wire (sim/hysteresis.py) keeps the shape of the hottest moment so far (the
-    # PWM ripple's peaks), not of the period's mean temperature, which the sensing inverts:
-    # low by up to C_A times the ripple's peak above the mean (here 2.8 MPa; seen 1.6 MPa).
+    # PWM ripple's peaks), not of the period's mean temperature: up to C_A times the ripple's
+    # peak above the mean (here 0.5-3 MPa). The sensing inverts at the running maximum plus
+    # the ripple's bound (calibration.heating_branch), so the mean is within its sd of the
+    # load (seen: 50.08 MPa, sd 1.23; it was 48.4 at the period mean's temperature).
     T_true = block.T_true_C[-20_000:, 0].reshape(-1, per)
     bias = WireParams().C_A_MPa_per_C * float(np.mean(T_true.max(axis=1) - T_true.mean(axis=1)))
     assert 0.5 < bias < 3.0
     sd_mean = float(np.mean(sd))
-    assert 50.0 - bias - sd_mean < float(np.mean(s)) < 50.0 + sd_mean
+    assert abs(float(np.mean(s)) - 50.0) < sd_mean
+    assert float(np.mean(np.abs(s - 50.0) < 2 * sd)) > 0.95  # the sd covers the error
     assert float(np.mean(np.abs(s - np.mean(s)) < 2 * sd)) > 0.9  # the sd covers the per-tick scatter
     raw = StressSensor(rig, 1)(T, counts, Sensing(WireParams()))[0][:, 0]
     # per tick the lagged reading's ripple scatters more (less than before the wire was one-way:

@@ -15,9 +15,13 @@ from smalab.backend.runtable import RunTable
 from smalab.backend.trajectories import StepsTrajectory, sample
 from smalab.sim.params import LoadParams, RigParams
 
-# A heating to 58 °C (through most of the transformation), a cooling to 30 °C (below M_f
-# + 2 °C), a heating again to 52 °C: the second heating's strain is not the heating law's.
-HEAT_COOL = {"kind": "steps", "steps": [{"T_C": 58, "hold_s": 25}, {"T_C": 30, "hold_s": 25}, {"T_C": 52, "hold_s": 15}]}
+# A heating to 58 °C (through most of the transformation), a cooling to 30 °C (2 °C above
+# M_f: 97 % martensite again, twinned where the load does not detwin it), a heating again to
+# 52 °C: the second heating's strain is not the heating law's.
+HEAT_COOL = {
+    "kind": "steps",
+    "steps": [{"T_C": 58, "hold_s": 25}, {"T_C": 30, "hold_s": 25}, {"T_C": 52, "hold_s": 15}],
+}
 
 
 @functools.cache
