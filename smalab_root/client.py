@@ -191,8 +191,15 @@ class Lab:
         self, run_id: int | None = None, timeout_s: float | None = None
     ) -> Iterator[dict[str, Any]]:
         """The telemetry WebSocket's messages as dicts (`status`, `telemetry`, `run_event`,
-        `safety_event`; docs/api.md), as they come. With `run_id`, it ends after that run's
-        `run_ended` event. `timeout_s`: the longest wait for one message (TimeoutError)."""
+        `safety_event`; docs/api.md), as they come, starting with `status`.
+
+        With `run_id`: only that run's — each `telemetry` batch cut to the ticks of that run
+        (batches without one are left out), its `run_event`s, and the `safety_event`s from
+        its start on — ending after its `run_ended`; a run still queued or planning is
+        waited for; one already over ends it at once (after `status`). A `LabError` (404)
+        if there is no such run. The socket is opened before the run's state is read, so a
+        run that ends in between is not missed; the state is read again every few seconds
+        as well. `timeout_s`: the longest wait for the next message it yields (TimeoutError)."""
         from websockets.sync.client import connect
         from websockets.typing import Subprotocol
 
@@ -202,16 +209,83 @@ class Lab:
         )
         protocols = [Subprotocol(p) for p in ("smalab", *([f"bearer.{self.token}"] if self.token else []))]
         with connect(ws_url, subprotocols=protocols, max_size=2**24, open_timeout=timeout_s) as ws:
+            if run_id is None:
+                while True:
+                    yield json.loads(ws.recv(timeout=timeout_s))
+            watch = _RunWatch(run_id)
+            yield json.loads(ws.recv(timeout=timeout_s))  # `status`, sent on connecting
+            state = self.run(run_id)["state"]  # read after subscribing: an end from here on is seen
+            if state in FINAL_STATES:
+                return
+            watch.started = state not in ("queued", "planning")
+            checked = time.monotonic()
+            deadline = None if timeout_s is None else checked + timeout_s
             while True:
-                message = json.loads(ws.recv(timeout=timeout_s))
-                yield message
-                if (
-                    run_id is not None
-                    and message.get("type") == "run_event"
-                    and message.get("kind") == "run_ended"
-                    and message.get("run_id") == run_id
-                ):
-                    return
+                wait = _RECHECK_S if deadline is None else min(_RECHECK_S, deadline - time.monotonic())
+                try:
+                    raw = ws.recv(timeout=max(wait, 0.0))
+                except TimeoutError:
+                    raw = None
+                now = time.monotonic()
+                message = watch.take(json.loads(raw)) if raw is not None else None
+                if message is not None:
+                    yield message
+                    if watch.ended:
+                        return
+                    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+                if now - checked >= _RECHECK_S:  # an end this socket's messages did not show
+                    checked = now
+                    if self.run(run_id)["state"] in FINAL_STATES:
+                        return
+                if deadline is not None and time.monotonic() >= deadline:
+                    raise TimeoutError(f"no message of run {run_id} in {timeout_s} s")
+
+
+_RECHECK_S = 2.0  # s: how often `Lab.telemetry(run_id=...)` reads the run's state again
+
+
+class _RunWatch:
+    """What `Lab.telemetry(run_id=...)` passes on of the socket's messages: one run's."""
+
+    def __init__(self, run_id: int) -> None:
+        self.run_id = run_id
+        self.started = False  # its first tick or run_started seen (or it was running)
+        self.ended = False
+
+    def take(self, message: dict[str, Any]) -> dict[str, Any] | None:
+        kind = message.get("type")
+        if kind == "telemetry":
+            mine = [i for i, r in enumerate(message.get("run_id", [])) if r == self.run_id]
+            if not mine:
+                return None
+            self.started = True
+            return _ticks(message, mine)
+        if kind == "run_event":
+            if message.get("run_id") != self.run_id:
+                return None
+            self.started = self.started or message.get("kind") == "run_started"
+            self.ended = message.get("kind") == "run_ended"
+            return message
+        if kind == "safety_event":
+            return message if self.started else None
+        return None
+
+
+def _ticks(batch: dict[str, Any], keep: list[int]) -> dict[str, Any]:
+    """A telemetry batch cut to the ticks at `keep`: per-tick lists (`tick`, `t_s`, ...) and
+    per-wire or per-joint lists of them (`T_meas_C[w][]`, ...); the rest as it is."""
+    n = len(batch["tick"])
+    if len(keep) == n:
+        return batch
+    out: dict[str, Any] = {}
+    for key, value in batch.items():
+        if isinstance(value, list) and value and all(isinstance(v, list) and len(v) == n for v in value):
+            out[key] = [[row[i] for i in keep] for row in value]
+        elif isinstance(value, list) and len(value) == n:
+            out[key] = [value[i] for i in keep]
+        else:
+            out[key] = value
+    return out
 
 
 def _print_progress(run: dict[str, Any]) -> None:
