@@ -196,10 +196,12 @@ class Lab:
         With `run_id`: only that run's — each `telemetry` batch cut to the ticks of that run
         (batches without one are left out), its `run_event`s, and the `safety_event`s from
         its start on — ending after its `run_ended`; a run still queued or planning is
-        waited for; one already over ends it at once (after `status`). A `LabError` (404)
-        if there is no such run. The socket is opened before the run's state is read, so a
-        run that ends in between is not missed; the state is read again every few seconds
-        as well. `timeout_s`: the longest wait for the next message it yields (TimeoutError)."""
+        waited for; for one already over it ends after `status` and what was on its way
+        (at most 2 s). A `LabError` (404) if there is no such run. The socket is opened
+        before the run's state is read, so a run that ends in between is not missed; the
+        state is read again every 2 s as well. Its record may say `running` a moment after
+        its `run_ended` (its figures being made): `wait` for the record. `timeout_s`: the
+        longest wait for the next message it yields (TimeoutError)."""
         from websockets.sync.client import connect
         from websockets.typing import Subprotocol
 
@@ -215,13 +217,13 @@ class Lab:
             watch = _RunWatch(run_id)
             yield json.loads(ws.recv(timeout=timeout_s))  # `status`, sent on connecting
             state = self.run(run_id)["state"]  # read after subscribing: an end from here on is seen
-            if state in FINAL_STATES:
-                return
             watch.started = state not in ("queued", "planning")
-            checked = time.monotonic()
-            deadline = None if timeout_s is None else checked + timeout_s
-            while True:
-                wait = _RECHECK_S if deadline is None else min(_RECHECK_S, deadline - time.monotonic())
+            now = time.monotonic()
+            checked = now
+            over = now + _DRAIN_S if state in FINAL_STATES else None  # then only what is on its way
+            deadline = None if timeout_s is None else now + timeout_s
+            while over is None or now < over:
+                wait = min(t - now for t in (checked + _RECHECK_S, over, deadline) if t is not None)
                 try:
                     raw = ws.recv(timeout=max(wait, 0.0))
                 except TimeoutError:
@@ -232,16 +234,20 @@ class Lab:
                     yield message
                     if watch.ended:
                         return
-                    deadline = None if timeout_s is None else time.monotonic() + timeout_s
-                if now - checked >= _RECHECK_S:  # an end this socket's messages did not show
+                    now = time.monotonic()
+                    deadline = None if timeout_s is None else now + timeout_s
+                if over is None and now - checked >= _RECHECK_S:  # an end its messages did not show
                     checked = now
                     if self.run(run_id)["state"] in FINAL_STATES:
-                        return
-                if deadline is not None and time.monotonic() >= deadline:
+                        over = now + _DRAIN_S
+                if over is None and deadline is not None and now >= deadline:
                     raise TimeoutError(f"no message of run {run_id} in {timeout_s} s")
 
 
 _RECHECK_S = 2.0  # s: how often `Lab.telemetry(run_id=...)` reads the run's state again
+# s: how long it reads on once the run's state says it is over (a run that ended between the
+# socket's opening and that read has its last batches and its run_ended on the way)
+_DRAIN_S = 2.0
 
 
 class _RunWatch:

@@ -66,7 +66,8 @@ def test_a_queued_run_s_telemetry_is_its_own_and_ends_with_it(server: Server) ->
         assert queued["state"] == "queued", queued
         seen, _ = collect(lab, queued["id"], limit_s=120)
         assert lab.run(ahead["id"])["state"] in FINAL_STATES
-        assert lab.run(queued["id"])["state"] == "complete"
+        # its record says so once its figures are made, a moment after its run_ended
+        assert lab.wait(queued["id"], timeout_s=60)["state"] == "complete"
     assert seen[0]["type"] == "status"
     batches = [m for m in seen if m["type"] == "telemetry"]
     events = [m for m in seen if m["type"] == "run_event"]

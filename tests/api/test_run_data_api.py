@@ -28,6 +28,8 @@ from tests.server import Server, wait_file_metadata
 pytestmark = pytest.mark.timeout(900)  # a real server; the machine may be busy
 
 SHORT = {"kind": "steps", "name": "short", "steps": [{"T_C": 45, "hold_s": 6}]}
+# 20 s (1 s of wall time at 20x): still running when the client's socket opens, on a busy machine too
+STREAMED = {"kind": "steps", "name": "streamed", "steps": [{"T_C": 45, "hold_s": 20}]}
 LONG = {"kind": "steps", "name": "long", "steps": [{"T_C": 40, "hold_s": 600}]}  # 30 s wall at 20x
 WAIT_S = 240.0
 
@@ -190,7 +192,7 @@ def test_data_nc_and_load_run_of_a_url_give_the_same_dataset(server: Server) -> 
 def test_the_client_uploads_runs_streams_waits_downloads_and_loads(server: Server, tmp_path: Path) -> None:
     with Lab(server.url) as lab:
         assert lab.health()["status"] == "ok"
-        traj = lab.upload_trajectory(SHORT)
+        traj = lab.upload_trajectory(STREAMED)
         run = lab.start_run(traj["id"], metadata={"sample": "client"})
         seen: list[dict[str, Any]] = []
         kinds = []
@@ -198,9 +200,10 @@ def test_the_client_uploads_runs_streams_waits_downloads_and_loads(server: Serve
         for message in lab.telemetry(run_id=run["id"], timeout_s=60):
             kinds.append(message["type"])
             if message["type"] == "telemetry":
-                ticks += sum(1 for r in message["run_id"] if r == run["id"])
+                assert set(message["run_id"]) == {run["id"]}  # only its ticks
+                ticks += len(message["tick"])
         assert kinds[0] == "status" and kinds[-1] == "run_event"
-        assert ticks > 1000  # 6 s of 2 ms ticks, less what the first batches missed
+        assert ticks > 5000  # 20 s of 2 ms ticks, less what the first batches missed
         done = lab.wait(run["id"], timeout_s=WAIT_S, progress=seen.append)
         assert done["state"] == "complete" and seen and seen[-1]["state"] == "complete"
         for what in ("h5", "csv", "nc"):
