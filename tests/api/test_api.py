@@ -44,7 +44,7 @@ def _clean_rig(request: pytest.FixtureRequest) -> Iterator[None]:
     if "server" in request.fixturenames:
         srv: Server = request.getfixturevalue("server")
         for r in srv.http.get("/api/runs").json()["data"]:
-            if r["state"] in ("queued", "running"):
+            if r["state"] in ("queued", "planning", "running"):
                 srv.http.post(f"/api/runs/{r['id']}/stop")
         srv.http.post("/api/reset")
         srv.wait_for(lambda h: not h["safety"]["tripped"] and h["run_id"] is None)
