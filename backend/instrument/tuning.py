@@ -184,6 +184,11 @@ class TuningJobs:
             raise NotFound(f"no tuning job {jid}")
         return job
 
+    def latest(self, limit: int) -> list[TuneJob]:
+        """The kept jobs, newest first, at most `limit` (the panel shows the latest after a reload)."""
+        with self._lock:
+            return [self._jobs[i] for i in sorted(self._jobs, reverse=True)[:limit]]
+
     def stop(self, jid: int) -> TuneJob:
         job = self.get(jid)
         job.stop.set()

@@ -73,6 +73,7 @@ export const api = {
   takeLease: (holder: string) => ok("take control", client.POST("/api/lease", { body: { holder } })),
   releaseLease: () => done("release control", client.DELETE("/api/lease")),
   tune: (body: TuneCreate) => ok("tune", client.POST("/api/tune", { body })),
+  tuneJobs: (limit: number) => ok("tuning jobs", client.GET("/api/tune/jobs", { params: { query: { limit } } })),
   tuneJob: (id: number) => ok(`tuning ${id}`, client.GET("/api/tune/jobs/{jid}", { params: { path: { jid: id } } })),
   stopTune: (id: number) =>
     ok(`tuning ${id}`, client.POST("/api/tune/jobs/{jid}/stop", { params: { path: { jid: id } } })),

@@ -54,6 +54,11 @@ def test_a_tuning_job_reports_progress_and_saves_a_preset(tmp_path: Path) -> Non
         prov = res["provenance"]
         assert prov["budget"] == 16 and prov["robust"] == 2 and prov["seed"] == 1
         assert prov["calibration_version"] is None and "default" in prov["uncertainty"]
+        # The job list (what a reloaded panel shows): this job, as GET /api/tune/jobs/{id} has it.
+        listed = server.http.get("/api/tune/jobs", params={"limit": 1})
+        assert listed.status_code == 200 and listed.json() == [job], listed.text
+        for bad in (0, 51, "x"):
+            assert server.http.get("/api/tune/jobs", params={"limit": bad}).status_code == 422
         presets = server.http.get("/api/tune/presets").json()
         assert [p["name"] for p in presets] == [job["preset"]]
         preset = server.http.get(f"/api/tune/presets/{job['preset']}").json()
@@ -83,6 +88,7 @@ def test_bad_tuning_requests_are_refused_and_start_nothing(tmp_path: Path) -> No
             assert r.status_code == code, (body, r.text)
             assert "detail" in r.json()
         assert server.http.get("/api/tune/jobs/1").status_code == 404
+        assert server.http.get("/api/tune/jobs").json() == []
         assert server.http.get("/api/tune/presets").json() == []
         assert server.http.get("/api/tune/presets/nope").status_code == 404
 
@@ -114,6 +120,11 @@ def test_a_tuning_job_with_an_unreachable_cluster_fails_in_words(tmp_path: Path)
         assert r.status_code == 202, r.text
         job, _ = wait_tune(server, r.json()["id"], timeout_s=120)
         assert job["state"] == "failed" and "cannot reach the Dask scheduler" in job["error"], job
+        # A second (the first has ended): the list is newest first.
+        r = server.http.post("/api/tune", json={"trajectories": [POLY6], "budget": 16})
+        assert r.status_code == 202, r.text
+        second, _ = wait_tune(server, r.json()["id"], timeout_s=120)
+        assert [j["id"] for j in server.http.get("/api/tune/jobs").json()] == [second["id"], job["id"]]
 
 
 def test_a_stop_before_any_candidate_saves_no_preset(tmp_path: Path) -> None:

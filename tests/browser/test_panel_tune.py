@@ -64,3 +64,23 @@ def test_a_search_from_the_panel_shows_its_result_and_applies_it(page: Page, ser
     runs = server.http.get("/api/runs").json()
     assert runs["count"] >= 1
     server.http.post(f"/api/runs/{runs['data'][0]['id']}/stop")
+
+
+def test_a_reloaded_panel_shows_the_latest_search_again(page: Page, server: Server) -> None:
+    """A search started elsewhere (or before a reload) is followed after the reload, and once
+    done its result stays after the next: the status, the before/after table, Apply."""
+    poly = server.upload(POLY6)["id"]
+    r = server.http.post("/api/tune", json={"trajectory_ids": [poly], "budget": 6})
+    assert r.status_code == 202, r.text
+    jid = r.json()["id"]
+    page.reload()
+    status = page.locator("#tune-status")
+    expect(status).to_contain_text(f"Tuning {jid}:", timeout=15000)
+    expect(status).to_have_attribute("data-state", "done", timeout=240_000)  # followed, no click
+    page.reload()
+    expect(status).to_have_attribute("data-state", "done", timeout=15000)
+    expect(status).to_contain_text(f"Tuning {jid}: done")
+    expect(status).to_contain_text(f"Saved as preset tune-{jid}-paper")
+    expect(page.get_by_label("Tuning result")).to_contain_text("kp")
+    expect(page.get_by_role("button", name="Apply found gains")).to_be_enabled()
+    expect(page.get_by_role("button", name="Save as preset")).to_be_enabled()

@@ -1,6 +1,7 @@
 """Autotuning: a search of a controller's gains on the batch simulator, as a job with progress.
 
-POST /api/tune starts it (one at a time), GET /api/tune/jobs/{id} follows it
+POST /api/tune starts it (one at a time), GET /api/tune/jobs lists the kept jobs
+(newest first), GET /api/tune/jobs/{id} follows it
 (progress, time left, best-so-far, and when done the result: the found and
 the current gains' predicted figures, median and worst over the plant draws,
 on the searched and the held-out trajectories), POST .../stop ends it early
@@ -15,14 +16,14 @@ import weakref
 from dataclasses import replace
 from typing import Any, Literal
 
-from fastapi import APIRouter, Depends
+from fastapi import APIRouter, Depends, Query
 from fastapi import Path as PathParam
 from pydantic import BaseModel, ConfigDict, Field, StrictInt
 
 from smalab.backend.api.deps import InstrumentDep, may_change, trajectory_row
 from smalab.backend.errors import Invalid
 from smalab.backend.instrument import Instrument
-from smalab.backend.instrument.tuning import TuningJobs
+from smalab.backend.instrument.tuning import MAX_JOBS_KEPT, TuningJobs
 from smalab.backend.trajectories import Sampled, TrajectoryError, check_duration, parse_json, sample
 
 router = APIRouter(tags=["tune"])
@@ -132,6 +133,16 @@ def post_tune(body: TuneCreate, inst: InstrumentDep) -> TuneJobPublic:
 
 
 JobId = PathParam(ge=1, le=MAX_ID)
+
+
+@router.get("/api/tune/jobs", response_model=list[TuneJobPublic])
+def list_tune_jobs(
+    inst: InstrumentDep,
+    limit: int = Query(MAX_JOBS_KEPT, ge=1, le=MAX_JOBS_KEPT, description="at most this many, newest first"),
+) -> list[TuneJobPublic]:
+    """The server's kept tuning jobs (the last 50 since it started), newest first: a reloaded
+    panel shows the latest one's progress or result."""
+    return [TuneJobPublic(**j.public()) for j in jobs_for(inst).latest(limit)]
 
 
 @router.get("/api/tune/jobs/{jid}", response_model=TuneJobPublic)

@@ -4,7 +4,8 @@
  * result is saved as a gains preset by the backend; the section says its name, and
  * Save as preset keeps it again under a name the user types. The server's presets are
  * listed with their provenance, each with its own Apply. Before the first generation
- * of a search ends the bar is indeterminate and the status counts the seconds. */
+ * of a search ends the bar is indeterminate and the status counts the seconds. A reloaded
+ * panel shows the server's latest job again (GET /api/tune/jobs). */
 import { api, ApiError, type GainsUpdate, type TuneJob } from "../api";
 import { $, button, buttonEl, cell, input, row, select } from "../dom";
 import { fields, numberAt, stringAt } from "../logic/json";
@@ -297,6 +298,24 @@ async function dryRun(): Promise<void> {
   }
 }
 
+/** After a reload: the server's latest job again, its result (Apply, Dry run) or, while it
+ * runs, its progress, followed. */
+async function showLatest(): Promise<void> {
+  let jobs: TuneJob[];
+  try {
+    jobs = await api.tuneJobs(1);
+  } catch {
+    return; /* the offline banner says it */
+  }
+  const latest = jobs[0];
+  if (!latest || current) return; // none yet, or this panel started one meanwhile
+  show(latest);
+  if (latest.state === "queued" || latest.state === "running") {
+    clearInterval(timer);
+    timer = setInterval(() => void poll(latest.id), 1000);
+  }
+}
+
 export function mountTune(): void {
   void refreshTrajectories();
   for (const id of ["tune-traj", "tune-hold"]) $(id).addEventListener("focus", () => void refreshTrajectories());
@@ -318,5 +337,6 @@ export function mountTune(): void {
     void saveAs();
   });
   void refreshPresets();
+  void showLatest();
   $("tune-dry").addEventListener("click", () => void dryRun());
 }
