@@ -1,10 +1,12 @@
 /** The header: the rig, the connection, safety (armed / TRIPPED and the trip banner), the
- * loop's timing, who holds control, and the Emergency stop (always there, needs no lease).
+ * loop's timing (coloured by its recent ticks and the simulated clock's note), who holds
+ * control, and the Emergency stop (always there, needs no lease).
  * The status region (#announce, aria-live) says only changes of state; while another client
  * holds control the controls that need it are disabled (their fieldsets) with the reason. */
 import { api, type Health, type Rig, type Run } from "../api";
 import { $, act } from "../dom";
 import { type Watched, healthChanges, onlineChange, runChanges } from "../logic/announce";
+import { type LoopSample, type PillLevel, keepRecent, loopPill, recentLate } from "../logic/loophealth";
 import { loadHealth, loadRuns, store } from "../store";
 
 const seen = {
@@ -41,29 +43,39 @@ function showLock(h: Health): void {
   for (const f of document.querySelectorAll<HTMLFieldSetElement>("fieldset.needs-control")) f.disabled = other;
 }
 
-function setPill(id: string, text: string, good: boolean | null): void {
+/** A header pill's words and colour (null: neutral grey). */
+function setPill(id: string, text: string, level: PillLevel | null): void {
   const el = $(id);
   el.textContent = text;
-  el.classList.toggle("ok", good === true);
-  el.classList.toggle("bad", good === false);
+  el.classList.toggle("ok", level === "ok");
+  el.classList.toggle("warn", level === "warn");
+  el.classList.toggle("bad", level === "bad");
+}
+
+const good = (yes: boolean): PillLevel => (yes ? "ok" : "bad");
+
+let loopSamples: LoopSample[] = [];
+
+/** The loop pill: coloured by the recent ticks and the simulated clock's note (logic/loophealth). */
+function showLoop(h: Health): void {
+  const l = h.loop;
+  loopSamples = keepRecent(loopSamples, { at_ms: Date.now(), ticks: l.ticks, late: l.late_ticks });
+  const pill = loopPill(l, h.status, recentLate(loopSamples));
+  setPill("loop", pill.text, pill.level);
+  $("loop").title = pill.title;
 }
 
 function showHealth(h: Health | null): void {
   if (!h) return;
   const s = h.safety;
-  setPill("safety", s.tripped ? "safety: TRIPPED" : "safety: armed", !s.tripped);
+  setPill("safety", s.tripped ? "safety: TRIPPED" : "safety: armed", good(!s.tripped));
   const trip = $("trip");
   trip.hidden = !s.tripped;
   trip.textContent = s.tripped ? `Tripped: ${s.reason ?? "unknown"} — outputs are off. Press Reset once it is safe.` : "";
-  const l = h.loop;
-  setPill(
-    "loop",
-    `loop: ${l.rate_hz} Hz, p99 ${l.lateness_us.p99.toFixed(0)} µs, late ${l.late_ticks}/${l.ticks}`,
-    h.status === "ok",
-  );
+  showLoop(h);
   const holder = h.lease ? h.lease.holder : null;
   const mine = h.lease?.yours === true; // the server's answer to this tab's X-Lease
-  setPill("control", holder ? `control: ${holder}${mine ? " (you)" : ""}` : "control: free", holder ? mine : null);
+  setPill("control", holder ? `control: ${holder}${mine ? " (you)" : ""}` : "control: free", holder ? good(mine) : null);
   showLock(h);
   const now: Watched = { tripped: s.tripped, reason: s.reason ?? null, holder, mine };
   announce(healthChanges(seen.health, now));
@@ -88,7 +100,7 @@ function showOnline(online: boolean): void {
   announce(onlineChange(seen.online, online));
   seen.online = online;
   $("offline").hidden = online;
-  setPill("conn", online ? "connected" : "offline", online);
+  setPill("conn", online ? "connected" : "offline", good(online));
 }
 
 export function mountStatus(): void {
