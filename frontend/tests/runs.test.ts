@@ -1,6 +1,8 @@
 import { describe, expect, it } from "vitest";
 import type { components } from "../src/generated/openapi";
 import {
+  RUN_CONTROLLERS,
+  RUN_STATES,
   controllersOf,
   durationText,
   figuresMeaningful,
@@ -75,5 +77,14 @@ describe("the runs table", () => {
     expect(matches(r, { ...none, state: "complete", controller: "paper" })).toBe(true);
     expect(matches(r, { ...none, controller: "model" })).toBe(false);
     expect(matches(run({ purpose: "calibration_thermal" }), { ...none, text: "calibration", controller: "open loop" })).toBe(true);
+  });
+
+  it("offers every state and controller as a filter, planning and planned too", () => {
+    expect(RUN_STATES).toContain("planning");
+    expect(RUN_CONTROLLERS).toContain("planned");
+    const planning = run({ state: "planning", controller: "planned", wires: [wire(0, "planned", "ramp")] });
+    expect(matches(planning, { ...none, state: "planning", controller: "planned" })).toBe(true);
+    expect(matches(planning, { ...none, state: "running" })).toBe(false);
+    expect(matches(run({}), { ...none, controller: "planned" })).toBe(false);
   });
 });

@@ -1,7 +1,7 @@
 import { describe, expect, it } from "vitest";
 import { runCsvToColumns } from "../src/logic/csv";
 import { type Columns, SeriesStore, emptyColumns } from "../src/logic/series";
-import { runRecordLines, wireMetric, wireProgramText } from "../src/logic/wires";
+import { runRecordLines, wireMetric, wireProgramText, wireTrajectoryText } from "../src/logic/wires";
 import type { components } from "../src/generated/openapi";
 
 type Run = components["schemas"]["RunPublic"];
@@ -91,6 +91,9 @@ describe("the run record, per wire", () => {
   } as unknown as Run;
   it("names each wire's trajectory and controller", () => {
     expect(run.wires.map(wireProgramText)).toEqual(["slow steps (#3), paper", "steps (#4), model", "held off"]);
+  });
+  it("names each wire's trajectory alone for the runs table (its controller has a column)", () => {
+    expect(run.wires.map(wireTrajectoryText)).toEqual(["slow steps (#3)", "steps (#4)", "held off"]);
   });
   it("gives each wire's figures", () => {
     expect(wireMetric(run, 0, "rms_temperature_error_C", 3)).toBe("0.0712");

@@ -75,7 +75,7 @@ def test_thermal_calibration_from_the_panel(page: Page, server: Server) -> None:
     expect(page.get_by_label("Calibration problems")).to_be_empty()
     # The run is an open-loop run like any other: in the live plots and the run table.
     page.wait_for_function("Number(document.querySelector('#chart-temp').dataset.samples) > 100")
-    row = page.locator("#runs tr", has=page.get_by_text("open loop (thermal calibration)"))
+    row = page.locator("#runs tr", has=page.get_by_role("cell", name="thermal calibration", exact=True))
     expect(row).to_have_count(1, timeout=5000)
     # Force sensing: σ where the wire is in its transformation (gaps elsewhere).
     page.wait_for_function(

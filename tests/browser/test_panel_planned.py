@@ -40,3 +40,10 @@ def test_picking_planned_shows_the_planning_phase_then_the_run(
     expect(progress).to_have_text("No run.", timeout=30000)
     run = server.http.get(f"/api/runs/{rid}").json()
     assert run["controller"] == "planned" and run["plan"]["phase"] == "made"
+    # The runs table: found by the "planned" controller filter, the controller in its own column.
+    page.get_by_label("Run controller").select_option("planned")
+    rows = page.locator("#runs tr")
+    expect(rows).to_have_count(1, timeout=10000)
+    expect(rows.first).to_have_attribute("data-run", str(rid))
+    expect(rows.first.locator("td").nth(2)).to_have_text(re.compile(r"^planned ramp \(#\d+\)$"))
+    expect(rows.first.locator("td").nth(4)).to_have_text("planned")

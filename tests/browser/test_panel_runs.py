@@ -40,9 +40,21 @@ def test_the_runs_table_is_searched_filtered_and_opens_at_the_plots(page: Page, 
     cells = row.locator("td")
     expect(cells.nth(1)).to_have_text(re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d$"))  # the date
     expect(cells.nth(3)).to_have_text(re.compile(r"^\d+ of 600 s$"))  # how far it got
+    expect(cells.nth(2)).to_have_text(f"beta hold (#{beta['id']})")  # the controller has its own column
+    expect(page.locator("#history thead th").nth(2)).to_have_text("trajectory")
     expect(cells.nth(4)).to_have_text("model")
     expect(cells.nth(5)).to_have_text("stopped")
     expect(page.locator(f"#runs tr[data-run='{done}'] td").nth(3)).to_have_text("10 s")
+
+    # Every state and controller is a choice (planning, planned too).
+    states = page.get_by_label("Run state").locator("option")
+    expect(states).to_have_text(
+        ["any state", "queued", "planning", "running", "complete", "stopped", "tripped", "incomplete"]
+    )
+    controllers = page.get_by_label("Run controller").locator("option")
+    expect(controllers).to_have_text(
+        ["any controller", "paper", "model", "planned (a heating plan made first)", "open loop (calibration)"]
+    )
 
     search = page.get_by_label("Search runs")
     search.fill("beta")

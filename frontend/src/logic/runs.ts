@@ -6,9 +6,32 @@ import { wireProgramText } from "./wires";
 
 type Run = components["schemas"]["RunPublic"];
 
-export const RUN_STATES = ["queued", "running", "complete", "stopped", "tripped", "incomplete"] as const satisfies readonly Run["state"][];
+/** Every state a run can be in, in the order a run goes (the state filter's choices). */
+export const RUN_STATES = [
+  "queued",
+  "planning",
+  "running",
+  "complete",
+  "stopped",
+  "tripped",
+  "incomplete",
+] as const satisfies readonly Run["state"][];
 
-export type ControllerFilter = "" | "paper" | "model" | "open loop";
+/** The controller filter's choices: each controller a run can be started with, and "open loop"
+ * (a thermal calibration). */
+export const RUN_CONTROLLERS = ["paper", "model", "planned", "open loop"] as const;
+
+/** true only when `Listed` holds every member of `All`: a state or controller the API adds
+ * fails to compile below until it is a choice. */
+type Lists<All, Listed> = [Exclude<All, Listed>] extends [never] ? true : false;
+const everyState: Lists<Run["state"], (typeof RUN_STATES)[number]> = true;
+const everyController: Lists<
+  NonNullable<components["schemas"]["RunCreate"]["controller"]>,
+  (typeof RUN_CONTROLLERS)[number]
+> = true;
+void [everyState, everyController];
+
+export type ControllerFilter = "" | (typeof RUN_CONTROLLERS)[number];
 
 export interface RunFilter {
   text: string; // words that must all appear (id, date, trajectory, controller, state, reason, metadata)

@@ -44,10 +44,16 @@ type WirePublic = S["WirePublic"];
 
 /** One wire's program in words: "rising polynomial (#3), paper", "held off". */
 export function wireProgramText(w: WirePublic): string {
+  return w.controller === "off" ? "held off" : `${wireTrajectoryText(w)}, ${w.controller}`;
+}
+
+/** A wire's trajectory alone (the runs table has the controller in its own column): its name or
+ * kind and stored id, "paper-like steps (#2)"; "held off" for a wire held off. */
+export function wireTrajectoryText(w: WirePublic): string {
   if (w.controller === "off") return "held off";
   const name = w.trajectory?.["name"];
   const what = typeof name === "string" && name !== "" ? name : (w.kind ?? "trajectory");
-  return `${what}${w.trajectory_id ? ` (#${w.trajectory_id})` : ""}, ${w.controller}`;
+  return `${what}${w.trajectory_id ? ` (#${w.trajectory_id})` : ""}`;
 }
 
 /** One wire's figure, or "—" (held off, not finished, or none). */

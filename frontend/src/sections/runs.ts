@@ -6,8 +6,17 @@ import { api, type Run } from "../api";
 import { $, act, button, input, link, select } from "../dom";
 import { runCsvToColumns } from "../logic/csv";
 import { fieldsOf, metadataText, patchOf } from "../logic/metadata";
-import { type RunFilter, RUN_STATES, controllersOf, durationText, figuresMeaningful, matches, runDate } from "../logic/runs";
-import { wireMetric, wireProgramText } from "../logic/wires";
+import {
+  type RunFilter,
+  RUN_CONTROLLERS,
+  RUN_STATES,
+  controllersOf,
+  durationText,
+  figuresMeaningful,
+  matches,
+  runDate,
+} from "../logic/runs";
+import { wireMetric, wireTrajectoryText } from "../logic/wires";
 import { wireLabel } from "../plots";
 import { loadRuns, store } from "../store";
 import { metaFields } from "./run";
@@ -63,7 +72,7 @@ function readFilter(): RunFilter {
   return {
     text: input("runs-search").value,
     state: RUN_STATES.find((s) => s === state) ?? "",
-    controller: controller === "paper" || controller === "model" || controller === "open loop" ? controller : "",
+    controller: RUN_CONTROLLERS.find((c) => c === controller) ?? "",
   };
 }
 
@@ -83,10 +92,11 @@ function showRuns(): void {
         if (title) td.title = title;
         return td;
       };
-      const program = (w: number) => {
+      const trajectory = (w: number) => {
         const p = r.wires[w];
-        return p ? wireProgramText(p) : r.controller;
+        return p ? wireTrajectoryText(p) : "";
       };
+      const controller = (w: number) => r.wires[w]?.controller ?? r.controller;
       const figure = (key: string) =>
         figuresMeaningful(r) ? perWireCell(r, (w) => wireMetric(r, w, key, 3), key) : text("", NO_FIGURES);
       const state = text(r.state);
@@ -94,9 +104,9 @@ function showRuns(): void {
       tr.append(
         text(String(r.id)),
         text(runDate(r), r.start_time ?? undefined),
-        r.purpose === "calibration_thermal" ? text("open loop (thermal calibration)") : perWireCell(r, program),
+        r.purpose === "calibration_thermal" ? text("thermal calibration") : perWireCell(r, trajectory),
         text(durationText(r)),
-        text(controllersOf(r).join(", ")),
+        r.purpose === "calibration_thermal" ? text(controllersOf(r).join(", ")) : perWireCell(r, controller),
         state,
         text(r.calibration_version === null ? "rig file" : `version ${r.calibration_version}`),
         figure("rms_temperature_error_C"),
@@ -129,6 +139,9 @@ function showRuns(): void {
 export function mountRuns(): void {
   const state = select("runs-state");
   state.append(...RUN_STATES.map((s) => new Option(s, s)));
+  const controller = select("runs-controller");
+  const named: Record<string, string> = { planned: "planned (a heating plan made first)", "open loop": "open loop (calibration)" };
+  controller.append(...RUN_CONTROLLERS.map((c) => new Option(named[c] ?? c, c)));
   for (const id of ["runs-search", "runs-state", "runs-controller"]) $(id).addEventListener("input", showRuns);
   store.on("runs", showRuns);
 }
