@@ -68,7 +68,7 @@ def shot(page: Page, name: str, selector: str) -> None:
 
 
 def boxes(page: Page, scope: str) -> dict[str, Any]:
-    """Where the section's text starts (its heading's left), its widest field and the rightmost field's edge."""
+    """Where the section's text starts (its heading's left), its widest field, its rightmost edge."""
     out: dict[str, Any] = page.evaluate(
         """(scope) => {
           const s = document.querySelector(scope);
@@ -100,7 +100,9 @@ def test_a_listed_preset_fits_a_phone(browser: Browser, server: Server) -> None:
         page.context.close()
 
 
-def test_tune_is_inset_and_its_fields_a_reading_line_wide_on_a_desktop(browser: Browser, server: Server) -> None:
+def test_tune_is_inset_and_its_fields_a_reading_line_wide_on_a_desktop(
+    browser: Browser, server: Server
+) -> None:
     page = open_at(browser, server.url, 1440, 900)
     try:
         expect(page.locator("#tune-presets tbody tr")).to_have_count(1, timeout=15000)

@@ -106,8 +106,9 @@ def test_a_two_wire_run_shows_each_wire_and_its_figures(page: Page, server: Serv
         expect(record.locator("li").nth(w)).to_contain_text(f"RMS T error {figure} °C")
         cell = row.locator(f"td[data-metric='rms_temperature_error_C'] [data-wire='{w}']")
         expect(cell).to_have_text(f"wire {w}: {figure}")
-    expect(row.locator("td").nth(2).locator("[data-wire='1']")).to_have_text(f"wire 1: ramp to 36 (#{b['id']})")
-    expect(row.locator("td").nth(4).locator("[data-wire='1']")).to_have_text("wire 1: model")
+    wire1 = row.locator("td [data-wire='1']")  # the trajectory, then the controller, then figures
+    expect(wire1.nth(0)).to_have_text(f"wire 1: ramp to 36 (#{b['id']})")
+    expect(wire1.nth(1)).to_have_text("wire 1: model")
 
     # The run opened from its CSV: both wires again.
     row.get_by_role("button", name="Open").click()
