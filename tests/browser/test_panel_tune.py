@@ -83,4 +83,4 @@ def test_a_reloaded_panel_shows_the_latest_search_again(page: Page, server: Serv
     expect(status).to_contain_text(f"Saved as preset tune-{jid}-paper")
     expect(page.get_by_label("Tuning result")).to_contain_text("kp")
     expect(page.get_by_role("button", name="Apply found gains")).to_be_enabled()
-    expect(page.get_by_role("button", name="Save as preset")).to_be_enabled()
+    expect(page.locator("#tune-save")).to_be_enabled()  # Save as preset (the Controls have one too)
