@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -105,31 +106,30 @@ def _load(args: argparse.Namespace) -> tuple[Any, str]:
     return ds, stem
 
 
-def export_run(args: argparse.Namespace) -> int:
-    from smalab.backend.export import SUFFIX, ExportError, write
-
+def _make(
+    args: argparse.Namespace, suffix: str, make: Callable[[Any, Path], None], refused: type[Exception]
+) -> int:
+    """Load the run, make `args.out` (or the run's stem + `suffix`) from it, print its path;
+    `refused` (what `make` raises for data it cannot make it from) and a write error in words."""
     ds, stem = _load(args)
-    out = args.out or Path(stem + SUFFIX[args.to])
+    out = args.out or Path(stem + suffix)
     try:
-        write(ds, out, args.to)
-    except ExportError as exc:
+        make(ds, out)
+    except refused as exc:
         raise CliError(str(exc)) from None
     except OSError as exc:
         raise CliError(f"{out}: cannot write: {exc}") from None
     print(out)
     return 0
+
+
+def export_run(args: argparse.Namespace) -> int:
+    from smalab.backend.export import SUFFIX, ExportError, write
+
+    return _make(args, SUFFIX[args.to], lambda ds, out: write(ds, out, args.to), ExportError)
 
 
 def plot_run(args: argparse.Namespace) -> int:
     from smalab.backend.plots import run_figure, save
 
-    ds, stem = _load(args)
-    out = args.out or Path(stem + ".svg")
-    try:
-        save(run_figure(ds), out)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    except OSError as exc:
-        raise CliError(f"{out}: cannot write: {exc}") from None
-    print(out)
-    return 0
+    return _make(args, ".svg", lambda ds, out: save(run_figure(ds), out), ValueError)
