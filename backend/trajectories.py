@@ -38,9 +38,11 @@ class TrajectoryError(ValueError):
 
 
 class StrictSpec(BaseModel):
-    """A spec read from a user's file: no unknown keys, no inf/NaN, immutable once read."""
+    """A spec read from a user's file: no unknown keys, no inf/NaN, immutable once read, and
+    strict: a number is a number (`true` or `"45"` for a time or a temperature is refused,
+    not read as 1.0 or 45.0; an integer is still a number)."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, strict=True)
 
 
 class Step(StrictSpec):
