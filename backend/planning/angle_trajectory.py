@@ -34,7 +34,10 @@ MAX_JOINTS = 4
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    """Strict: a number is a number (`true` or `"5"` for an angle or a time is refused), as in
+    a temperature trajectory (`trajectories.StrictSpec`)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, strict=True)
 
 
 class AngleStep(_Strict):

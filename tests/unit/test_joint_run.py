@@ -62,3 +62,21 @@ def test_an_external_moment_is_sensed_during_a_run() -> None:
     late = slice(-50, None)
     assert float(np.mean(r.moment_Nmm[late])) == pytest.approx(-0.5, abs=0.1)
     assert float(np.mean(r.moment_u_Nmm[late])) > 0.0
+
+
+@pytest.mark.parametrize(
+    ("spec", "field"),
+    [
+        ({"kind": "steps", "variable": "angle_deg", "steps": [{"angle_deg": True, "hold_s": 5}]}, "angle"),
+        ({"kind": "steps", "variable": "angle_deg", "steps": [{"angle_deg": 1, "hold_s": "5"}]}, "hold_s"),
+        ({"joints": [{"kind": "table", "variable": "angle_deg", "t_s": [0, True], "values": [0, 5]}]}, "t_s"),
+    ],
+)
+def test_an_angle_trajectorys_numbers_are_numbers(spec: dict[str, object], field: str) -> None:
+    """`true` or `"5"` is refused in words, not read as 1.0 or 5.0 (as a temperature trajectory's)."""
+    from smalab.backend.trajectories import TrajectoryError
+
+    with pytest.raises(TrajectoryError, match=f"{field}.*valid number"):
+        parse_angle_json(spec)
+    ok = {"kind": "steps", "variable": "angle_deg", "steps": [{"angle_deg": 10, "hold_s": 5}]}
+    assert parse_angle_json(ok)[0].steps[0].angle_deg == 10.0  # type: ignore[union-attr]  # an int is a number
