@@ -70,7 +70,12 @@ class StressSensor:
     """Section 1's force sensing on the telemetry: per tick, the stress (MPa) that
     the period-mean encoder strain and temperature imply, and its 1 sd; NaN off the
     heating branch (derived.sense_means, the run table's rule). The wire's history
-    (HeatingBranch) starts at a run's start; `from_start`: the first rows are one."""
+    (HeatingBranch) starts at a run's start; `from_start`: the first rows are one.
+
+    The period means restart where the rows' run_id changes, and a tick is sensed only once
+    its period holds `period_ticks` rows of its own run (the run table's first block is the
+    run's first period): a mean over the run before's rows and this run's, inverted on this
+    run's fresh branch, read 129 MPa with an sd of 1.3 under 140 MPa (z = -8.5)."""
 
     rig: RigParams
     period_ticks: int
@@ -78,6 +83,8 @@ class StressSensor:
     _T: MovingMean = field(init=False)
     _eps: MovingMean = field(init=False)
     branch: HeatingBranch = field(init=False)
+    _run_id: int | None = field(init=False, default=None)
+    _rows: int = field(init=False, default=0)  # the current run's rows the means hold (to a period)
 
     def __post_init__(self) -> None:
         self._T = MovingMean(self.period_ticks)
@@ -93,10 +100,10 @@ class StressSensor:
         run_id: NDArray[Any] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """run_id: the rows' (None: all one run)."""
-        eps = self._eps(derived.encoder_strain(counts, self.rig, sensing.wire))
-        T_mean = self._T(T)
         ids = np.ones(len(T), dtype=np.int64) if run_id is None else np.asarray(run_id)
-        on, T_at, extra = self.branch(T_mean, ids, sensing.wire)
+        strain = derived.encoder_strain(counts, self.rig, sensing.wire)
+        T_mean, eps, full = self._period_means(np.asarray(T, dtype=np.float64), strain, ids)
+        on, T_at, extra = self.branch(np.where(full[:, None], T_mean, np.nan), ids, sensing.wire)
         return derived.sense_means(
             eps, T_at, counts, on, extra, self.rig, sensing.wire, self.period_ticks, sensing.param_sd or None
         )
@@ -104,7 +111,33 @@ class StressSensor:
     def follow(self, T: NDArray[np.float64], run_id: NDArray[Any], wire: WireParams) -> None:
         """The wires' history through rows nobody is shown (no clients): the temperature's
         period means and the heating branch, no solve (the strain's means restart when shown)."""
-        self.branch(self._T(T), np.asarray(run_id), wire)
+        ids = np.asarray(run_id)
+        T_mean, _, full = self._period_means(np.asarray(T, dtype=np.float64), None, ids)
+        self.branch(np.where(full[:, None], T_mean, np.nan), ids, wire)
+
+    def _period_means(
+        self, T: NDArray[np.float64], strain: NDArray[np.float64] | None, ids: NDArray[Any]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """(the temperature's and the strain's means over each row's last period within its
+        run; whether that period is full of the run's rows). Both means restart where the
+        run_id changes (strain None: the strain's mean is not followed, and restarts)."""
+        T_mean = np.full(T.shape, np.nan)
+        eps = np.full(T.shape, np.nan)
+        full = np.zeros(len(T), dtype=np.bool_)
+        cuts = np.flatnonzero(ids[1:] != ids[:-1]) + 1
+        for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, len(T)], strict=True):
+            if hi <= lo:
+                continue
+            rid = int(ids[lo])
+            if rid != self._run_id:
+                self._run_id, self._rows = rid, 0
+                self._T, self._eps = MovingMean(self.period_ticks), MovingMean(self.period_ticks)
+            T_mean[lo:hi] = self._T(T[lo:hi])
+            if strain is not None:
+                eps[lo:hi] = self._eps(strain[lo:hi])
+            full[lo:hi] = self._rows + np.arange(1, hi - lo + 1) >= self.period_ticks
+            self._rows = min(self._rows + hi - lo, self.period_ticks)
+        return T_mean, eps, full
 
 
 def telemetry_message(

@@ -92,3 +92,42 @@ def test_the_idle_wire_after_a_run_is_not_sensed_and_batching_does_not_matter() 
     # Joined midway (no run start seen): nothing is sensed, rather than a guess.
     late = StressSensor(rig, per, from_start=False)
     assert not np.isfinite(late(T[:idle], counts[:idle], sensing, run_id[:idle])[0]).any()
+
+
+# Run A holds 70 °C for 20 s; run B, queued behind it, 50 °C for 15 s then 68 °C for 20 s.
+A_THEN_B = {
+    "kind": "steps",
+    "steps": [{"T_C": 70, "hold_s": 20}, {"T_C": 50, "hold_s": 15}, {"T_C": 68, "hold_s": 20}],
+}
+A_S = 20.0  # run A's length, s
+
+
+def test_a_run_queued_behind_another_is_sensed_by_the_stored_runs_rule() -> None:
+    """The period means restart at a run's start: the first sensed tick of run B is not a mean
+    over run A's rows inverted on B's fresh branch (129 MPa, sd 1.3, under 140 MPa)."""
+    rig = RigParams(load=LoadParams(sigma_MPa=140.0))
+    setup = headless.RunSetup(rig=rig)
+    table = headless.run([sample(StepsTrajectory.model_validate(A_THEN_B), setup.limits())], setup).table
+    per = period_ticks(setup.period_ms, rig.tick_s)
+    T, counts = table.T_meas_C, table.encoder_counts
+    n, cut = len(T), round(A_S / rig.tick_s)  # cut: run B's first row
+    run_id = np.where(np.arange(n) < cut, 1, 2)
+    sensing = Sensing(rig.true_wire)
+    sensor = StressSensor(rig, per, from_start=False)
+    sensor(T[:5], counts[:5], sensing, np.zeros(5, dtype=np.int64))  # idle before A: its start seen
+    # Batches that end just before, at and just after B's start, and a period into B.
+    edges = sorted({0, n, *range(37, n, 97), cut - 1, cut, cut + 1, cut + per - 1, cut + per + 3})
+    parts = [sensor(T[lo:hi], counts[lo:hi], sensing, run_id[lo:hi]) for lo, hi in zip(edges, edges[1:])]
+    live, live_sd = (np.concatenate([p[k] for p in parts])[:, 0] for k in (0, 1))
+    for lo, hi in ((0, cut), (cut, n)):
+        s, sd = (a[:, 0] for a in derived.stress(T[lo:hi], counts[lo:hi], rig, rig.true_wire, per))
+        v, v_sd = live[lo:hi], live_sd[lo:hi]
+        ok = np.isfinite(v)
+        if np.isfinite(s).any():  # the reference: the stored run, within its sd of the load
+            assert float(np.max(np.abs(s[np.isfinite(s)] - 140.0) / sd[np.isfinite(s)])) < 3.5
+        if ok.any():
+            assert float(np.max(np.abs(v[ok] - 140.0) / v_sd[ok])) < 3.5
+        assert not ok[: per - 1].any()  # the run's first period not yet full: as the stored run's first block
+        # Once full, the period is the stored run's first block: its value and sd.
+        np.testing.assert_allclose([v[per - 1], v_sd[per - 1]], [s[0], sd[0]], rtol=1e-9, equal_nan=True)
+    assert np.isfinite(live[:cut]).any()  # run A's hold is sensed
