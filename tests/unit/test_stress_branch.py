@@ -117,7 +117,10 @@ def test_a_run_queued_behind_another_is_sensed_by_the_stored_runs_rule() -> None
     sensor(T[:5], counts[:5], sensing, np.zeros(5, dtype=np.int64))  # idle before A: its start seen
     # Batches that end just before, at and just after B's start, and a period into B.
     edges = sorted({0, n, *range(37, n, 97), cut - 1, cut, cut + 1, cut + per - 1, cut + per + 3})
-    parts = [sensor(T[lo:hi], counts[lo:hi], sensing, run_id[lo:hi]) for lo, hi in zip(edges, edges[1:])]
+    parts = [
+        sensor(T[lo:hi], counts[lo:hi], sensing, run_id[lo:hi])
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True)
+    ]
     live, live_sd = (np.concatenate([p[k] for p in parts])[:, 0] for k in (0, 1))
     for lo, hi in ((0, cut), (cut, n)):
         s, sd = (a[:, 0] for a in derived.stress(T[lo:hi], counts[lo:hi], rig, rig.true_wire, per))
