@@ -75,7 +75,8 @@ class StressSensor:
     The period means restart where the rows' run_id changes, and a tick is sensed only once
     its period holds `period_ticks` rows of its own run (the run table's first block is the
     run's first period): a mean over the run before's rows and this run's, inverted on this
-    run's fresh branch, read 129 MPa with an sd of 1.3 under 140 MPa (z = -8.5)."""
+    run's fresh branch, read 130.6 MPa with an sd of 1.3 under 140 MPa (a run queued behind
+    another; tests/unit/test_stress_branch.py has the case)."""
 
     rig: RigParams
     period_ticks: int
@@ -120,7 +121,8 @@ class StressSensor:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         """(the temperature's and the strain's means over each row's last period within its
         run; whether that period is full of the run's rows). Both means restart where the
-        run_id changes (strain None: the strain's mean is not followed, and restarts)."""
+        run_id changes (strain None: the strain's is not taken; the telemetry makes a new
+        sensor before it shows rows again)."""
         T_mean = np.full(T.shape, np.nan)
         eps = np.full(T.shape, np.nan)
         full = np.zeros(len(T), dtype=np.bool_)
