@@ -379,25 +379,35 @@ class RunQueue:
             time.sleep(0.05)
 
     def recover(self, metrics: Callable[[Path], list[dict[str, Any]] | None]) -> list[RunRow]:
-        """Runs a killed server left unfinished: incomplete, files repaired. Returns them."""
+        """Runs a killed server left unfinished: incomplete, files repaired (a run killed while
+        its file was being closed keeps the state its file had got: stopped, say). A journal
+        whose file is missing is deleted. Returns them."""
         out = []
         for run in self.index.unfinished():
             path = Path(run.path)
             figures = None
+            state, reason = "incomplete", "the server stopped first"
             if run.state == "running" and path.exists():
+                reason = "the server stopped during the run"
                 try:
                     runfile.repair(
                         path,
-                        {"state": "incomplete", "reason": "the server stopped during the run",
+                        {"state": "incomplete", "reason": reason,
                          "metadata": run.metadata},  # with any edit made during the run
                         SERVER_LOST,
                     )  # fmt: skip
+                    attrs = runfile.read_attrs(path)
+                    if attrs.get("state") in FINAL_STATES:  # what the file had got, or "incomplete"
+                        state, reason = str(attrs["state"]), str(attrs.get("reason") or "")
                     figures = metrics(path)
                 except Exception as exc:  # a file we cannot read is reported, not hidden
                     log.error("run %s: file %s could not be repaired: %s", run.id, path, exc)
-            reason = (
-                "the server stopped during the run" if run.state == "running" else "the server stopped first"
-            )
-            self.index.update_run(run.id, state="incomplete", reason=reason, metrics=figures)
+            elif run.state == "running":
+                reason = "the server stopped before the run's file was made"
+            journal = runfile.journal_path(path)
+            if not path.exists() and journal.is_file():
+                journal.unlink(missing_ok=True)
+                log.warning("run %s: its journal %s deleted: its file is missing", run.id, journal)
+            self.index.update_run(run.id, state=state, reason=reason, metrics=figures)
             out.append(run)
         return out

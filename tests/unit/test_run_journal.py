@@ -3,16 +3,24 @@ or events it was given; `repair` puts them in the file once each and says the se
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from types import SimpleNamespace
 
+import h5py
 import numpy as np
+import pytest
 
+from smalab.backend.instrument.runs import RunQueue
 from smalab.backend.loop.ring import row_dtype
 from smalab.backend.storage import runfile
-from smalab.backend.storage.runfile.journal import Journal, read_tail
+from smalab.backend.storage.errors import CorruptRunFile
+from smalab.backend.storage.index import Index
+from smalab.backend.storage.runfile.journal import Journal, _record, read_tail
+from smalab.backend.storage.runfile.superblock import left_open_for_write, lookup3
 
 # A writer given 3000 rows and an event, flushed, then 700 rows and two events more, then
 # SIGKILLed by itself before its next flush (at a flush it would have written them).
@@ -43,6 +51,20 @@ KILLED = textwrap.dedent(
     if sys.argv[2] == "twice":  # killed after the file's flush, before the journal's truncation
         w._journal.clear = lambda: os.kill(os.getpid(), signal.SIGKILL)
         w.flush()
+    if sys.argv[2] == "gap":  # rows in the journal that do not follow on: not this writer's
+        w._journal.rows(rows(3900, 50))
+        w._journal.event(9, b'{"kind": "stray"}')
+    if sys.argv[2].startswith("close"):  # killed writing a closed run's final attributes
+        from smalab.backend.storage.runfile import writer
+
+        def kill(*args):
+            os.kill(os.getpid(), signal.SIGKILL)
+
+        if sys.argv[2] == "close-attrs":  # every attribute written and flushed: the kill in `ended`
+            writer.ended = lambda f: (f.flush(), kill())
+        else:  # the file just opened for them: none written
+            writer.put_attr = kill
+        w.close({"state": "stopped", "reason": "stopped by the user", "start_s": 0.2})
     os.kill(os.getpid(), signal.SIGKILL)
     """
 )
@@ -106,3 +128,130 @@ def test_a_journal_cut_short_keeps_its_whole_records(tmp_path: Path) -> None:
     assert tail is not None and tail.rows == [] and tail.tick_s == 0.002
     j.close()
     assert not journal.exists()
+
+
+def test_a_garbled_journal_record_ends_the_replay(tmp_path: Path) -> None:
+    path = _killed_writer(tmp_path, "once")
+    journal = runfile.journal_path(path)
+    data = bytearray(journal.read_bytes())
+    note = len(
+        _record(
+            b"E", (2).to_bytes(4, "little") + json.dumps({"kind": "note", "tick": 3700, "text": "é"}).encode()
+        )
+    )
+    data[-note - 200 : -note - 100] = bytes(range(100))  # inside the 400 rows' record: random bytes
+    journal.write_bytes(bytes(data))
+    assert runfile.repair(path, {"state": "incomplete"}, "the server is gone") == 300  # up to the bad one
+    _, cols, events = runfile.read(path)
+    assert np.array_equal(cols["tick"], np.arange(100, 3400))
+    assert [e["kind"] for e in events] == ["run_started", "gains_applied", runfile.LOST_KIND]
+
+
+def test_journal_rows_and_events_past_a_gap_are_not_replayed(tmp_path: Path) -> None:
+    path = _killed_writer(tmp_path, "gap")
+    assert runfile.repair(path, {"state": "incomplete"}) == 700  # not the 50 from tick 3900 on
+    _, cols, events = runfile.read(path)
+    assert np.array_equal(cols["tick"], np.arange(100, 3800))
+    assert [e["kind"] for e in events] == ["run_started", "gains_applied", "note"]  # not the 10th
+
+
+HEADER = json.dumps({"tick0": 100, "tick_s": 0.002, "n_joints": 0}).encode()
+
+
+@pytest.mark.parametrize(
+    "records",
+    [
+        [(b"H", b"{tick0: 1}")],  # not JSON
+        [(b"H", b"[1, 2, 3]")],  # JSON, not an object
+        [(b"H", b'{"tick0": 1}')],  # keys missing
+        [(b"H", b'{"tick0": "x", "tick_s": 0.002, "n_joints": 0}')],  # not a number
+        [(b"H", b"\xff\xfe{}")],  # not UTF-8
+        [(b"H", HEADER), (b"D", b'[["tick", "<zz"]]')],  # not a dtype
+        [(b"H", HEADER), (b"D", b'{"tick": 1}')],  # not a dtype's descr
+        [(b"H", HEADER), (b"D", b'[["wall_s", "<f8"]]')],  # rows without a tick
+    ],
+)
+def test_a_journal_that_does_not_parse_is_dropped_and_the_file_repaired(
+    tmp_path: Path, records: list[tuple[bytes, bytes]]
+) -> None:
+    path = _killed_writer(tmp_path, "once")
+    journal = runfile.journal_path(path)
+    journal.write_bytes(b"".join(_record(kind, payload) for kind, payload in records))
+    assert runfile.repair(path, {"state": "incomplete"}, "the server is gone") == 0
+    attrs, cols, events = runfile.read(path)
+    assert attrs["state"] == "incomplete" and len(cols["tick"]) == 3000
+    assert [e["kind"] for e in events] == ["run_started", runfile.LOST_KIND]
+    assert "journal was unreadable" in events[-1]["text"]
+    assert not journal.exists()
+
+
+def test_a_journal_that_is_a_folder_does_not_fail_the_repair(tmp_path: Path) -> None:
+    path = _killed_writer(tmp_path, "once")
+    journal = runfile.journal_path(path)
+    journal.unlink()
+    journal.mkdir()
+    assert runfile.repair(path, {"state": "incomplete"}, "the server is gone") == 0
+    attrs, cols, events = runfile.read(path)
+    assert attrs["state"] == "incomplete" and len(cols["tick"]) == 3000
+    assert "journal was unreadable" in events[-1]["text"]
+
+
+def test_a_writer_killed_writing_its_final_attributes_leaves_a_file_repair_reads(tmp_path: Path) -> None:
+    path = _killed_writer(tmp_path, "close-attrs")
+    with pytest.raises(CorruptRunFile, match="not already open for SWMR"):  # flagged by a plain writer
+        runfile.read(path)
+    assert runfile.repair(path, {"state": "incomplete", "reason": "lost"}, "the server is gone") == 0
+    attrs, cols, events = runfile.read(path)
+    assert attrs["state"] == "stopped" and attrs["reason"] == "stopped by the user"  # the run it was
+    assert np.array_equal(cols["tick"], np.arange(100, 3800))
+    assert [e["kind"] for e in events] == ["run_started", "gains_applied", "note"]  # not lost: it ended
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["killed.py", path.name]
+
+
+def test_a_writer_killed_as_it_opened_the_closed_file_is_repaired_as_incomplete(tmp_path: Path) -> None:
+    path = _killed_writer(tmp_path, "close-open")
+    with pytest.raises(CorruptRunFile):
+        runfile.read(path)
+    runfile.repair(path, {"state": "incomplete", "reason": "lost"}, "the server is gone")
+    attrs, cols, events = runfile.read(path)
+    assert attrs["state"] == "incomplete" and attrs["reason"] == "lost"
+    assert np.array_equal(cols["tick"], np.arange(100, 3800))
+    assert events[-1]["kind"] == runfile.LOST_KIND
+
+
+def _recovered(tmp_path: Path, state: str = "running") -> tuple[Index, int]:
+    """Run 1 in an index, `state` as a killed server left it, then the start-up's recovery."""
+    index = Index(tmp_path / "index.sqlite")
+    tid = index.add_trajectory(None, "steps", 2.0, {"kind": "steps", "steps": [{"T_C": 35.0, "hold_s": 2.0}]})
+    rid = index.add_run(tid, "paper", 0, False, 2.0, {}, lambda r: tmp_path / f"run-{r:06d}.h5")
+    index.update_run(rid, state=state)
+    RunQueue.recover(SimpleNamespace(index=index), lambda _: None)  # type: ignore[arg-type]  # uses only the index
+    return index, rid
+
+
+def test_recovery_reports_a_run_killed_as_its_file_closed_as_the_stopped_run_it_was(tmp_path: Path) -> None:
+    _killed_writer(tmp_path, "close-attrs")
+    index, rid = _recovered(tmp_path)
+    run = index.run(rid)
+    assert run is not None and (run.state, run.reason) == ("stopped", "stopped by the user")
+    index.close()
+
+
+def test_recovery_of_a_run_killed_before_its_file_was_made(tmp_path: Path) -> None:
+    journal = runfile.journal_path(tmp_path / "run-000001.h5")
+    journal.write_bytes(_record(b"H", HEADER))  # its file lost, say: nothing to replay it into
+    index, rid = _recovered(tmp_path)
+    run = index.run(rid)
+    assert run is not None and run.state == "incomplete"
+    assert run.reason == "the server stopped before the run's file was made"
+    assert not journal.exists()
+    index.close()
+
+
+def test_the_superblock_checksum_is_libhdf5s(tmp_path: Path) -> None:
+    path = tmp_path / "a.h5"
+    with h5py.File(path, "w", libver=runfile.LIBVER) as f:
+        f.attrs["x"] = 1
+    head = path.read_bytes()[:48]
+    assert head[8] in (2, 3) and lookup3(head[:44]) == int.from_bytes(head[44:48], "little")
+    assert not left_open_for_write(path)

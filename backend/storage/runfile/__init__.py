@@ -5,6 +5,7 @@
     reader.py   open_for_read, read, read_attrs, read_events (CorruptRunFile for a bad file)
     plain.py    finished files: write_plain (a whole copy), set_attrs, write_derived
     repair.py   repair: a killed writer's file and journal as one finished file
+    superblock.py  a killed plain writer's "open for write" flags, cleared on a copy (h5clear -s)
     layout.py   the datasets, types, units, NeXus groups and shared helpers
 
 The rest of SMA Lab uses this package's names (`runfile.RunWriter`, `runfile.read`, ...).

@@ -8,12 +8,16 @@ cache as soon as it returns and so survives the process being SIGKILLed (not a p
 nothing is fsynced). Each flush truncates it back to its header. `repair` replays it into
 the repaired file; a closed run's journal is deleted.
 
-Records, appended: one kind byte, the payload's length (u4, little-endian), the payload.
+Records, appended: one kind byte, the payload's length (u4, little-endian), the CRC-32
+(zlib's) of the kind byte and the payload (u4), the payload.
     H  JSON {"tick0", "tick_s", "n_joints"}: once, first (kept by a truncation)
     D  JSON, the numpy dtype of the row records that follow (the ring's rows)
     R  rows, that dtype's bytes
     E  u4 the event's index among the run's events, then its JSON text
-A record cut short (the disk full mid-write) ends the replay: what came before it counts.
+A record cut short (the disk full mid-write) or failing its CRC (garbled bytes: they would
+otherwise parse as rows, ticks up to 9e18) ends the replay: what came before it counts.
+A header or D record that does not parse (bad JSON, UTF-8, keys or dtype) makes the
+whole journal unreadable (`JournalUnreadable`): the repair goes on without it.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from __future__ import annotations
 import json
 import os
 import struct
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-_HEAD = struct.Struct("<cI")  # kind, payload length
+_HEAD = struct.Struct("<cII")  # kind, payload length, CRC-32 of kind and payload
 _INDEX = struct.Struct("<I")
 
 
@@ -36,8 +41,16 @@ def journal_path(run_file: Path) -> Path:
     return run_file.with_name(run_file.name + ".journal")
 
 
+class JournalUnreadable(ValueError):
+    """A journal whose header or dtype record does not parse: not one to replay."""
+
+
+def _crc(kind: bytes, payload: bytes) -> int:
+    return zlib.crc32(payload, zlib.crc32(kind))
+
+
 def _record(kind: bytes, payload: bytes) -> bytes:
-    return _HEAD.pack(kind, len(payload)) + payload
+    return _HEAD.pack(kind, len(payload), _crc(kind, payload)) + payload
 
 
 def _dtype_json(dtype: np.dtype[Any]) -> bytes:
@@ -96,7 +109,8 @@ class Tail:
 
 
 def read_tail(path: Path) -> Tail | None:
-    """The journal at `path` (None: no journal, or not even its header). Raises OSError."""
+    """The journal at `path` (None: no journal, or not even its header). Raises OSError
+    (a directory, say) or JournalUnreadable (a header or D record that does not parse)."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -105,21 +119,38 @@ def read_tail(path: Path) -> Tail | None:
     dtype: np.dtype[Any] | None = None
     at = 0
     while at + _HEAD.size <= len(data):
-        kind, n = _HEAD.unpack_from(data, at)
+        kind, n, crc = _HEAD.unpack_from(data, at)
         payload = data[at + _HEAD.size : at + _HEAD.size + n]
-        if len(payload) < n:
-            break  # cut short
+        if len(payload) < n or _crc(kind, payload) != crc:
+            break  # cut short, or garbled
         at += _HEAD.size + n
         if kind == b"H":
-            head = json.loads(payload)
-            tail = Tail(int(head["tick0"]), float(head["tick_s"]), int(head["n_joints"]))
+            tail = _header(payload)
         elif tail is None:
             break  # no header: not a journal of ours
         elif kind == b"D":
-            dtype = _dtype_of(payload)
+            dtype = _dtype_record(payload)
         elif kind == b"R" and dtype is not None and n % dtype.itemsize == 0:
             tail.rows.append(np.frombuffer(payload, dtype=dtype).copy())
         elif kind == b"E" and n >= _INDEX.size:
             (index,) = _INDEX.unpack_from(payload)
             tail.events.append((index, payload[_INDEX.size :].decode("utf-8", "replace")))
     return tail
+
+
+def _header(payload: bytes) -> Tail:
+    try:
+        head = json.loads(payload)
+        return Tail(int(head["tick0"]), float(head["tick_s"]), int(head["n_joints"]))
+    except (ValueError, KeyError, TypeError) as exc:  # JSON and UTF-8 errors are ValueErrors
+        raise JournalUnreadable(f"its header does not parse ({type(exc).__name__}: {exc})") from None
+
+
+def _dtype_record(payload: bytes) -> np.dtype[Any]:
+    try:
+        dtype = _dtype_of(payload)
+    except (ValueError, KeyError, TypeError, IndexError) as exc:
+        raise JournalUnreadable(f"a row type does not parse ({type(exc).__name__}: {exc})") from None
+    if dtype.names is None or "tick" not in dtype.names or dtype.itemsize == 0:
+        raise JournalUnreadable(f"a row type has no tick: {dtype}")
+    return dtype
