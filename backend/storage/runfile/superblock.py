@@ -28,39 +28,23 @@ def _rot(x: int, k: int) -> int:
 def lookup3(data: bytes, initval: int = 0) -> int:
     """Bob Jenkins' lookup3 `hashlittle`, as libhdf5's H5_checksum_lookup3."""
     n = len(data)
-    a = b = c = (0xDEADBEEF + n + initval) & _M
+    v = [(0xDEADBEEF + n + initval) & _M] * 3  # a, b, c
     if n == 0:
-        return c
-    at = 0
-    while n - at > 12:
-        a = (a + int.from_bytes(data[at : at + 4], "little")) & _M
-        b = (b + int.from_bytes(data[at + 4 : at + 8], "little")) & _M
-        c = (c + int.from_bytes(data[at + 8 : at + 12], "little")) & _M
-        a = ((a - c) & _M) ^ _rot(c, 4)
-        c = (c + b) & _M
-        b = ((b - a) & _M) ^ _rot(a, 6)
-        a = (a + c) & _M
-        c = ((c - b) & _M) ^ _rot(b, 8)
-        b = (b + a) & _M
-        a = ((a - c) & _M) ^ _rot(c, 16)
-        c = (c + b) & _M
-        b = ((b - a) & _M) ^ _rot(a, 19)
-        a = (a + c) & _M
-        c = ((c - b) & _M) ^ _rot(b, 4)
-        b = (b + a) & _M
-        at += 12
-    last = data[at:].ljust(12, b"\0")  # the last 1-12 bytes; missing ones add nothing
-    a = (a + int.from_bytes(last[0:4], "little")) & _M
-    b = (b + int.from_bytes(last[4:8], "little")) & _M
-    c = (c + int.from_bytes(last[8:12], "little")) & _M
-    c = ((c ^ b) - _rot(b, 14)) & _M
-    a = ((a ^ c) - _rot(c, 11)) & _M
-    b = ((b ^ a) - _rot(a, 25)) & _M
-    c = ((c ^ b) - _rot(b, 16)) & _M
-    a = ((a ^ c) - _rot(c, 4)) & _M
-    b = ((b ^ a) - _rot(a, 14)) & _M
-    c = ((c ^ b) - _rot(b, 24)) & _M
-    return c
+        return v[2]
+    blocks = [data[at : at + 12] for at in range(0, n, 12)]
+    for at, block in enumerate(blocks):
+        words = block.ljust(12, b"\0")  # the last 1-12 bytes; missing ones add nothing
+        v = [(x + int.from_bytes(words[4 * i : 4 * i + 4], "little")) & _M for i, x in enumerate(v)]
+        if at == len(blocks) - 1:
+            break
+        for k in (4, 6, 8, 16, 19, 4):  # mix(a, b, c): a -= c; a ^= rot(c, k); c += b, roles turning
+            a, b, c = v
+            a = ((a - c) & _M) ^ _rot(c, k)
+            v = [b, (c + b) & _M, a]
+    for step, k in enumerate((14, 11, 25, 16, 4, 14, 24)):  # final(a, b, c): x ^= y; x -= rot(y, k)
+        x, y = ((2, 1), (0, 2), (1, 0))[step % 3]
+        v[x] = ((v[x] ^ v[y]) - _rot(v[y], k)) & _M
+    return v[2]
 
 
 def _superblock(head: bytes) -> int | None:
