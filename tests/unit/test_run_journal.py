@@ -169,6 +169,7 @@ HEADER = json.dumps({"tick0": 100, "tick_s": 0.002, "n_joints": 0}).encode()
         [(b"H", HEADER), (b"D", b'[["tick", "<zz"]]')],  # not a dtype
         [(b"H", HEADER), (b"D", b'{"tick": 1}')],  # not a dtype's descr
         [(b"H", HEADER), (b"D", b'[["wall_s", "<f8"]]')],  # rows without a tick
+        [(b"E", b"\0\0\0\0{}")],  # no header
     ],
 )
 def test_a_journal_that_does_not_parse_is_dropped_and_the_file_repaired(
@@ -183,6 +184,14 @@ def test_a_journal_that_does_not_parse_is_dropped_and_the_file_repaired(
     assert [e["kind"] for e in events] == ["run_started", runfile.LOST_KIND]
     assert "journal was unreadable" in events[-1]["text"]
     assert not journal.exists()
+
+
+def test_a_journal_without_crcs_is_dropped(tmp_path: Path) -> None:
+    path = _killed_writer(tmp_path, "once")
+    journal = runfile.journal_path(path)
+    journal.write_bytes(b"H" + len(HEADER).to_bytes(4, "little") + HEADER)  # the format before the CRCs
+    assert runfile.repair(path, {"state": "incomplete"}, "the server is gone") == 0
+    assert "journal was unreadable" in runfile.read(path)[2][-1]["text"] and not journal.exists()
 
 
 def test_a_journal_that_is_a_folder_does_not_fail_the_repair(tmp_path: Path) -> None:

@@ -109,8 +109,9 @@ class Tail:
 
 
 def read_tail(path: Path) -> Tail | None:
-    """The journal at `path` (None: no journal, or not even its header). Raises OSError
-    (a directory, say) or JournalUnreadable (a header or D record that does not parse)."""
+    """The journal at `path` (None: no journal, or an empty one). Raises OSError (a
+    directory, say) or JournalUnreadable (no good header, or a header or D record that
+    does not parse)."""
     try:
         data = path.read_bytes()
     except FileNotFoundError:
@@ -135,6 +136,8 @@ def read_tail(path: Path) -> Tail | None:
         elif kind == b"E" and n >= _INDEX.size:
             (index,) = _INDEX.unpack_from(payload)
             tail.events.append((index, payload[_INDEX.size :].decode("utf-8", "replace")))
+    if tail is None and data:
+        raise JournalUnreadable("no whole header record with a good CRC (garbled, or an older format)")
     return tail
 
 
