@@ -47,6 +47,7 @@ from smalab.backend.batch_slots import (
 )
 from smalab.backend.batch_wire import wire_period
 from smalab.backend.control import batch as cb
+from smalab.backend.control.program import PREHEAT_REACHED_C
 from smalab.sim import batch as sb
 from smalab.sim.kernel_jit import kernel_jit
 
@@ -111,7 +112,7 @@ def _preheat_period(b: int, now: float, mi: Ints, mf: Array, wi: Ints, wf: Array
     all_reached = True
     for w in range(mi[b, I_WIRES]):
         if wi[b, w, WI_KIND] != KIND_OFF and wi[b, w, WI_REACHED] == 0:
-            if wf[b, w, WF_READING] >= ref_T[b, w, 0]:
+            if wf[b, w, WF_READING] >= ref_T[b, w, 0] - PREHEAT_REACHED_C:  # as RunProgram's
                 wi[b, w, WI_REACHED] = 1
         if wi[b, w, WI_REACHED] == 0:
             all_reached = False

@@ -46,6 +46,13 @@ class ProgramOptions:
     max_width_ms: float | None = None
 
 
+# °C: a preheat has reached its first value when the reading is this close below it: half
+# the RTD's 0.01 °C step, so a quantised reading reaches it exactly when it reads the value (a
+# value on the step's grid), and a noiseless, unquantised one that settles a float hair below
+# it (as it does on some CPUs) is not held for ever.
+PREHEAT_REACHED_C = 0.005
+
+
 class PreheatTimeout(RuntimeError):
     pass
 
@@ -137,7 +144,8 @@ class RunProgram:
         now = self.periods * self.period_s
         if self.preheating:
             for w, r in enumerate(self.refs):
-                if r is not None and not self._reached[w] and readings_C[w] >= float(r.T_C[0]):
+                at_first = r is not None and readings_C[w] >= float(r.T_C[0]) - PREHEAT_REACHED_C
+                if at_first and not self._reached[w]:
                     self._reached[w] = True
             if all(self._reached):
                 if self._settle_left <= 1e-9:

@@ -114,8 +114,8 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
         return bool(ref and meas) and ref[-1] == -5.0 and meas[-1] < -3.0  # reversed, on the reference's side
 
     page.wait_for_function(
-        "(() => { const p = window.__smalab.joint(0); const r = p.data[1].filter(v => v !== null);"
-        " const m = p.data[2].filter(v => v !== null); return r.length > 0 && m.length > 0"
+        "(() => { const p = window.__smalab.joint(0); const r = (p.data[1] ?? []).filter(v => v !== null);"
+        " const m = (p.data[2] ?? []).filter(v => v !== null); return r.length > 0 && m.length > 0"
         " && r[r.length-1] === -5 && m[m.length-1] < -3; })()",
         timeout=60000,
     )
@@ -136,7 +136,7 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
     page.get_by_role("button", name=f"Open run {rid}").click()
     expect(page.locator("#viewing")).to_contain_text(f"Showing run {rid}", timeout=30000)
     page.wait_for_function(
-        "(() => { const p = window.__smalab.joint(0); const m = p.data[2].filter(v => v !== null);"
+        "(() => { const p = window.__smalab.joint(0); const m = (p.data[2] ?? []).filter(v => v !== null);"
         " return m.length > 10 && m[m.length-1] < -3; })()",
         timeout=30000,
     )
