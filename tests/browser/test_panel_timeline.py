@@ -24,9 +24,12 @@ def test_scrubbing_and_playing_the_timeline_moves_the_3d_view(page: Page, server
     assert server.wait_run(rid)["state"] == "complete"
     timeline = page.get_by_role("group", name=f"Run {rid} timeline")
     expect(timeline).to_be_visible(timeout=30000)  # the run just ended stays on the plots, as if opened
+    readout = page.locator("#tl-time")
+    # Opening it again remakes the timeline once its data is read: a scrub before that is undone
+    # (seen on a loaded machine). Only the opened run's timeline rewrites this text.
+    page.evaluate("document.getElementById('tl-time').textContent = 'before the open'")
     page.get_by_role("button", name=f"Open run {rid}", exact=True).click(timeout=30000)
     expect(timeline).to_be_visible(timeout=30000)
-    readout = page.locator("#tl-time")
     expect(readout).to_have_text("t = 0.0 of 20.0 s", timeout=30000)
     # Scrub to 12.5 s: the cursor is there and the 3D view shows that time, paused
     page.get_by_role("slider", name="Run time (s)").fill("12.5")
