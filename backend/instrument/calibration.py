@@ -234,7 +234,7 @@ class CalibrationService:
         run = self.index.run(rid)
         if run is None:
             raise NotFound(f"no run {rid}")
-        if run.state in ("queued", "running"):
+        if run.state in ("queued", "planning", "running"):
             raise Conflict(f"run {rid} is {run.state}; fit it when it has finished")
         if run.state == "incomplete":
             raise Invalid(f"run {rid} is incomplete ({run.reason}): fit a run that ended as a run does")

@@ -217,7 +217,7 @@ class Recorder:
         try:
             return runfile.read_events(path)
         except CorruptRunFile:
-            if run.state not in ("queued", "running"):
+            if run.state not in ("queued", "planning", "running"):
                 raise
             return []  # the file made a moment ago, its events dataset not yet
 
