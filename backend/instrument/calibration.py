@@ -38,7 +38,7 @@ from smalab.backend.instrument.tables import RunTables
 from smalab.backend.rigfile import RigSpec
 from smalab.backend.settings import Settings
 from smalab.backend.storage.index import Index
-from smalab.backend.storage.index_rows import RunRow
+from smalab.backend.storage.index_rows import LIVE_STATES, RunRow
 from smalab.sim.params import ThermalParams, WireParams
 
 log = logging.getLogger("smalab")
@@ -234,7 +234,7 @@ class CalibrationService:
         run = self.index.run(rid)
         if run is None:
             raise NotFound(f"no run {rid}")
-        if run.state in ("queued", "planning", "running"):
+        if run.state in LIVE_STATES:
             raise Conflict(f"run {rid} is {run.state}; fit it when it has finished")
         if run.state == "incomplete":
             raise Invalid(f"run {rid} is incomplete ({run.reason}): fit a run that ended as a run does")

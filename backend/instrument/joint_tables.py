@@ -8,7 +8,8 @@ joint estimated once a PWM period from the wires' readings and the measured
 angle (sim/joint_sensing.py, which must follow the run from its start),
 held over the period, with its uncertainty. The figures per joint: RMS angle
 error once the plan's start-up preheat is over (its clock > 0, as
-backend/planning/joint_run.py counts it), the switches used against the
+backend/planning/joint_run.py counts it) and, as docs/joints.md's "tracking / at
+setpoints", only where the plan is at its reference (the warning's), the switches used against the
 plan's minimum, and the pair's energy (J, I^2 R per closed tick).
 """
 
@@ -113,6 +114,8 @@ def figures(
             clock = _hold(np.asarray(plan["t_s"]), np.asarray(plan["clock_s"], dtype=np.float64), t_traj)
             mask &= clock > 0.0
         rms = float(math.sqrt(np.mean(err[mask] ** 2))) if mask.any() else None
+        tracking = mask & _at_plan(plan, t_traj) if plan is not None else mask
+        rms_tracking = float(math.sqrt(np.mean(err[tracking] ** 2))) if tracking.any() else None
         both = bool((switch[:, a] & switch[:, b]).any())
         out.append(
             {
@@ -120,26 +123,48 @@ def figures(
                 "name": joint_run["names"][k],
                 "wires": [a, b],
                 "rms_angle_error_deg": rms,
+                "rms_angle_error_tracking_deg": rms_tracking,
                 "switches_used": switches_used(switch, (a, b), per),
                 "switches_planned": plan["min_switches"] if plan is not None else 0,
                 "energy_J": float(switch[:, [a, b]].sum()) * joule_per_tick,
                 "peak_C": float(np.nanmax(np.asarray(cols["T_meas_C"])[:, [a, b]])),
                 "both_wires_on": both,  # never, by the loop's guard
                 "warnings": followed_warnings(
-                    rms, joint_cols["angle_deg"][mask, k], joint_cols["angle_ref_deg"][mask, k]
+                    rms_tracking if rms_tracking is not None else rms,
+                    joint_cols["angle_deg"][mask, k],
+                    joint_cols["angle_ref_deg"][mask, k],
                 ),
             }
         )
     return out
 
 
-RMS_WARN_DEG = 2.0  # a joint run's RMS angle error above this is said (model reaches 0.3°: docs/joints.md)
+PLAN_AT_REF_DEG = 0.1  # the plan's angle within this of its reference: the plan has arrived
+
+
+def _at_plan(plan: dict[str, Any], t: Array) -> NDArray[np.bool_]:
+    """Ticks outside the plan's cooling waits where its own angle is at the reference: what
+    docs/joints.md's "tracking / at setpoints" counts (for steps the paper's step metric, from
+    reaching a setpoint to the next; the rise to each step and the waits are the plan's, not
+    an error of following it)."""
+    ok = np.ones(len(t), dtype=np.bool_)
+    for w in plan.get("waits", []):
+        ok &= ~((t >= float(w["start_s"])) & (t < float(w["end_s"])))
+    gap = np.abs(_as_array(plan["angle_plan_deg"]) - _as_array(plan["angle_ref_deg"]))
+    with np.errstate(invalid="ignore"):
+        ok &= _hold(np.asarray(plan["t_s"]), gap, t) < PLAN_AT_REF_DEG
+    return ok
+
+
+RMS_WARN_DEG = 2.0  # a joint's RMS angle error where its plan is at the reference above this is said
+# (model reaches 0.3-1.1° there, steps included: docs/joints.md)
 MOVED_DEG = 0.5  # a joint that stayed within this of its start angle never moved
 
 
 def followed_warnings(rms: float | None, angle: Array, ref: Array) -> list[str]:
     """Why a joint run that ended "complete" did not do what was asked: the joint never moved
-    while its reference did, or its RMS angle error is over RMS_WARN_DEG."""
+    while its reference did, or its RMS angle error (where its plan is at the reference) is
+    over RMS_WARN_DEG."""
     out: list[str] = []
     ok = np.isfinite(angle) & np.isfinite(ref)
     if not ok.any():
@@ -155,6 +180,7 @@ def followed_warnings(rms: float | None, angle: Array, ref: Array) -> list[str]:
         )
     if rms is not None and rms > RMS_WARN_DEG:
         out.append(
-            f"RMS angle error {rms:.1f}° is over {RMS_WARN_DEG:g}°: the joint did not follow its reference"
+            f"RMS angle error {rms:.1f}° where its plan is at the reference is over {RMS_WARN_DEG:g}°: "
+            "the joint did not follow its reference"
         )
     return out

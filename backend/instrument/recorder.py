@@ -37,7 +37,7 @@ from smalab.backend.errors import NotFound
 from smalab.backend.storage import metadata, runfile
 from smalab.backend.storage.errors import CorruptRunFile, StorageError
 from smalab.backend.storage.index import Index
-from smalab.backend.storage.index_rows import RunRow
+from smalab.backend.storage.index_rows import LIVE_STATES, RunRow
 from smalab.backend.storage.provenance import iso_time, versions
 from smalab.backend.storage.space import shortage
 
@@ -211,13 +211,13 @@ class Recorder:
             return rec.writer.events()
         path = Path(run.path)
         if not path.exists():
-            if run.started_s is not None and run.state not in ("queued", "planning", "running"):
+            if run.started_s is not None and run.state not in LIVE_STATES:
                 raise NotFound(f"run {run.id}'s file {path.name} is missing: its events are not there")
             return []  # queued, or refused before its file
         try:
             return runfile.read_events(path)
         except CorruptRunFile:
-            if run.state not in ("queued", "planning", "running"):
+            if run.state not in LIVE_STATES:
                 raise
             return []  # the file made a moment ago, its events dataset not yet
 

@@ -10,6 +10,8 @@ from pathlib import Path
 from typing import Any
 
 FINAL_STATES = ("complete", "stopped", "tripped", "incomplete")
+# A run in one of these has not ended: waiting in the queue, its heating being planned, or on the rig.
+LIVE_STATES = ("queued", "planning", "running")
 
 
 @dataclass(frozen=True)

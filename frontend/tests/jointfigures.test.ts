@@ -19,6 +19,13 @@ describe("a joint run's figures", () => {
     expect(out.every((f) => f.warnings.length === 0)).toBe(true);
   });
 
+  it("adds the figure where the plan is at the reference when it differs (a step reference's rises)", () => {
+    const steps = jointFigures([{ joint: fig(0, "proximal", [0, 1], { rms_angle_error_deg: 5.354, rms_angle_error_tracking_deg: 0.981 }) }]);
+    expect(steps[0]?.text).toContain("RMS angle error 5.35° (0.98° where the plan is at the reference), 1 switch");
+    const same = jointFigures([{ joint: fig(0, "proximal", [0, 1], { rms_angle_error_tracking_deg: 0.3141 }) }]);
+    expect(same[0]?.text).toContain("RMS angle error 0.31°, 1 switch");
+  });
+
   it("names the joint in each of its warnings", () => {
     const over = "RMS angle error 5.1° is over 2°: the joint did not follow its reference";
     const out = jointFigures([{ joint: fig(0, "proximal", [0, 1], { rms_angle_error_deg: 5.1, warnings: [STILL, over] }) }, {}]);

@@ -144,10 +144,13 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
     assert reached(stored)
     assert len(csv_reads) == 1, csv_reads  # the joint plots parse the data the plots opened
     expect(page.locator("#chart-joint-0 .plot-marker.marker-switch")).to_have_count(1, timeout=30000)
-    # its figures (a step's RMS angle error is over 2°: the joint takes seconds to reach it)
+    # its figures: a step's RMS angle error over the run is large (the joint takes seconds to
+    # reach each step, as its plan does), so the one where the plan is at the reference is said
+    # beside it: the warning judges that one (on this rig the joint settles past the -5° step)
     expect(page.locator("#joint-figures")).to_have_attribute("data-run", str(rid), timeout=30000)
     expect(page.locator("#joint-figures-list")).to_contain_text("joint 0 (")
     expect(page.locator("#joint-figures-list")).to_contain_text("1 switch (the plan's 1)")
+    expect(page.locator("#joint-figures-list")).to_contain_text("where the plan is at the reference")
 
 
 def test_a_joint_run_that_does_not_follow_shows_its_warnings(page: Page, server: Server) -> None:
