@@ -1,7 +1,7 @@
 """The paper's figures on the simulated rig, and the rig's own checks (the design brief's).
 
     python -m benchmarks.paper_figures [--seeds 5] [--period-ms P] [--rig RIG.toml [--calibrate]]
-        [--controllers paper,model,planned]
+        [--controllers paper,model,planned] [--sample-s S]
     python -m benchmarks.paper_figures --plots DIR [--tuned PRESET.json]
 
 Prints, for the paper's controller and the `model` controller, the RMS
@@ -15,6 +15,9 @@ period_ms, 20-1000 ms; default 200). --rig runs the figures on a simulated rig
 file (its truth, and what its controllers are told); --calibrate first
 identifies the rig's thermal model from its own open-loop segments, as
 benchmarks.calibrated_feedforward does, and the controllers use that.
+--sample-s samples the two polynomials every S seconds instead of the paper's
+2 s (the figure is against that staircase: what its jumps cost through the
+RTD's lag; the steps are unchanged).
 """
 
 from __future__ import annotations
@@ -87,13 +90,21 @@ def plant_checks() -> None:
 
 
 def figures(
-    seeds: int, base: RunSetup | None = None, controllers: tuple[str, ...] = ("paper", "model")
+    seeds: int,
+    base: RunSetup | None = None,
+    controllers: tuple[str, ...] = ("paper", "model"),
+    sample_s: float | None = None,
 ) -> None:
-    """The paper's figures over seeds; base: the rig, period and plant knowledge (default: the paper's)."""
+    """The paper's figures over seeds; base: the rig, period and plant knowledge (default: the paper's);
+    sample_s: the polynomials sampled this often (s) instead of their files' (the paper's 2 s)."""
     base = base or RunSetup()
     for name, label, paper_T, paper_eps, preheat in CASES:
-        traj = parse_json(json.loads((EXAMPLES / name).read_text()))
-        print(f"{label} ({name}{', --preheat' if preheat else ''}); paper: {paper_T} °C", end="")
+        spec = json.loads((EXAMPLES / name).read_text())
+        if sample_s is not None and spec["kind"] == "polynomial":
+            spec["sample_s"] = sample_s
+        traj = parse_json(spec)
+        sampled = f", sampled every {spec['sample_s']:g} s" if "sample_s" in spec else ""
+        print(f"{label} ({name}{', --preheat' if preheat else ''}{sampled}); paper: {paper_T} °C", end="")
         print(f", strain {paper_eps:.3g}" if paper_eps else "")
         for controller in controllers:
             T_err, eps_err = [], []
@@ -248,7 +259,16 @@ def main() -> None:
     parser.add_argument(
         "--tuned", type=Path, default=None, metavar="PRESET.json", help="a tuned paper preset"
     )
+    parser.add_argument(
+        "--sample-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="sample the polynomials every S s instead of the paper's 2 s (0.02-2)",
+    )
     args = parser.parse_args()
+    if args.sample_s is not None and not 0.02 <= args.sample_s <= 2.0:
+        raise SystemExit("--sample-s must be in [0.02, 2] s")
     if not 20.0 <= args.period_ms <= 1000.0:
         raise SystemExit("--period-ms must be in [20, 1000] ms, as in a rig file")
     if args.seeds < 1:
@@ -267,8 +287,8 @@ def main() -> None:
     unknown = sorted(set(controllers) - set(CONTROLLERS))
     if unknown or not controllers:
         raise SystemExit(f"--controllers: choose from {', '.join(CONTROLLERS)} (got {args.controllers!r})")
-    figures(args.seeds, base, controllers)
-    if args.rig is None and args.period_ms == 200.0:
+    figures(args.seeds, base, controllers, args.sample_s)
+    if args.rig is None and args.period_ms == 200.0 and args.sample_s is None:
         stretched_and_mismatched()
 
 
