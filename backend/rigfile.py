@@ -72,7 +72,7 @@ class RigSpec:
 
     def driver_setup(self) -> registry.DriverSetup:
         """What this rig's driver is built from (the loop process builds the same from its
-        LoopConfig: backend.loop.process.make_driver)."""
+        LoopConfig: backend.loop.config.make_driver)."""
         config = {"sim": self.rig, "serial": self.serial, "s626": self.s626}.get(self.driver)
         return registry.DriverSetup(
             name=self.driver,

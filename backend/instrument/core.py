@@ -47,7 +47,7 @@ from smalab.backend.instrument.recorder import Recorder
 from smalab.backend.instrument.runs import RunQueue
 from smalab.backend.instrument.tables import RunTables
 from smalab.backend.loop import messages as m
-from smalab.backend.loop.process import LoopConfig
+from smalab.backend.loop.config import LoopConfig
 from smalab.backend.loop.safety import SafetyLimits
 from smalab.backend.rigfile import RigSpec
 from smalab.backend.rigfile_joints import all_wires_in_joints

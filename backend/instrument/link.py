@@ -19,7 +19,8 @@ from numpy.typing import NDArray
 from smalab.backend.errors import Unavailable
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.channel import EventChannel
-from smalab.backend.loop.process import LoopConfig, loop_main
+from smalab.backend.loop.config import LoopConfig
+from smalab.backend.loop.process import loop_main
 from smalab.backend.loop.ring import TelemetryRing
 
 RING_CAPACITY = 1 << 16  # rows: 131 s at 500 Hz, 6.5 s at 20x speed

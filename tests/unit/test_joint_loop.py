@@ -15,9 +15,10 @@ from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import ProgramOptions
 from smalab.backend.control.schedule import lay_windows
 from smalab.backend.loop import messages as m
+from smalab.backend.loop.config import LoopConfig, make_driver
 from smalab.backend.loop.joint_guard import PairGuard, guard, initial
-from smalab.backend.loop.process import Loop, LoopConfig, make_driver
 from smalab.backend.loop.ring import TelemetryRing
+from smalab.backend.loop.tick import Loop
 from smalab.backend.rigfile import load_rig_file
 from smalab.backend.trajectories import RigLimits, Sampled, parse_json, sample
 from smalab.hardware.sim_driver import SimDriver

@@ -9,7 +9,8 @@ import time
 
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.channel import DROPPABLE, OUTBOX_BYTES, EventChannel
-from smalab.backend.loop.process import LoopConfig, loop_main, wants_fifo
+from smalab.backend.loop.config import LoopConfig
+from smalab.backend.loop.process import loop_main, wants_fifo
 from smalab.backend.loop.ring import TelemetryRing
 from smalab.backend.loop.timing import Pacer, SimClock, sim_clock_health
 from smalab.hardware.driver import Fault

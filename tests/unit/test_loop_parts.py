@@ -15,9 +15,10 @@ from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.program import ProgramOptions
 from smalab.backend.headless import RunSetup, run
 from smalab.backend.loop import messages as m
-from smalab.backend.loop.process import Loop, LoopConfig, make_driver
+from smalab.backend.loop.config import LoopConfig, make_driver
 from smalab.backend.loop.ring import TelemetryRing
 from smalab.backend.loop.safety import SafetyLimits, SafetyMonitor
+from smalab.backend.loop.tick import Loop
 from smalab.backend.loop.timing import Lateness
 from smalab.backend.trajectories import RigLimits, parse_json, sample
 from smalab.hardware.driver import Fault, Reading
