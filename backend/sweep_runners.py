@@ -13,7 +13,8 @@ import threading
 from collections.abc import Sequence
 from typing import Any, Protocol
 
-from smalab.backend.batch import Member, MemberResult, run_batch
+from smalab.backend.batch import run_batch
+from smalab.backend.batch_members import Member, MemberResult
 
 SCHEDULER_ENV = "SMALAB_DASK_SCHEDULER"
 CONNECT_TIMEOUT_S = 10.0  # Dask's connect timeout; the handshake gets 5 s more

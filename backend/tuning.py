@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import differential_evolution
 
-from smalab.backend.batch import Member, MemberResult
+from smalab.backend.batch_members import Member, MemberResult
 from smalab.backend.control.controllers import ControllerName
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains

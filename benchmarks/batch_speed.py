@@ -22,7 +22,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from benchmarks.machine import describe
-from smalab.backend.batch import Member, run_batch
+from smalab.backend.batch import run_batch
+from smalab.backend.batch_members import Member
 from smalab.backend.headless import RunSetup, run
 from smalab.backend.trajectories import parse_json, sample
 

@@ -17,7 +17,8 @@ import time
 from pathlib import Path
 
 from benchmarks.machine import describe
-from smalab.backend.batch import Member, run_batch
+from smalab.backend.batch import run_batch
+from smalab.backend.batch_members import Member
 from smalab.backend.headless import RunSetup
 from smalab.backend.sweep_runners import LocalRunner
 from smalab.backend.trajectories import parse_json, sample

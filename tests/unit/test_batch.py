@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from smalab.backend import headless
-from smalab.backend.batch import Member, MemberResult, run_batch
+from smalab.backend.batch import run_batch
+from smalab.backend.batch_members import Member, MemberResult
 from smalab.backend.control.controllers import ControllerName
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smalab.backend import batch, headless
+from smalab.backend import batch, batch_members, headless
 from smalab.backend.control import controllers
 from smalab.backend.control.heating_plan import PlanModel, plan_heating
 from smalab.backend.control.planned import PlannedGains
@@ -104,7 +104,7 @@ def test_without_a_preheat_it_heats_from_the_room_and_tracks() -> None:
 def test_the_batch_simulator_refuses_it_in_words() -> None:
     setup = RunSetup(controller="planned", period_ms=20.0)
     with pytest.raises(ValueError, match="choose paper or model"):
-        batch.run_batch([batch.Member(refs=(_ref(),), setup=setup)])
+        batch.run_batch([batch_members.Member(refs=(_ref(),), setup=setup)])
 
 
 def test_a_step_sequence_is_left_to_the_model_controller() -> None:

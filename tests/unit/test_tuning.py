@@ -111,7 +111,7 @@ def test_a_stop_acts_within_a_generation_and_its_batches_are_bounded() -> None:
     """A first generation of many gain sets x trajectories x draws went to the batch simulator
     as one call: memory grew without bound and a stop waited for the whole generation."""
     from smalab.backend import tuning
-    from smalab.backend.batch import Member, MemberResult
+    from smalab.backend.batch_members import Member, MemberResult
     from smalab.backend.sweep_runners import LocalRunner
 
     class Counting(LocalRunner):
