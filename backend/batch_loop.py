@@ -1,6 +1,6 @@
 """The batch simulator's compiled loop: members and their PWM periods (numba).
 
-`backend.batch` packs a batch into flat arrays (`backend.batch_slots`) and
+`backend.batch_state` packs a batch into flat arrays (`backend.batch_slots`) and
 calls `run_group`; this runs each member's periods: the program
 (`control.program.RunProgram.next_period`: preheat, settle, the trajectory
 clock), the controllers (`control.batch`), the window layout

@@ -1,6 +1,6 @@
 """The batch simulator's state layout: the slots of its flat arrays.
 
-`backend.batch` packs each member into rows of these arrays (member ints and
+`backend.batch_state` packs each member into rows of these arrays (member ints and
 floats, wire ints and floats), `backend.batch_loop` and `backend.batch_wire`
 run them; these constants name the columns so that the three agree.
 """
