@@ -158,6 +158,19 @@ def test_a_reversal_mid_run_waits_for_the_cooling(server: Server) -> None:
     assert fig["switches_used"] == fig["switches_planned"] == 1
     angle = _col(rows, "angle_deg_j0")
     assert angle.max() > 12.0 and angle[-1] < -3.0
+    # the model controller's integral is off in a joint run unless asked for (docs/joints.md): with
+    # the instrument's ki 0.25/s the wire settled hot and the joint 3.4° past -5° (3.3° RMS where
+    # the plan is at the reference, seed 3), without it 0.31°
+    assert done["gains"]["model"]["ki_per_s"] == 0.0
+    assert server.http.get("/api/gains").json()["model"]["ki_per_s"] > 0.0
+    assert fig["rms_angle_error_tracking_deg"] < 1.0 and fig["warnings"] == []
+    with_integral = {"model": {"ki_per_s": 0.25}}
+    asked = server.http.post("/api/runs", json={"joints": {"trajectory": REVERSAL, "stretch": True},
+                                                "controller": "model", "gains": with_integral})  # fmt: skip
+    assert asked.status_code == 201, asked.text
+    assert asked.json()["gains"]["model"]["ki_per_s"] == 0.25
+    assert server.http.post(f"/api/runs/{asked.json()['id']}/stop").status_code == 200
+    server.wait_run(asked.json()["id"], WAIT_S)
 
 
 def test_a_bad_joint_trajectory_is_refused_and_nothing_starts(server: Server) -> None:

@@ -146,11 +146,13 @@ def test_a_joint_run_draws_angles_reaching_the_reference_with_markers(page: Page
     expect(page.locator("#chart-joint-0 .plot-marker.marker-switch")).to_have_count(1, timeout=30000)
     # its figures: a step's RMS angle error over the run is large (the joint takes seconds to
     # reach each step, as its plan does), so the one where the plan is at the reference is said
-    # beside it: the warning judges that one (on this rig the joint settles past the -5° step)
+    # beside it, and the warning judges that one: none here (the panel's joint run has the model
+    # controller's integral off, docs/joints.md)
     expect(page.locator("#joint-figures")).to_have_attribute("data-run", str(rid), timeout=30000)
     expect(page.locator("#joint-figures-list")).to_contain_text("joint 0 (")
     expect(page.locator("#joint-figures-list")).to_contain_text("1 switch (the plan's 1)")
     expect(page.locator("#joint-figures-list")).to_contain_text("where the plan is at the reference")
+    expect(page.locator("#joint-warnings li.warning")).to_have_count(0)
 
 
 def test_a_joint_run_that_does_not_follow_shows_its_warnings(page: Page, server: Server) -> None:

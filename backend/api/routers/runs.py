@@ -4,6 +4,7 @@ as CSV, HDF5 and netCDF; the queue: list it, remove a run from it."""
 from __future__ import annotations
 
 import io
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
@@ -40,6 +41,11 @@ def post_run(body: s.RunCreate, inst: InstrumentDep) -> s.RunPublic:
     meta = metadata.checked(metadata.over_defaults(inst.settings.run_metadata, given))  # 422 before anything
     if body.joints is not None:  # a joint run: the planner's programs (docs/joints.md)
         j = body.joints
+        if body.gains is None or body.gains.model is None or body.gains.model.ki_per_s is None:
+            # the model controller's integral off unless the request sets it, as the headless joint
+            # runs have it (JointRunOptions): on a ramp it winds up and the wire settles too hot,
+            # which a one-way pair cannot undo (docs/joints.md "the model controller without its integral")
+            model = replace(model, ki_per_s=0.0)
         req = inst.joints.request(j.trajectory, j.trajectory_id, j.rule, j.early_C, j.stretch, j.tip_path)
         run = inst.joints.create_run(req, body.controller, paper, model, body.seed, metadata=meta)
         return run_public(run, inst.rig.n_wires)
