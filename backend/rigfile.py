@@ -22,7 +22,7 @@ from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.rigfile_sections import BUILT_IN_SECTIONS, RigFile
 from smalab.backend.tomlfile import parse_toml, read_text
 from smalab.hardware import registry
-from smalab.hardware.s626_driver import S626Config, S626Wire
+from smalab.hardware.s626_config import S626Config, S626Wire
 from smalab.hardware.serial_driver import SerialConfig
 from smalab.sim.params import (
     EncoderParams,

@@ -11,9 +11,10 @@ from typing import Any
 
 import pytest
 
-from smalab.hardware import s626_driver
+from smalab.hardware import comedi_bindings
 from smalab.hardware.driver import Fault
-from smalab.hardware.s626_driver import S626Config, S626Driver, S626Wire
+from smalab.hardware.s626_config import S626Config, S626Wire
+from smalab.hardware.s626_driver import S626Driver
 from tests.hardware import fake_comedi as fc
 from tests.hardware.fake_comedi import DEVICE as DEV
 from tests.hardware.fake_comedi import FakeComedi, FakeInsn
@@ -55,7 +56,10 @@ ERRTEXT = [("comedi_errno",), ("comedi_strerror", 5)]
 
 
 def test_importing_the_module_does_not_import_comedi() -> None:
-    code = "import sys, smalab.hardware.s626_driver; print(sorted(m for m in sys.modules if 'comedi' in m))"
+    code = (
+        "import sys, smalab.hardware.s626_driver; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'comedi'))"
+    )
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -349,7 +353,7 @@ def test_missing_bindings_raise_a_helpful_error(monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setitem(sys.modules, "comedi", None)
     monkeypatch.setitem(sys.modules, "comedi.comedi", None)
     monkeypatch.setattr(sys, "path", list(sys.path))
-    monkeypatch.setattr(s626_driver, "DIST_PACKAGES", "/nonexistent/dist-packages")
+    monkeypatch.setattr(comedi_bindings, "DIST_PACKAGES", "/nonexistent/dist-packages")
     with pytest.raises(RuntimeError, match="python3-comedilib") as err:
         S626Driver(config()).open()
     assert "/nonexistent/dist-packages" in str(err.value)
@@ -444,7 +448,8 @@ def test_the_fake_matches_the_real_bindings() -> None:
 @pytest.mark.skipif(not REAL_COMEDI.exists(), reason="python3-comedilib is not installed")
 def test_the_real_bindings_load_from_the_venv_and_report_a_missing_card() -> None:
     code = (
-        "from smalab.hardware.s626_driver import S626Config, S626Driver, S626Wire\n"
+        "from smalab.hardware.s626_config import S626Config, S626Wire\n"
+        "from smalab.hardware.s626_driver import S626Driver\n"
         "cfg = S626Config(wires=(S626Wire(0.0, 1.0),), device='/dev/comedi-absent')\n"
         "try:\n"
         "    S626Driver(cfg).open()\n"

@@ -11,7 +11,8 @@ import pytest
 
 from smalab.backend.rigfile import load_rig_file
 from smalab.hardware.driver import Fault
-from smalab.hardware.s626_driver import S626Config, S626Driver, S626Wire
+from smalab.hardware.s626_config import S626Config, S626Wire
+from smalab.hardware.s626_driver import S626Driver
 from tests.hardware import fake_comedi as fc
 from tests.hardware.fake_comedi import DEVICE as DEV
 from tests.hardware.fake_comedi import FakeComedi, FakeInsn
