@@ -23,7 +23,7 @@ from smalab.backend.rigfile_sections import BUILT_IN_SECTIONS, RigFile
 from smalab.backend.tomlfile import parse_toml, read_text
 from smalab.hardware import registry
 from smalab.hardware.s626_config import S626Config, S626Wire
-from smalab.hardware.serial_driver import SerialConfig
+from smalab.hardware.serial_config import SerialConfig
 from smalab.sim.params import (
     EncoderParams,
     LoadParams,

@@ -10,6 +10,9 @@ over-temperature, sensor) come back as faults too: the loop trips on any.
 A cannula's joints (a rig file's `[[joint]]`, `SerialConfig.joint_channels`)
 read their angle sensors on the encoder fields of the channels they name:
 `Reading.joint_counts`, one per joint (docs/protocol.md, "Joints").
+
+Its settings: `hardware/serial_config.py`; the port under it: `hardware/serial_port.py`;
+what a SAMPLE's latches mean: `hardware/serial_faults.py`.
 """
 
 from __future__ import annotations
@@ -17,84 +20,17 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from functools import partial
-from typing import Protocol
 
 from smalab.hardware import protocol as p
 from smalab.hardware.driver import Fault, Reading
 from smalab.hardware.registry import DriverSetup
+from smalab.hardware.serial_config import SerialConfig
+from smalab.hardware.serial_faults import latched_faults
+from smalab.hardware.serial_port import BoardError, Port, open_pyserial
 
-
-class Port(Protocol):
-    """The part of `serial.Serial` the driver uses (a fake in tests)."""
-
-    @property
-    def in_waiting(self) -> int: ...
-
-    def read(self, size: int = 1) -> bytes: ...
-
-    def write(self, data: bytes, /) -> int | None: ...
-
-    def reset_input_buffer(self) -> None: ...
-
-    def close(self) -> None: ...
-
-
-class BoardError(RuntimeError):
-    """The board did not answer as protocol v1 says (raised by open)."""
-
-
-@dataclass(frozen=True)
-class SerialConfig:
-    device: str
-    channels: tuple[int, ...] = (0,)  # the board channel of each wire
-    # Each joint's encoder: the board channel whose encoder field it is; None: no encoder (a camera).
-    joint_channels: tuple[int | None, ...] = ()
-    wire_encoders: bool = True  # each wire's channel encoder is its strain encoder (a rig's has_encoder)
-    baud: int = 460_800  # ignored by USB CDC boards
-    watchdog_ms: int = 50
-    trip_C: float = 95.0  # the board's own over-temperature trip, °C
-    armed: bool = True  # False: the dry run, the board holds every output off
-    comms_timeout_ms: float = 100.0  # no SAMPLE this long: Fault.COMMS
-    answer_timeout_s: float = 1.0  # per try, for HELLO / CONFIG / RESET at open
-
-    def __post_init__(self) -> None:
-        if not self.device:
-            raise ValueError("serial device must be given (for example /dev/ttyACM0)")
-        if not self.channels or len(set(self.channels)) != len(self.channels):
-            raise ValueError(f"serial channels must be distinct, got {list(self.channels)}")
-        if any(not 0 <= c < p.MAX_CHANNELS for c in self.channels):
-            raise ValueError(f"serial channels must be 0..{p.MAX_CHANNELS - 1}, got {list(self.channels)}")
-        joints = [c for c in self.joint_channels if c is not None]
-        if len(set(joints)) != len(joints) or any(not 0 <= c < p.MAX_CHANNELS for c in joints):
-            raise ValueError(
-                f"serial joint encoder channels must be distinct and 0..{p.MAX_CHANNELS - 1}, "
-                f"got {list(self.joint_channels)}"
-            )
-        if not 5 <= self.watchdog_ms <= 1000:
-            raise ValueError(f"board watchdog_ms must be 5..1000, got {self.watchdog_ms}")
-        if not 0 < self.trip_C <= 120.0:
-            raise ValueError(f"board trip_C must be in (0, 120] °C, got {self.trip_C}")
-        if not self.comms_timeout_ms > 0:
-            raise ValueError(f"comms_timeout_ms must be > 0, got {self.comms_timeout_ms}")
-
-
-def open_pyserial(cfg: SerialConfig) -> Port:
-    import serial  # pyserial, imported when this driver is chosen
-
-    try:
-        # timeout=0 / write_timeout=0: never block the loop's tick. exclusive: a lock (flock) that a
-        # second SMA Lab, or any program opening the port exclusively, cannot take while we hold it.
-        port: Port = serial.Serial(cfg.device, cfg.baud, timeout=0, write_timeout=0, exclusive=True)
-    except (serial.SerialException, OSError) as exc:
-        if "exclusively lock" in str(exc):
-            raise BoardError(
-                f"cannot open {cfg.device}: another program has it open (SMA Lab opens its board "
-                f"exclusively; is another smalab serve on it?): {exc}"
-            ) from exc
-        raise BoardError(f"cannot open {cfg.device}: {exc}") from exc
-    return port
+# SerialConfig is imported from here by backend/loop/process.py (kept importable).
+__all__ = ["SerialConfig", "SerialDriver", "from_setup"]
 
 
 class SerialDriver:
@@ -347,26 +283,7 @@ class SerialDriver:
         if self._stale_up_to is not None and self._conversion > self._stale_up_to:
             self._stale_up_to = None  # a sample from after the reset: its latches count
         if self._reset_pending is None and self._stale_up_to is None:
-            if self._reset_refused:
-                faults.add(Fault.BOARD_OVERTEMP)
-            if sample.state & p.BoardState.WATCHDOG_TRIPPED:
-                faults.add(Fault.WATCHDOG)
-            if sample.state & p.BoardState.OVERTEMP_TRIPPED:
-                faults.add(Fault.BOARD_OVERTEMP)
-            for c in chans:
-                if c is None or not c.rtd_fault:
-                    continue
-                if c.rtd_fault & p.RTD_HIGH_THRESHOLD:
-                    faults.add(Fault.SENSOR_OPEN)
-                elif c.rtd_fault & p.RTD_LOW_THRESHOLD:
-                    faults.add(Fault.SENSOR_SHORT)
-                else:
-                    faults.add(Fault.SENSOR_FAULT)
-            sensor_named = faults & {Fault.SENSOR_OPEN, Fault.SENSOR_SHORT, Fault.SENSOR_FAULT}
-            if sample.state & p.BoardState.SENSOR_TRIPPED and not sensor_named:
-                faults.add(Fault.SENSOR_FAULT)  # latched by a fault since gone, or on another channel
-            if self.cfg.armed and not sample.state & p.BoardState.ARMED:
-                faults.add(Fault.COMMS)  # the board lost its configuration: it was reset or re-powered
+            faults |= latched_faults(sample.state, chans, self.cfg.armed, self._reset_refused)
         enc = (
             tuple(c.encoder_counts if c is not None else 0 for c in chans)
             if self.cfg.wire_encoders and self.hello is not None and self.hello.has_encoder

@@ -12,7 +12,9 @@ import pytest
 from smalab.hardware import protocol as p
 from smalab.hardware.driver import Fault
 from smalab.hardware.emulator import Board, ChannelReading
-from smalab.hardware.serial_driver import BoardError, SerialConfig, SerialDriver
+from smalab.hardware.serial_config import SerialConfig
+from smalab.hardware.serial_driver import SerialDriver
+from smalab.hardware.serial_port import BoardError
 from tests.hardware.boards import board
 
 

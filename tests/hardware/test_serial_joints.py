@@ -13,7 +13,9 @@ from smalab.backend.rigfile import RigFileError, load_rig_file, parse_rig_file
 from smalab.hardware import protocol as p
 from smalab.hardware.driver import Fault, Reading
 from smalab.hardware.emulator import Wiring
-from smalab.hardware.serial_driver import BoardError, SerialConfig, SerialDriver
+from smalab.hardware.serial_config import SerialConfig
+from smalab.hardware.serial_driver import SerialDriver
+from smalab.hardware.serial_port import BoardError
 from tests.hardware.test_protocol import V
 from tests.hardware.test_serial_driver import Clock, ScriptedPort, ack
 
