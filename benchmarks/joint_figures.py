@@ -26,8 +26,9 @@ from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.control.joint import SwitchRule
 from smalab.backend.control.model import ModelGains
 from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
+from smalab.backend.planning.joint_plan import JointPlan, PlannerOptions
 from smalab.backend.planning.joint_run import JointRunOptions, run_joint
-from smalab.backend.planning.planner import JointPlan, PlannerOptions, plan_joint
+from smalab.backend.planning.planner import plan_joint
 from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.sim.joint_plant import JointRig
 

@@ -28,9 +28,9 @@ from smalab.backend.control.program import PLANNED
 from smalab.backend.errors import Invalid
 from smalab.backend.loop.joint_guard import PairGuard
 from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
+from smalab.backend.planning.joint_plan import JointPlan, PlannerOptions, PlanRefused
 from smalab.backend.planning.kinematics import Unreachable, joint_tables, solve_ik
 from smalab.backend.planning.period_fit import plan_joints
-from smalab.backend.planning.planner import JointPlan, PlannerOptions, PlanRefused
 from smalab.backend.planning.start_state import JointStart
 from smalab.backend.rigfile_joints import CannulaRig
 from smalab.backend.trajectories import Sampled, TrajectoryError

@@ -30,7 +30,7 @@ from smalab.backend.control.joint import JointState as RuleState
 from smalab.backend.control.joint import Side, SwitchRule, heated_side, joint_step
 from smalab.backend.control.model import ModelGains
 from smalab.backend.control.schedule import lay_windows, period_ticks
-from smalab.backend.planning.planner import JointPlan
+from smalab.backend.planning.joint_plan import JointPlan
 from smalab.backend.trajectories import Sampled
 from smalab.sim import joint_model, joint_sensing
 from smalab.sim.joint_plant import JointRig, JointSim

@@ -37,7 +37,8 @@ from smalab.backend.planning.angle_trajectory import (
     SampledAngle,
     sample_angle,
 )
-from smalab.backend.planning.planner import JointPlan, PlannerOptions, PlanRefused, plan_joint
+from smalab.backend.planning.joint_plan import JointPlan, PlannerOptions, PlanRefused
+from smalab.backend.planning.planner import plan_joint
 from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.backend.planning.start_state import JointStart
 from smalab.sim import thermal

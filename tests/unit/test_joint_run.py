@@ -7,8 +7,9 @@ import pytest
 
 from smalab.backend.control.controllers import PlantKnowledge
 from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
+from smalab.backend.planning.joint_plan import PlannerOptions
 from smalab.backend.planning.joint_run import JointRunOptions, run_joint
-from smalab.backend.planning.planner import PlannerOptions, plan_joint
+from smalab.backend.planning.planner import plan_joint
 from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.sim.joint_plant import JointRig
 

@@ -9,7 +9,8 @@ import pytest
 
 from smalab.backend.control.joint import SwitchRule
 from smalab.backend.planning.angle_trajectory import SampledAngle, parse_angle_json, sample_angle
-from smalab.backend.planning.planner import PlannerOptions, plan_joint
+from smalab.backend.planning.joint_plan import PlannerOptions
+from smalab.backend.planning.planner import plan_joint
 from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.backend.planning.start_state import JointStart, at_rest
 from smalab.sim import joint_model

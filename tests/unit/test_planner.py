@@ -7,8 +7,9 @@ import pytest
 
 from smalab.backend.control.joint import SwitchRule
 from smalab.backend.planning.angle_trajectory import parse_angle_json, sample_angle
+from smalab.backend.planning.joint_plan import PlannerOptions, PlanRefused
 from smalab.backend.planning.period_fit import check_period, plan_joints
-from smalab.backend.planning.planner import PlannerOptions, PlanRefused, plan_joint
+from smalab.backend.planning.planner import plan_joint
 from smalab.backend.planning.quasi_static import PlantLimits
 from smalab.backend.trajectories import TrajectoryError
 from smalab.sim.joint_model import JointParams
