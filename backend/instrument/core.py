@@ -31,6 +31,7 @@ from smalab.backend.control.model import ModelGains
 from smalab.backend.control.paper import PaperGains
 from smalab.backend.control.schedule import period_ticks
 from smalab.backend.errors import Conflict
+from smalab.backend.instrument import run_recovery
 from smalab.backend.instrument.calibration import CalibrationService
 from smalab.backend.instrument.dispatch import EventDispatch
 from smalab.backend.instrument.gains import GainRequest, GainsBook
@@ -150,7 +151,7 @@ class Instrument:
         )  # fmt: skip
 
     def start(self) -> None:
-        self.calibration.recover(self.queue.recover(self.tables.metrics))
+        self.calibration.recover(run_recovery.recover(self.index, self.tables.metrics))
         self.link.spawn(self.loop_config(None))
         self.pump.start()
         if not self._ready.wait(60.0):

@@ -1,5 +1,5 @@
-"""The run queue: create runs, start the next when the rig is free, stop, wait,
-and at start-up mark what a killed server left unfinished."""
+"""The run queue: create runs, start the next when the rig is free, stop, wait. (What a
+killed server left unfinished is marked at start-up by `run_recovery`.)"""
 
 from __future__ import annotations
 
@@ -25,21 +25,11 @@ from smalab.backend.instrument.listeners import PlanningNote
 from smalab.backend.instrument.programs import WireProgram
 from smalab.backend.loop import messages as m
 from smalab.backend.loop.joint_guard import PairGuard
-from smalab.backend.storage import runfile
 from smalab.backend.storage.index import Index
 from smalab.backend.storage.index_rows import FINAL_STATES, RunRow, TrajectoryRow
 from smalab.backend.trajectories import RigLimits, Sampled, TrajectoryError, parse_json, sample
 
 log = logging.getLogger("smalab")
-# The `server_lost` event a repaired run's file gets (smalab.backend.loop.process.loop_main is
-# what turns the outputs off: SIGTERM from the kernel when its parent dies, PR_SET_PDEATHSIG,
-# and a check of its parent every wake; then every output off as it returns).
-SERVER_LOST = (
-    "the server ended without closing the run (killed or crashed); this is its last recorded row. "
-    "The loop process turns every output off when the server is gone (it is sent SIGTERM when "
-    "its parent dies and checks its parent every wake); a board with a watchdog also switches "
-    "off once the loop stops sending"
-)
 
 
 @dataclass(frozen=True)
@@ -377,37 +367,3 @@ class RunQueue:
             if run.state in FINAL_STATES or time.monotonic() > end:
                 return run
             time.sleep(0.05)
-
-    def recover(self, metrics: Callable[[Path], list[dict[str, Any]] | None]) -> list[RunRow]:
-        """Runs a killed server left unfinished: incomplete, files repaired (a run killed while
-        its file was being closed keeps the state its file had got: stopped, say). A journal
-        whose file is missing is deleted. Returns them."""
-        out = []
-        for run in self.index.unfinished():
-            path = Path(run.path)
-            figures = None
-            state, reason = "incomplete", "the server stopped first"
-            if run.state == "running" and path.exists():
-                reason = "the server stopped during the run"
-                try:
-                    runfile.repair(
-                        path,
-                        {"state": "incomplete", "reason": reason,
-                         "metadata": run.metadata},  # with any edit made during the run
-                        SERVER_LOST,
-                    )  # fmt: skip
-                    attrs = runfile.read_attrs(path)
-                    if attrs.get("state") in FINAL_STATES:  # what the file had got, or "incomplete"
-                        state, reason = str(attrs["state"]), str(attrs.get("reason") or "")
-                    figures = metrics(path)
-                except Exception as exc:  # a file we cannot read is reported, not hidden
-                    log.error("run %s: file %s could not be repaired: %s", run.id, path, exc)
-            elif run.state == "running":
-                reason = "the server stopped before the run's file was made"
-            journal = runfile.journal_path(path)
-            if not path.exists() and journal.is_file():
-                journal.unlink(missing_ok=True)
-                log.warning("run %s: its journal %s deleted: its file is missing", run.id, journal)
-            self.index.update_run(run.id, state=state, reason=reason, metrics=figures)
-            out.append(run)
-        return out

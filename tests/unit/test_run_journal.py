@@ -8,13 +8,12 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
-from types import SimpleNamespace
 
 import h5py
 import numpy as np
 import pytest
 
-from smalab.backend.instrument.runs import RunQueue
+from smalab.backend.instrument import run_recovery
 from smalab.backend.loop.ring import row_dtype
 from smalab.backend.storage import runfile
 from smalab.backend.storage.errors import CorruptRunFile
@@ -234,7 +233,7 @@ def _recovered(tmp_path: Path, state: str = "running") -> tuple[Index, int]:
     tid = index.add_trajectory(None, "steps", 2.0, {"kind": "steps", "steps": [{"T_C": 35.0, "hold_s": 2.0}]})
     rid = index.add_run(tid, "paper", 0, False, 2.0, {}, lambda r: tmp_path / f"run-{r:06d}.h5")
     index.update_run(rid, state=state)
-    RunQueue.recover(SimpleNamespace(index=index), lambda _: None)  # type: ignore[arg-type]  # uses only the index
+    run_recovery.recover(index, lambda _: None)
     return index, rid
 
 
