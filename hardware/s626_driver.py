@@ -43,7 +43,7 @@ from smalab.hardware.s626_counters import arm_counter, read_counter
 if TYPE_CHECKING:
     from smalab.hardware.driver import Driver
 
-# S626Config and S626Wire are imported from here by backend/loop/process.py (kept importable).
+# S626Config and S626Wire stay importable from here: the loop's config (backend/loop/) imports them so.
 __all__ = ["S626Config", "S626Driver", "S626Wire", "from_setup"]
 
 log = logging.getLogger(__name__)

@@ -29,7 +29,7 @@ from smalab.hardware.serial_config import SerialConfig
 from smalab.hardware.serial_faults import latched_faults
 from smalab.hardware.serial_port import BoardError, Port, open_pyserial
 
-# SerialConfig is imported from here by backend/loop/process.py (kept importable).
+# SerialConfig stays importable from here: the loop's config (backend/loop/) imports it so.
 __all__ = ["SerialConfig", "SerialDriver", "from_setup"]
 
 
