@@ -269,6 +269,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.sample_s is not None and not 0.02 <= args.sample_s <= 2.0:
         raise SystemExit("--sample-s must be in [0.02, 2] s")
+    if args.sample_s is not None and args.plots is not None:
+        raise SystemExit("--sample-s is for the figures' table, not --plots (those keep the paper's 2 s)")
     if not 20.0 <= args.period_ms <= 1000.0:
         raise SystemExit("--period-ms must be in [20, 1000] ms, as in a rig file")
     if args.seeds < 1:

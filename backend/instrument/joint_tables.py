@@ -114,8 +114,11 @@ def figures(
             clock = _hold(np.asarray(plan["t_s"]), np.asarray(plan["clock_s"], dtype=np.float64), t_traj)
             mask &= clock > 0.0
         rms = float(math.sqrt(np.mean(err[mask] ** 2))) if mask.any() else None
-        tracking = mask & _at_plan(plan, t_traj) if plan is not None else mask
+        tracking = mask & _at_plan(plan, t_traj) if plan is not None else np.zeros_like(mask)
         rms_tracking = float(math.sqrt(np.mean(err[tracking] ** 2))) if tracking.any() else None
+        # the warning judges the figure where the plan is at the reference; the whole run's only
+        # when there is none (no plan, or a plan never within PLAN_AT_REF_DEG), and says which
+        judged, where = (rms_tracking, AT_PLAN) if rms_tracking is not None else (rms, "")
         both = bool((switch[:, a] & switch[:, b]).any())
         out.append(
             {
@@ -130,9 +133,7 @@ def figures(
                 "peak_C": float(np.nanmax(np.asarray(cols["T_meas_C"])[:, [a, b]])),
                 "both_wires_on": both,  # never, by the loop's guard
                 "warnings": followed_warnings(
-                    rms_tracking if rms_tracking is not None else rms,
-                    joint_cols["angle_deg"][mask, k],
-                    joint_cols["angle_ref_deg"][mask, k],
+                    judged, joint_cols["angle_deg"][mask, k], joint_cols["angle_ref_deg"][mask, k], where
                 ),
             }
         )
@@ -140,13 +141,16 @@ def figures(
 
 
 PLAN_AT_REF_DEG = 0.1  # the plan's angle within this of its reference: the plan has arrived
+AT_PLAN = " where its plan is at the reference"
 
 
 def _at_plan(plan: dict[str, Any], t: Array) -> NDArray[np.bool_]:
-    """Ticks outside the plan's cooling waits where its own angle is at the reference: what
-    docs/joints.md's "tracking / at setpoints" counts (for steps the paper's step metric, from
-    reaching a setpoint to the next; the rise to each step and the waits are the plan's, not
-    an error of following it)."""
+    """Ticks outside the plan's waits (cooling, preheating, settling) where its own angle is
+    within PLAN_AT_REF_DEG of the reference: docs/joints.md's "tracking / at setpoints" (for
+    steps the paper's step metric, from reaching a setpoint to the next; the rise to each step
+    and the waits are the plan's, not an error of following it). Unlike the benchmark, which
+    knows the trajectory's kind, it applies the 0.1° test to every reference: on a smooth one
+    it leaves out the few ticks where the plan itself lags."""
     ok = np.ones(len(t), dtype=np.bool_)
     for w in plan.get("waits", []):
         ok &= ~((t >= float(w["start_s"])) & (t < float(w["end_s"])))
@@ -161,10 +165,10 @@ RMS_WARN_DEG = 2.0  # a joint's RMS angle error where its plan is at the referen
 MOVED_DEG = 0.5  # a joint that stayed within this of its start angle never moved
 
 
-def followed_warnings(rms: float | None, angle: Array, ref: Array) -> list[str]:
+def followed_warnings(rms: float | None, angle: Array, ref: Array, where: str = "") -> list[str]:
     """Why a joint run that ended "complete" did not do what was asked: the joint never moved
-    while its reference did, or its RMS angle error (where its plan is at the reference) is
-    over RMS_WARN_DEG."""
+    while its reference did, or its RMS angle error is over RMS_WARN_DEG (`where` says which
+    figure rms is: AT_PLAN, or "" for the run's once its preheat is over)."""
     out: list[str] = []
     ok = np.isfinite(angle) & np.isfinite(ref)
     if not ok.any():
@@ -180,7 +184,7 @@ def followed_warnings(rms: float | None, angle: Array, ref: Array) -> list[str]:
         )
     if rms is not None and rms > RMS_WARN_DEG:
         out.append(
-            f"RMS angle error {rms:.1f}° where its plan is at the reference is over {RMS_WARN_DEG:g}°: "
-            "the joint did not follow its reference"
+            f"RMS angle error {rms:.1f}°{where} is over {RMS_WARN_DEG:g}°: the joint did not follow its "
+            "reference"
         )
     return out

@@ -63,12 +63,25 @@ def test_a_step_reference_is_judged_where_its_plan_has_arrived() -> None:
     t = np.arange(0.0, 60.0, 0.2)
     ref = np.where(t < 20.0, 20.0, 30.0)
     plan_angle = np.minimum(ref, np.where(t < 20.0, 2.0 * t, 20.0 + 2.0 * (t - 20.0)))  # 2°/s rises
-    plan_angle[(t >= 30.0) & (t < 34.0)] = 29.0  # inside a wait: not counted either way
-    followed = _step_run(plan_angle + 0.05, t, plan_angle, ref)
+    in_wait = (t >= 30.0) & (t < 34.0)  # the plan at its reference there: only the wait leaves it out
+    followed_angle = plan_angle + 0.05
+    followed_angle[in_wait] = 26.0  # 4° off inside the wait
+    followed = _step_run(followed_angle, t, plan_angle, ref)
     assert followed["rms_angle_error_deg"] > RMS_WARN_DEG  # the rises
     assert followed["rms_angle_error_tracking_deg"] == pytest.approx(0.05, abs=1e-9)
     assert followed["warnings"] == []
-    stuck = _step_run(np.minimum(plan_angle, 25.0), t, plan_angle, ref)
+    stuck = _step_run(np.where(in_wait, 30.0, np.minimum(plan_angle, 25.0)), t, plan_angle, ref)
     # counted: 10-20 s at 20° (no error), 25-30 s and 34-60 s 5° short (the wait left out)
     assert stuck["rms_angle_error_tracking_deg"] == pytest.approx(5.0 * np.sqrt(155 / 205), abs=1e-9)
     assert len(stuck["warnings"]) == 1 and "where its plan is at the reference" in stuck["warnings"][0]
+
+
+def test_without_a_tick_at_the_plan_the_warning_says_it_judged_the_whole_run() -> None:
+    t = np.arange(0.0, 30.0, 0.2)
+    ref = np.full(len(t), 20.0)
+    plan_angle = np.minimum(ref - 0.5, t)  # a plan that never gets within 0.1° of its reference
+    fig = _step_run(np.zeros(len(t)) + 10.0, t, plan_angle, ref)
+    assert fig["rms_angle_error_tracking_deg"] is None
+    over = [w for w in fig["warnings"] if "is over" in w]
+    words = f"RMS angle error 10.0° is over {RMS_WARN_DEG:g}°: the joint did not follow its reference"
+    assert over == [words]

@@ -10,7 +10,7 @@ export interface JointFigure {
   /** "joint 0 (proximal): RMS angle error 5.35° (0.98° where the plan is at the reference), 2 switches
    * (the plan's 2), 124.5 J, peak 54.3 °C" */
   text: string;
-  /** each a sentence: "joint 0 (proximal): RMS angle error 5.1° is over 2°: …" */
+  /** each a sentence: "joint 0 (proximal): RMS angle error 3.3° where its plan is at the reference is over 2°: …" */
   warnings: string[];
 }
 
