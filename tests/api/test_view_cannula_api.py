@@ -53,7 +53,9 @@ def angles(c: dict[str, Any]) -> list[float]:
 
 
 def test_the_cannula_drawn_live_and_replayed_matches_the_measured_angles(server: Server) -> None:
-    v = server.http.get("/api/view").json()
+    # The view draws the wires from the telemetry: until its first row (a moment after the
+    # server is healthy) it reports none, "waiting for telemetry".
+    v = server.view_when(lambda v: len(v["wires"]) > 0)
     assert [(j["name"], j["wires"]) for j in v["cannula"]["joints"]] == [
         ("proximal", [0, 1]),
         ("distal", [2, 3]),
